@@ -1,0 +1,129 @@
+"""The equations of motion against independent derivations: the Lagrangian
+(Eq. 11 with Eq. 1, differentiated by JAX), exact transfer functions of the linear
+cases, and the energy balance of a hysteretic run."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import tunnel_jax as tj
+
+
+S1 = tj.Structure.content("c1")
+S2 = tj.Structure.content("c2")
+
+
+def kinetic(s, c, system, qd):
+    """Eq. 11 with the mass-centre velocities of Eq. 1 (relative part, xdot_G = 0)."""
+    if system == "fixed":
+        du1, dv1, dp = qd
+        return 0.5 * (
+            s.m1 * (du1**2 + dv1**2) + s.J1 * dp**2
+            + s.m_c * ((du1 - dp * s.y_c) ** 2 + (dv1 + dp * s.x_c) ** 2)
+        )  # fmt: skip
+    du1, dv1, dp, du2 = qd[:4]
+    T = 0.5 * (
+        s.m1 * (du1**2 + dv1**2) + s.J1 * dp**2 + s.m2 * (du2**2 + dv1**2)
+        + s.J2 * dp**2 + s.m_c * ((du2 - dp * s.y_c) ** 2 + (dv1 + dp * s.x_c) ** 2)
+    )  # fmt: skip
+    if system == "hmdi":
+        T = T + 0.5 * (c.M_h + c.M_I) * qd[4] ** 2
+    return T
+
+
+@pytest.mark.parametrize("system", tj.SYSTEMS)
+@pytest.mark.parametrize("s", [S1, S2], ids=["c1", "c2"])
+def test_mass_matrix_is_hessian_of_kinetic_energy(system, s):
+    d = tj.Design(eta_I=0.3)
+    model = tj.Model(s, d, system)
+    c = model.coefficients()
+    M = model.matrices()["M"]
+    H = jax.hessian(lambda v: kinetic(s, c, system, v))(jnp.zeros(model.n_dof))
+    np.testing.assert_allclose(M, H, rtol=1e-12, atol=1e-9)
+
+
+@pytest.mark.parametrize("system", tj.SYSTEMS)
+def test_vector_field_matches_dense_equations(system):
+    """M q'' = -C q' - K q - F_nl b - r xdd_G + G for random states."""
+    d = tj.Design(psi=0.3, zeta_h=0.05, eta_I=0.2)
+    model = tj.Model(S2, d, system)
+    mats = model.matrices()
+    dyn = model.prepare()
+    c = model.coefficients()
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        y = tuple(jnp.asarray(v) for v in rng.normal(size=model.n_state) * 1e-2)
+        ag = 1.7
+        _, qdd = dyn.rates(y, ag)
+        q = jnp.stack(y[: model.n_dof])
+        qd = jnp.stack(y[model.n_dof : 2 * model.n_dof])
+        f_nl = (1 - d.psi) * c.k_h * d.u_y * y[-1] if system == "hmdi" else 0.0
+        rhs = -mats["C"] @ qd - mats["K"] @ q - f_nl * mats["b"] - mats["r"] * ag
+        rhs = rhs + mats["G"]
+        np.testing.assert_allclose(mats["M"] @ jnp.stack(qdd), rhs, rtol=1e-9, atol=1e-6)
+
+
+@pytest.mark.parametrize("system", tj.SYSTEMS)
+def test_equilibrium_is_at_rest(system, kobe):
+    """Test 5: no ground motion -> the state stays at the static equilibrium."""
+    model = tj.Model(S2, tj.Design(), system)
+    y0 = model.equilibrium()
+    dy, _ = model.prepare().rates(y0, 0.0)
+    assert max(abs(float(v)) for v in dy) < 1e-12
+    assert float(y0[1]) < 0  # gravity pushes the tunnel down (v1 < 0)
+    quiet = tj.Record(jnp.zeros(501), 0.01, name="quiet")
+    th = tj.simulate(S2, tj.Design(), quiet, system)
+    for k, v in th.state.items():
+        i = model.state_names.index(k)
+        np.testing.assert_allclose(v, float(y0[i]), rtol=0, atol=1e-14 + 1e-9 * abs(float(y0[i])))
+    assert float(th.peaks.a_c_max) < 1e-10
+
+
+def exact_amplitudes(model, Omega, a):
+    """Steady-state amplitudes from (K - Omega^2 M + i Omega C)^-1 (-r a)."""
+    m = {k: np.asarray(v) for k, v in model.matrices().items()}
+    H = np.linalg.solve(m["K"] - Omega**2 * m["M"] + 1j * Omega * m["C"], -m["r"] * a)
+    yc = float(model.structure.y_c)
+    if model.system == "fixed":
+        a_c = -(Omega**2) * (H[0] - yc * H[2]) + a
+        return abs(a_c), None
+    a_c = -(Omega**2) * (H[3] - yc * H[2]) + a
+    return abs(a_c), abs(H[3])
+
+
+LINEAR = {
+    "fixed": ("fixed", tj.Design()),
+    "isolated": ("isolated", tj.Design()),
+    "tmd": ("hmdi", tj.Design.tmd_benchmark()),
+    "tmdi": ("hmdi", tj.Design.tmd_benchmark().replace(eta_I=0.2, T_h=1.6)),
+}
+
+
+@pytest.mark.parametrize("case", LINEAR)
+@pytest.mark.parametrize("Omega", [1.2, 3.1, 6.0])
+def test_linear_transfer_function(case, Omega):
+    """Test 2: steady-state a_c and u2 amplitudes vs the exact transfer function."""
+    system, d = LINEAR[case]
+    s = S2 if case == "tmdi" else S1
+    model = tj.Model(s, d, system)
+    a = 0.981
+    pk = tj.steady_state(s, d, tj.Harmonic(Omega, a), system)
+    ac, u2 = exact_amplitudes(model, Omega, a)
+    assert abs(float(pk.a_c_max) - ac) / ac < 1e-3
+    if u2 is not None:
+        assert abs(float(pk.u2_max) - u2) / u2 < 1e-3
+
+
+@pytest.mark.parametrize("system", ["isolated", "hmdi"])
+def test_energy_balance_under_record(system, kobe):
+    """Test 3: work of the ground acceleration = kinetic + elastic + dissipated."""
+    rec = kobe.window(12.0)
+    d = tj.Design(T_h=1.5, beta=-0.5, eta_I=0.2, u_y=0.05)
+    model = tj.Model(S2, d, system)
+    eb = tj.energy_balance(model, rec, rec.times, jump_ts=rec.times[1:-1])
+    E_in = np.asarray(eb.E_in)
+    res = np.abs(np.asarray(eb.residual)).max() / np.abs(E_in).max()
+    assert res < 1e-4
+    if system == "hmdi":
+        assert float(eb.W_hys[-1]) > 0.05 * E_in.max()  # hysteresis really works

@@ -1,0 +1,366 @@
+"""Elastic response spectra of a ground-acceleration record.
+
+A linear single-degree-of-freedom (SDOF) oscillator of natural period T and damping
+ratio zeta, at rest at t = 0, is driven by the ground acceleration a_g(t):
+
+    u'' + 2 zeta omega u' + omega^2 u = -a_g(t),    omega = 2 pi / T,
+
+with u the displacement relative to the ground. Between samples a_g is taken as
+linear (the same convention as `Record.acceleration`), for which the response at
+the samples follows exactly from the recurrence of Nigam & Jennings (1969),
+
+    [u_{i+1}, v_{i+1}] = A [u_i, v_i] + B [a_i, a_{i+1}],
+
+evaluated with `jax.lax.scan`. The spectrum is `jax.vmap` of it over periods.
+"""
+
+from __future__ import annotations
+
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike, Float
+
+from ._ground import G_RECORD, Record
+from ._params import ParameterError, _as_float, _concrete
+
+
+__all__ = [
+    "Spectrum",
+    "nigam_jennings_coefficients",
+    "response_spectrum",
+    "sdof_response",
+]
+
+# Below this omega*dt the closed-form B entries lose digits to cancellation (their
+# relative rounding error grows like eps / (omega dt)^3: ~1e-13 at 0.2, ~1e-7 at
+# 1e-3); the same coefficients are then summed from their Taylor series instead
+# (see `_series_coefficients`), exact to a few ulp there.
+_SERIES_BELOW = 1.0
+# Terms of the phi_2 series. In the scaled variables (u, v / omega) the norm of
+# X = M dt is at most omega dt (1 + 2 zeta) < 3, so the truncation error is below
+# 3^30 / 32! ~ 1e-21.
+_SERIES_TERMS = 30
+# 1 / (j + 2)! for j = 0 .. _SERIES_TERMS - 1.
+_INV_FACT = np.array([1.0 / math.factorial(j + 2) for j in range(_SERIES_TERMS)])
+
+
+# --------------------------------------------------------------------------------------
+# Recurrence coefficients
+# --------------------------------------------------------------------------------------
+
+
+def _closed_form_coefficients(omega, zeta, dt):
+    """Nigam & Jennings (1969) A and B in closed form (0 <= zeta < 1)."""
+    sq = jnp.sqrt(1.0 - zeta**2)
+    wd = omega * sq
+    e = jnp.exp(-zeta * omega * dt)
+    s = jnp.sin(wd * dt)
+    c = jnp.cos(wd * dt)
+    r = zeta / sq
+
+    a11 = e * (c + r * s)
+    a12 = e * s / wd
+    a21 = -e * omega * s / sq
+    a22 = e * (c - r * s)
+
+    w2dt = omega**2 * dt
+    k1 = (2.0 * zeta**2 - 1.0) / w2dt  # (2 zeta^2 - 1) / (omega^2 dt)
+    k2 = 2.0 * zeta / (omega * w2dt)  # 2 zeta / (omega^3 dt)
+    k3 = zeta / omega
+    k4 = 1.0 / omega**2
+    # d/dt of the (c, s) combinations that appear in the b1j entries.
+    dsin = c - r * s  # (d/dt)[e s / wd] / e
+    dcos = wd * s + zeta * omega * c  # -(d/dt)[e c] / e
+
+    b11 = e * ((k1 + k3) * s / wd + (k2 + k4) * c) - k2
+    b12 = -e * (k1 * s / wd + k2 * c) - k4 + k2
+    b21 = e * ((k1 + k3) * dsin - (k2 + k4) * dcos) + 1.0 / w2dt
+    b22 = -e * (k1 * dsin - k2 * dcos) - 1.0 / w2dt
+
+    A = jnp.array([[a11, a12], [a21, a22]])
+    B = jnp.array([[b11, b12], [b21, b22]])
+    return A, B
+
+
+def _series_coefficients(omega, zeta, dt):
+    """The same A and B from the phi-function series, free of cancellation.
+
+    With X = M dt, M = [[0, 1], [-omega^2, -2 zeta omega]] and
+    phi_k(X) = sum_j X^j / (j + k)!:
+
+        A = phi_0(X),  B[:, 0] = -dt (phi_1 - phi_2)(X)[:, 1],
+        B[:, 1] = -dt phi_2(X)[:, 1].
+    """
+    eye = jnp.eye(2)
+    X = dt * jnp.array([[0.0, 1.0], [-(omega**2), -2.0 * zeta * omega]])
+
+    # Horner's scheme for sum_{j < _SERIES_TERMS} X^j / (j + 2)! (a scan, which
+    # compiles much faster than the unrolled loop).
+    def horner(p, c):
+        return c * eye + X @ p, None
+
+    phi2, _ = jax.lax.scan(horner, _INV_FACT[-1] * eye, _INV_FACT[-2::-1])
+    phi1 = eye + X @ phi2
+    A = eye + X @ phi1
+    B = -dt * jnp.stack([(phi1 - phi2)[:, 1], phi2[:, 1]], axis=1)
+    return A, B
+
+
+def nigam_jennings_coefficients(
+    omega: Float[ArrayLike, ""], zeta: Float[ArrayLike, ""], dt: Float[ArrayLike, ""]
+) -> tuple[Float[Array, "2 2"], Float[Array, "2 2"]]:
+    """The exact one-step matrices of the piecewise-linear SDOF recurrence.
+
+    The closed form of Nigam & Jennings (1969) is used for omega dt >= 1 and the
+    (identical, but cancellation-free) Taylor series of the same operator below.
+
+    **Arguments:**
+
+    - `omega`: natural circular frequency 2 pi / T (rad/s), > 0.
+    - `zeta`: damping ratio, 0 <= zeta < 1.
+    - `dt`: sample interval (s), > 0.
+
+    **Returns:**
+
+    `(A, B)`, each of shape (2, 2), such that
+    `[u_{i+1}, v_{i+1}] = A @ [u_i, v_i] + B @ [a_i, a_{i+1}]`.
+    """
+    return _coefficients(_as_float(omega), _as_float(zeta), _as_float(dt))
+
+
+@jax.jit
+def _coefficients(omega, zeta, dt):
+    small = omega * dt < _SERIES_BELOW
+    # Feed each branch only values where it is used (keeps both finite and their
+    # gradients clean under `jnp.where`).
+    A_c, B_c = _closed_form_coefficients(
+        jnp.where(small, _SERIES_BELOW / dt, omega), zeta, dt
+    )
+    A_s, B_s = _series_coefficients(jnp.where(small, omega, 0.0), zeta, dt)
+    return jnp.where(small, A_s, A_c), jnp.where(small, B_s, B_c)
+
+
+# --------------------------------------------------------------------------------------
+# Checks
+# --------------------------------------------------------------------------------------
+
+
+def _strong_float(x) -> Array:
+    """A float array without JAX's weak type (one compiled version per dtype)."""
+    x = _as_float(x)
+    return jnp.asarray(x, dtype=x.dtype)
+
+
+def _check_accel(accel) -> None:
+    a = _concrete(accel)
+    if a is None:
+        return
+    if a.ndim != 1 or a.shape[0] < 2:
+        raise ParameterError(
+            f"accel must be 1-D with at least 2 samples, got shape {a.shape}."
+        )
+    if not np.all(np.isfinite(a)):
+        i = int(np.flatnonzero(~np.isfinite(a))[0])
+        raise ParameterError(f"accel sample {i} is {a[i]!r}; samples must be finite.")
+
+
+def _check_dt(dt) -> None:
+    d = _concrete(dt)
+    if d is not None and not (np.isfinite(d).all() and (d > 0).all()):
+        raise ParameterError(
+            f"dt = {float(np.ravel(d)[0])!r} s must be > 0 and finite."
+        )
+
+
+def _check_periods(periods) -> None:
+    p = _concrete(periods)
+    if p is None:
+        return
+    ok = np.isfinite(p) & (p > 0)
+    if not np.all(ok):
+        bad = float(p if p.ndim == 0 else p[~ok].ravel()[0])
+        raise ParameterError(
+            f"period T = {bad!r} s is out of range: periods must be > 0 and finite."
+        )
+
+
+def _check_zeta(zeta) -> None:
+    z = _concrete(zeta)
+    if z is None:
+        return
+    if z.ndim != 0:
+        raise ParameterError(f"zeta must be a scalar, got shape {z.shape}.")
+    if not (np.isfinite(z) and 0 <= z < 1):
+        raise ParameterError(
+            f"zeta = {float(z)!r} is out of range: the damping ratio must be in "
+            "[0, 1) (the recurrence is written for underdamped oscillators)."
+        )
+
+
+# --------------------------------------------------------------------------------------
+# Time history
+# --------------------------------------------------------------------------------------
+
+
+def _steps(accel, dt, T, zeta):
+    omega = 2.0 * jnp.pi / T
+    A, B = _coefficients(omega, zeta, dt)
+    accel = accel.astype(A.dtype)
+    pairs = jnp.stack([accel[:-1], accel[1:]], axis=1)
+    return omega, A, B, pairs
+
+
+def _history(accel, dt, T, zeta):
+    omega, A, B, pairs = _steps(accel, dt, T, zeta)
+
+    def step(x, ab):
+        x = A @ x + B @ ab
+        return x, x
+
+    _, xs = jax.lax.scan(step, jnp.zeros(2, A.dtype), pairs)
+    xs = jnp.concatenate([jnp.zeros((1, 2), A.dtype), xs], axis=0)
+    u, v = xs[:, 0], xs[:, 1]
+    a_abs = -2.0 * zeta * omega * v - omega**2 * u
+    return u, v, a_abs
+
+
+def _peak_displacement(accel, dt, T, zeta):
+    """max_i |u_i| without storing the history (u_0 = 0)."""
+    _, A, B, pairs = _steps(accel, dt, T, zeta)
+
+    def step(carry, ab):
+        x, peak = carry
+        x = A @ x + B @ ab
+        return (x, jnp.maximum(peak, jnp.abs(x[0]))), None
+
+    init = (jnp.zeros(2, A.dtype), jnp.zeros((), A.dtype))
+    (_, peak), _ = jax.lax.scan(step, init, pairs)
+    return peak
+
+
+_history_jit = jax.jit(_history)
+
+
+def sdof_response(
+    accel: Float[ArrayLike, " n"],
+    dt: Float[ArrayLike, ""],
+    T: Float[ArrayLike, ""],
+    zeta: Float[ArrayLike, ""] = 0.05,
+) -> tuple[Float[Array, " n"], Float[Array, " n"], Float[Array, " n"]]:
+    """Response of a linear SDOF oscillator to a sampled ground acceleration.
+
+    Solves u'' + 2 zeta omega u' + omega^2 u = -a_g(t), omega = 2 pi / T, from rest
+    (u = u' = 0 at t = 0), with a_g linear between samples. The Nigam-Jennings
+    recurrence is exact for such input, whatever dt.
+
+    **Arguments:**
+
+    - `accel`: ground acceleration samples a_g(i dt) (m/s^2), shape (n,), n >= 2.
+    - `dt`: sample interval (s), > 0.
+    - `T`: natural period (s), > 0.
+    - `zeta`: damping ratio, 0 <= zeta < 1.
+
+    **Returns:**
+
+    `(u, v, a)`, each of shape (n,) at t_i = i dt: relative displacement u (m),
+    relative velocity v = u' (m/s) and absolute acceleration a = u'' + a_g (m/s^2).
+    """
+    accel, dt, T, zeta = (_strong_float(x) for x in (accel, dt, T, zeta))
+    _check_accel(accel)
+    _check_dt(dt)
+    _check_periods(T)
+    _check_zeta(zeta)
+    if T.ndim != 0:
+        raise ParameterError(f"T must be a scalar period, got shape {T.shape}.")
+    return _history_jit(accel, dt, T, zeta)
+
+
+# --------------------------------------------------------------------------------------
+# Spectrum
+# --------------------------------------------------------------------------------------
+
+
+class Spectrum(eqx.Module):
+    """Elastic response spectrum of one record.
+
+    **Fields:**
+
+    - `periods`: natural periods T (s), shape (m,).
+    - `zeta`: damping ratio.
+    - `Sd`: spectral displacement max_t |u| (m).
+    - `Sv`: pseudo-velocity omega Sd (m/s).
+    - `Sa`: pseudo-acceleration omega^2 Sd (m/s^2).
+    - `PSa_g`: Sa in units of g (g = 9.80665 m/s^2).
+    """
+
+    periods: Float[Array, " m"]
+    zeta: Float[Array, ""]
+    Sd: Float[Array, " m"]
+    Sv: Float[Array, " m"]
+    Sa: Float[Array, " m"]
+    PSa_g: Float[Array, " m"]
+
+
+@jax.jit
+def _spectrum(accel, dt, periods, zeta):
+    flat = jnp.ravel(periods)
+    Sd = jax.vmap(_peak_displacement, in_axes=(None, None, 0, None))(
+        accel, dt, flat, zeta
+    ).reshape(periods.shape)
+    omega = 2.0 * jnp.pi / periods
+    Sa = omega**2 * Sd
+    return Spectrum(
+        periods=periods, zeta=zeta, Sd=Sd, Sv=omega * Sd, Sa=Sa, PSa_g=Sa / G_RECORD
+    )
+
+
+def response_spectrum(
+    record_or_accel: Record | Float[ArrayLike, " n"],
+    periods: Float[ArrayLike, " m"],
+    zeta: Float[ArrayLike, ""] = 0.05,
+    dt: Float[ArrayLike, ""] | None = None,
+) -> Spectrum:
+    """Elastic displacement / pseudo-velocity / pseudo-acceleration spectrum.
+
+    One jitted call: the Nigam-Jennings recurrence (`sdof_response`) is
+    `jax.vmap`-ped over the periods; Sd is the largest |u| at the samples.
+
+    **Arguments:**
+
+    - `record_or_accel`: a `Record`, or acceleration samples (m/s^2), shape (n,).
+    - `periods`: natural periods T (s), each > 0; shape (m,) (or any shape, kept).
+    - `zeta`: damping ratio, 0 <= zeta < 1 (default 0.05).
+    - `dt`: sample interval (s); required for bare samples, and if given with a
+        `Record` it must equal `record.dt`.
+
+    **Returns:**
+
+    A `Spectrum` with `periods`, `zeta`, `Sd` (m), `Sv` (m/s), `Sa` (m/s^2) and
+    `PSa_g` (g), each spectral ordinate with the shape of `periods`.
+    """
+    if isinstance(record_or_accel, Record):
+        accel, rec_dt = record_or_accel.accel, record_or_accel.dt
+        if dt is not None:
+            given, own = _concrete(_as_float(dt)), _concrete(rec_dt)
+            if given is not None and own is not None and not np.allclose(given, own):
+                raise ParameterError(
+                    f"dt = {float(given)!r} s disagrees with the record's "
+                    f"dt = {float(own)!r} s; leave dt out for a Record."
+                )
+        dt = rec_dt
+    else:
+        accel = record_or_accel
+        if dt is None:
+            raise ParameterError(
+                "dt (s) is required when the record is given as bare samples."
+            )
+    accel, dt, periods, zeta = (_strong_float(x) for x in (accel, dt, periods, zeta))
+    _check_accel(accel)
+    _check_dt(dt)
+    _check_periods(periods)
+    _check_zeta(zeta)
+    return _spectrum(accel, dt, periods, zeta)

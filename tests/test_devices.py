@@ -39,7 +39,9 @@ def test_loop_area_grows_with_gamma(beta):
 
 def test_bouc_wen_elastic_start_and_rate():
     # From z = 0 the link is elastic with stiffness k_h: dz/dDelta = A/u_y.
-    assert float(tj.bouc_wen_rate(0.3, 0.0, 0.1, 1.0, -0.5, 0.25, 1.0)) == pytest.approx(3.0)
+    assert float(
+        tj.bouc_wen_rate(0.3, 0.0, 0.1, 1.0, -0.5, 0.25, 1.0)
+    ) == pytest.approx(3.0)
     # Eq. 4 by hand: dDelta = 0.2, z = 0.5 (loading), beta + gamma
     got = float(tj.bouc_wen_rate(0.2, 0.5, 0.1, 1.0, 0.5, 0.25, 2.0))
     assert got == pytest.approx(2.0 * (1 - 0.25 * 0.75))

@@ -52,7 +52,9 @@ def test_replace_and_batching():
     assert float(d.replace(T_h=1.5).T_h) == 1.5
     assert float(d.T_h) == 2.0
     s = tj.Structure()
-    k_h = jax.vmap(lambda T: tj.calibrate(s, d.replace(T_h=T)).k_h)(jnp.array([1.0, 2.0]))
+    k_h = jax.vmap(lambda T: tj.calibrate(s, d.replace(T_h=T)).k_h)(
+        jnp.array([1.0, 2.0])
+    )
     np.testing.assert_allclose(k_h[0] / k_h[1], 4.0, rtol=1e-12)
     g = jax.grad(lambda T: tj.calibrate(s, d.replace(T_h=T)).k_h)(2.0)
     # d/dT (4 pi^2 M / T^2) = -2 k_h / T

@@ -90,10 +90,24 @@ def test_time_history_contents(kobe):
     assert th.t.shape == rec.times.shape
     for k in ("a_c", "u_c", "u2", "stroke", "u_h", "a_h", "F_h", "z", "Delta_h"):
         assert th.outputs[k].shape == th.t.shape
-    for k in ("u1", "v1", "phi1", "u2", "u_h", "du1", "dv1", "dphi1", "du2", "du_h", "z"):
+    for k in (
+        "u1",
+        "v1",
+        "phi1",
+        "u2",
+        "u_h",
+        "du1",
+        "dv1",
+        "dphi1",
+        "du2",
+        "du_h",
+        "z",
+    ):
         assert th.state[k].shape == th.t.shape
     np.testing.assert_allclose(th["stroke"], th["u2"] - th["u1"], atol=1e-15)
-    assert float(th.peaks.u2_norm) == pytest.approx(float(th.peaks.u2_max) / (2 * 2.425))
+    assert float(th.peaks.u2_norm) == pytest.approx(
+        float(th.peaks.u2_max) / (2 * 2.425)
+    )
     assert float(th.peaks.a_c_max_g) == pytest.approx(float(th.peaks.a_c_max) / 9.81)
     fixed = tj.simulate(S2, tj.Design(), rec, "fixed")
     assert fixed.peaks.u2_max is None and "u2" not in fixed.outputs

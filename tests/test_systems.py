@@ -61,7 +61,9 @@ def test_vector_field_matches_dense_equations(system):
         f_nl = (1 - d.psi) * c.k_h * d.u_y * y[-1] if system == "hmdi" else 0.0
         rhs = -mats["C"] @ qd - mats["K"] @ q - f_nl * mats["b"] - mats["r"] * ag
         rhs = rhs + mats["G"]
-        np.testing.assert_allclose(mats["M"] @ jnp.stack(qdd), rhs, rtol=1e-9, atol=1e-6)
+        np.testing.assert_allclose(
+            mats["M"] @ jnp.stack(qdd), rhs, rtol=1e-9, atol=1e-6
+        )
 
 
 @pytest.mark.parametrize("system", tj.SYSTEMS)
@@ -76,7 +78,9 @@ def test_equilibrium_is_at_rest(system, kobe):
     th = tj.simulate(S2, tj.Design(), quiet, system)
     for k, v in th.state.items():
         i = model.state_names.index(k)
-        np.testing.assert_allclose(v, float(y0[i]), rtol=0, atol=1e-14 + 1e-9 * abs(float(y0[i])))
+        np.testing.assert_allclose(
+            v, float(y0[i]), rtol=0, atol=1e-14 + 1e-9 * abs(float(y0[i]))
+        )
     assert float(th.peaks.a_c_max) < 1e-10
 
 

@@ -3,26 +3,26 @@
 import jax as _jax
 
 
-# float64 is the default for accuracy (see README, "Precision").
+# float64 is the default for accuracy (README, "Precision").
 _jax.config.update("jax_enable_x64", True)
 
-from ._ground import (  # noqa: E402
-    G_RECORD,
-    AbstractGroundMotion,
-    Harmonic,
-    Record,
-    synthetic_record,
-)
-from ._energy import EnergyBalance, energy_balance  # noqa: E402
-from ._devices import (  # noqa: E402
+from ._devices import (
     bouc_wen_force,
     bouc_wen_rate,
     hysteresis_loop,
     inertance_two_flywheels,
     kelvin_voigt,
 )
-from ._params import Coefficients, Design, ParameterError, Structure, calibrate  # noqa: E402
-from ._solve import (  # noqa: E402
+from ._energy import EnergyBalance, energy_balance
+from ._ground import (
+    G_RECORD,
+    AbstractGroundMotion,
+    Harmonic,
+    Record,
+    synthetic_record,
+)
+from ._params import Coefficients, Design, ParameterError, Structure, calibrate
+from ._solve import (
     RK4,
     Peaks,
     SolverError,
@@ -31,11 +31,9 @@ from ._solve import (  # noqa: E402
     simulate,
     steady_state,
 )
-from ._systems import DOFS, SYSTEMS, Dynamics, Model  # noqa: E402
-
-
-__version__ = "0.1.0"
-from .records import (  # noqa: E402
+from ._spectrum import Spectrum, response_spectrum, sdof_response
+from ._systems import DOFS, SYSTEMS, Dynamics, Model
+from .records import (
     RecordFormatError,
     read_at2,
     read_csv,
@@ -43,3 +41,6 @@ from .records import (  # noqa: E402
     read_record,
     read_v2a,
 )
+
+
+__version__ = "0.1.0"

@@ -88,7 +88,12 @@ class Peaks(eqx.Module):
                 for k in keys}  # fmt: skip
 
 
-_PEAK_KEYS = {"a_c": "a_c_max", "u2": "u2_max", "stroke": "stroke_max", "u_h": "u_h_max"}
+_PEAK_KEYS = {
+    "a_c": "a_c_max",
+    "u2": "u2_max",
+    "stroke": "stroke_max",
+    "u_h": "u_h_max",
+}
 
 
 def _make_peaks(model: Model, running: dict, failed) -> Peaks:
@@ -287,7 +292,9 @@ def _output_times(ground, t_end, ts):
         jump_ts = None
         if ts is None:
             if t_end is None:
-                raise ParameterError("simulate() with a Harmonic input needs t_end (s).")
+                raise ParameterError(
+                    "simulate() with a Harmonic input needs t_end (s)."
+                )
             n = int(np.ceil(float(t_end) / float(ground.period) * 100)) + 1
             ts = jnp.linspace(0.0, float(t_end), n)
     else:
@@ -396,7 +403,9 @@ def steady_state(
 def _close(a: Peaks, b: Peaks, rtol) -> bool:
     for k in ("a_c_max", "u2_max", "u_h_max"):
         x, y = getattr(a, k), getattr(b, k)
-        if x is not None and abs(float(x) - float(y)) > rtol * max(abs(float(y)), 1e-30):
+        if x is not None and abs(float(x) - float(y)) > rtol * max(
+            abs(float(y)), 1e-30
+        ):
             return False
     return True
 

@@ -48,7 +48,9 @@ def _inv3(B):
 
 
 def _mv3(Minv, f):
-    return tuple(Minv[i][0] * f[0] + Minv[i][1] * f[1] + Minv[i][2] * f[2] for i in range(3))
+    return tuple(
+        Minv[i][0] * f[0] + Minv[i][1] * f[1] + Minv[i][2] * f[2] for i in range(3)
+    )
 
 
 class Model(eqx.Module):

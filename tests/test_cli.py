@@ -1,0 +1,64 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import KOBE
+
+import tunnel_jax as tj
+from tunnel_jax.cli import main
+
+
+def test_simulate_json_matches_library(capsys, tmp_path):
+    if not KOBE.exists():
+        pytest.skip("shared Kobe record missing")
+    # the first 8 s of Kobe as a one-column cm/s^2 file
+    path = tmp_path / "kobe8.txt"
+    np.savetxt(path, np.loadtxt(KOBE)[:801])
+    argv = ["simulate", "--record", str(path), "--dt", "0.01", "--units", "cm/s2",
+            "--set", "T_h=1.5", "--set", "beta=0.5", "--json", "--out",
+            str(tmp_path / "th.csv")]  # fmt: skip
+    assert main(argv) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert set(got) == {"a_c_max", "a_c_max_g", "u2_max", "u2_norm", "stroke_max",
+                        "u_h_max"}  # fmt: skip
+    rec = tj.read_one_column(path, 0.01, "cm/s2")
+    d = tj.Design(T_h=1.5, beta=0.5)
+    ref = tj.simulate(tj.Structure.content("c2"), d, rec).peaks
+    assert got["a_c_max"] == pytest.approx(float(ref.a_c_max), rel=1e-9)
+    assert got["u2_norm"] == pytest.approx(float(ref.u2_max) / 4.85, rel=1e-9)
+    header = (tmp_path / "th.csv").read_text().splitlines()[0].split(",")
+    assert {"t", "a_c", "u2", "u_h", "F_h", "z", "phi1"} <= set(header)
+
+
+def test_simulate_json_fixed_has_nulls(capsys):
+    assert main(["simulate", "--harmonic", "3.0", "--system", "fixed", "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert got["u2_max"] is None and got["u_h_max"] is None
+    assert got["a_c_max"] > 0.981  # the tunnel follows (and amplifies) the ground
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["simulate", "--harmonic", "3", "--set", "T_x=1"], "unknown parameter"),
+        (["simulate", "--harmonic", "3", "--set", "T_h=-1"], "Design.T_h = -1.0"),
+        (["simulate", "--harmonic", "3", "--set", "psi=2"], "psi"),
+        (["simulate", "--harmonic", "3", "--set", "T_h"], "NAME=VALUE"),
+        (["simulate"], "exactly one of"),
+        (["simulate", "--record", "missing.AT2"], "missing.AT2"),
+    ],
+)
+def test_bad_input_exit_code(argv, message, capsys):
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_demo_console_script(tmp_path):
+    png = tmp_path / "demo.png"
+    cmd = [sys.executable, "-m", "tunnel_jax.cli", "demo", "--plot", str(png)]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert "isolated" in out.stdout and "hmdi" in out.stdout and "a_c/g" in out.stdout
+    assert png.stat().st_size > 10_000

@@ -1,0 +1,219 @@
+"""The `tunnel-jax` command line: argument parsing, messages and exit codes only.
+
+Exit codes: 0 success, 2 bad input (parameters, files), 3 a solver failure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+import time
+
+import numpy as np
+
+
+EXIT_INPUT, EXIT_SOLVER = 2, 3
+
+
+def _parse_sets(items: list[str] | None) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for item in items or []:
+        if "=" not in item:
+            raise _InputError(
+                f"--set {item!r}: expected NAME=VALUE, e.g. --set T_h=1.5"
+            )
+        name, value = item.split("=", 1)
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise _InputError(f"--set {item!r}: {value!r} is not a number") from None
+    return out
+
+
+class _InputError(Exception):
+    pass
+
+
+def _build_parameters(content: str, sets: dict[str, float]):
+    import tunnel_jax as tj
+
+    structure = tj.Structure.content(content)
+    design = tj.Design()
+    s_fields, d_fields = set(tj.Structure.field_names()), set(tj.Design.field_names())
+    s_set = {k: v for k, v in sets.items() if k in s_fields}
+    d_set = {k: v for k, v in sets.items() if k in d_fields}
+    unknown = sorted(set(sets) - s_fields - d_fields)
+    if unknown:
+        raise _InputError(
+            f"--set {unknown[0]}: unknown parameter. Design fields: "
+            f"{', '.join(tj.Design.field_names())}. Structure fields: "
+            f"{', '.join(tj.Structure.field_names())}."
+        )
+    return structure.replace(**s_set), design.replace(**d_set)
+
+
+def _load_record(args):
+    import tunnel_jax as tj
+
+    return tj.read_record(
+        args.record,
+        fmt=args.format,
+        dt=args.dt,
+        units=args.units,
+        component=args.component,
+    )
+
+
+def _write_csv(path: str, th) -> None:
+    cols = {"t": th.t, "xdd_G": th.xdd_G, **th.state, **th.outputs}
+    names = list(dict.fromkeys(cols))
+    data = np.column_stack([np.asarray(cols[n]) for n in names])
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(names)
+        w.writerows(data.tolist())
+
+
+def _print_peaks(rows: dict[str, dict], file=sys.stdout) -> None:
+    keys = [
+        ("a_c_max_g", "a_c/g", "{:.4f}"),
+        ("a_c_max", "a_c (m/s2)", "{:.4f}"),
+        ("u2_max", "u2 (m)", "{:.4f}"),
+        ("u2_norm", "u2/(2 l_x)", "{:.5f}"),
+        ("stroke_max", "stroke (m)", "{:.4f}"),
+        ("u_h_max", "u_h (m)", "{:.4f}"),
+    ]
+    width = max(12, *(len(n) + 2 for n in rows))
+    print("peak".ljust(14) + "".join(n.rjust(width) for n in rows), file=file)
+    for key, label, fmt in keys:
+        line = label.ljust(14)
+        for r in rows.values():
+            v = r.get(key)
+            line += ("-" if v is None else fmt.format(v)).rjust(width)
+        print(line, file=file)
+
+
+# ------------------------------------------------------------------ commands
+def cmd_simulate(args) -> int:
+    import tunnel_jax as tj
+
+    structure, design = _build_parameters(args.content, _parse_sets(args.set))
+    if (args.record is None) == (args.harmonic is None):
+        raise _InputError("give exactly one of --record PATH or --harmonic OMEGA")
+    t0 = time.perf_counter()
+    if args.record is not None:
+        rec = _load_record(args)
+        th = tj.simulate(structure, design, rec, args.system)
+        peaks = th.peaks.as_dict()
+        label = rec.name
+    else:
+        harmonic = tj.Harmonic(args.harmonic, args.amplitude)
+        peaks = tj.steady_state(structure, design, harmonic, args.system).as_dict()
+        label = f"harmonic Omega={args.harmonic:g} rad/s"
+        th = None
+        if args.out:
+            t_end = args.t_end or max(60.0, 20 * float(harmonic.period))
+            th = tj.simulate(structure, design, harmonic, args.system, t_end=t_end)
+    elapsed = time.perf_counter() - t0
+    if args.out and th is not None:
+        _write_csv(args.out, th)
+    if args.json:
+        print(json.dumps(peaks))
+    else:
+        print(f"system {args.system}, content {args.content}, input {label}")
+        _print_peaks({args.system: peaks})
+        if args.out:
+            print(f"time histories written to {args.out}")
+        print(f"({elapsed:.2f} s)")
+    return 0
+
+
+def cmd_demo(args) -> int:
+    import tunnel_jax as tj
+    from tunnel_jax import plot
+
+    rec = tj.synthetic_record(seed=args.seed)
+    structure = tj.Structure.content("c2")
+    design = tj.Design(T_h=1.5, eta_I=0.2, beta=-0.5, u_y=0.2)
+    print(
+        f"tunnel-jax {tj.__version__} demo: content c2 under the built-in synthetic "
+        f"record '{rec.name}' ({rec.n} samples, dt = {float(rec.dt):g} s, PGA = "
+        f"{float(rec.pga) / tj.G_RECORD:.3f} g).\nHMDI: T_h = 1.5 s, eta_h = 0.1, "
+        "eta_I = 0.2, hardening beta = -0.5, gamma = 0.25, u_y = 0.2 m; T_is = 2 s."
+    )
+    histories, rows = {}, {}
+    t0 = time.perf_counter()
+    for system in tj.SYSTEMS:
+        th = tj.simulate(structure, design, rec, system)
+        histories[system] = th
+        rows[system] = th.peaks.as_dict()
+    _print_peaks(rows)
+    print(f"three adaptive solves in {time.perf_counter() - t0:.1f} s (incl. compile)")
+    plot.time_histories(histories, path=args.plot)
+    print(f"time histories written to {args.plot}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="tunnel-jax",
+        description="Seismic protection of utility-tunnel contents: isolated frame + HMDI.",
+    )
+    sub = p.add_subparsers(dest="command", required=True)
+
+    def common(sp):
+        sp.add_argument("--content", choices=["c1", "c2"], default="c2")
+        sp.add_argument("--set", action="append", metavar="NAME=VALUE",
+                        help="any Design or Structure field, repeatable")  # fmt: skip
+
+    def record_args(sp, required=False):
+        sp.add_argument("--record", required=required, metavar="PATH",
+                        help=".AT2, .V2A, .csv (t, a) or one-column file")  # fmt: skip
+        sp.add_argument(
+            "--dt", type=float, help="sample interval (s), one-column files"
+        )
+        sp.add_argument("--units", help="g, m/s2, cm/s2, mm/s2 (one-column, csv)")
+        sp.add_argument("--component", help="V2A component name, e.g. N00E")
+        sp.add_argument("--format", choices=["at2", "v2a", "csv", "column"])
+
+    s = sub.add_parser("simulate", help="one simulation, peaks and time histories")
+    record_args(s)
+    s.add_argument("--harmonic", type=float, metavar="OMEGA", help="rad/s")
+    s.add_argument("--amplitude", type=float, default=0.981, help="m/s2 (0.1 g)")
+    s.add_argument("--t-end", type=float, help="harmonic time-history length (s)")
+    s.add_argument("--system", choices=["fixed", "isolated", "hmdi"], default="hmdi")
+    common(s)
+    s.add_argument("--json", action="store_true")
+    s.add_argument("--out", metavar="FILE.csv", help="write time histories (CSV)")
+    s.set_defaults(func=cmd_simulate)
+
+    d = sub.add_parser("demo", help="the three systems under the built-in record")
+    d.add_argument("--seed", type=int, default=0)
+    d.add_argument("--plot", default="tunnel-jax-demo.png")
+    d.set_defaults(func=cmd_demo)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    import tunnel_jax as tj
+
+    try:
+        return args.func(args)
+    except (
+        _InputError,
+        tj.ParameterError,
+        tj.RecordFormatError,
+        FileNotFoundError,
+    ) as e:
+        print(f"tunnel-jax: error: {e}", file=sys.stderr)
+        return EXIT_INPUT
+    except tj.SolverError as e:
+        print(f"tunnel-jax: solver failed: {e}", file=sys.stderr)
+        return EXIT_SOLVER
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -156,6 +156,68 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def _parse_range(text: str, what: str) -> np.ndarray:
+    """START:STOP:COUNT, both ends included."""
+    parts = text.split(":")
+    try:
+        lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
+    except (ValueError, IndexError):
+        raise _InputError(
+            f"{what} {text!r}: expected START:STOP:COUNT, e.g. 0.5:3.0:41"
+        ) from None
+    if len(parts) != 3 or n < 2 or not hi > lo:
+        raise _InputError(f"{what} {text!r}: need STOP > START and COUNT >= 2")
+    return np.linspace(lo, hi, n)
+
+
+def cmd_spectrum(args) -> int:
+    import tunnel_jax as tj
+
+    rec = _load_record(args)
+    periods = _parse_range(args.periods, "--periods")
+    sp = tj.response_spectrum(rec, periods, zeta=args.zeta)
+    rows = [
+        {"T": float(T), "Sd": float(d), "PSv": float(v), "PSa_g": float(a)}
+        for T, d, v, a in zip(periods, sp.Sd, sp.Sv, sp.PSa_g, strict=True)
+    ]
+    if args.json:
+        print(json.dumps({"record": rec.name, "zeta": args.zeta, "spectrum": rows}))
+    else:
+        print(f"{rec.name}: {rec.n} samples, dt = {float(rec.dt):g} s, "
+              f"PGA = {float(rec.pga) / tj.G_RECORD:.4f} g; zeta = {args.zeta:g}")  # fmt: skip
+        print(f"{'T (s)':>8} {'Sd (m)':>10} {'PSv (m/s)':>10} {'PSa/g':>8}")
+        for r in rows:
+            print(f"{r['T']:8.3f} {r['Sd']:10.5f} {r['PSv']:10.4f} {r['PSa_g']:8.4f}")
+    if args.plot:
+        from tunnel_jax import plot
+
+        plot.record_and_spectrum(rec, args.plot, zeta=args.zeta, periods=periods)
+    return 0
+
+
+def cmd_figure(args) -> int:
+    from tunnel_jax import figures
+
+    names = list(figures.FIGURES) if args.name == "all" else [args.name]
+    failed = []
+    for name in names:
+        t0 = time.perf_counter()
+        try:
+            path = figures.make_figure(name, args.out_dir, resolution=args.resolution,
+                                       records_dir_=args.records_dir)  # fmt: skip
+        except figures.RecordNotFound as e:
+            if args.name != "all":
+                raise
+            failed.append(name)
+            print(f"{name}: skipped: {e}", file=sys.stderr)
+            continue
+        print(f"{name}: {path} ({time.perf_counter() - t0:.1f} s)")
+    if failed:
+        print(f"skipped for missing records: {', '.join(failed)}", file=sys.stderr)
+        return EXIT_INPUT
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="tunnel-jax",
@@ -188,6 +250,23 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true")
     s.add_argument("--out", metavar="FILE.csv", help="write time histories (CSV)")
     s.set_defaults(func=cmd_simulate)
+
+    sp = sub.add_parser("spectrum", help="a record's elastic response spectrum")
+    record_args(sp, required=True)
+    sp.add_argument("--zeta", type=float, default=0.05)
+    sp.add_argument("--periods", default="0.05:5.0:100", help="START:STOP:COUNT (s)")
+    sp.add_argument("--plot", metavar="FILE.png")
+    sp.add_argument("--json", action="store_true")
+    sp.set_defaults(func=cmd_spectrum)
+
+    f = sub.add_parser(
+        "figure", help="draw a figure of the paper (fig2 ... fig18, all)"
+    )
+    f.add_argument("name", help="fig2, fig7, ..., fig18, or all")
+    f.add_argument("--records-dir", help="folder of the records ($TUNNEL_JAX_RECORDS)")
+    f.add_argument("--resolution", type=int, default=41, help="points per map axis")
+    f.add_argument("--out-dir", default=".")
+    f.set_defaults(func=cmd_figure)
 
     d = sub.add_parser("demo", help="the three systems under the built-in record")
     d.add_argument("--seed", type=int, default=0)

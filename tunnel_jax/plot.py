@@ -10,7 +10,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 
-__all__ = ["hysteresis", "time_histories"]
+__all__ = [
+    "frequency_response",
+    "hysteresis",
+    "performance_map",
+    "record_and_spectrum",
+    "time_histories",
+]
 
 #: line styles per system, as in the paper's figures
 STYLES = {
@@ -74,4 +80,204 @@ def hysteresis(th, path: str | None = None, *, ax=None):
     fig.tight_layout()
     if path:
         fig.savefig(path, dpi=120)
+    return fig
+
+
+_LABELS = {
+    "a_c_max_g": r"$a_c/g$",
+    "u2_norm": r"$u_2/(2 l_x)$",
+    "stroke_max": r"stroke (m)",
+    "u_h_max": r"$u_h$ (m)",
+    "T_h": r"$T_h$ (s)",
+    "T_is": r"$T_{is}$ (s)",
+    "eta_I": r"$\eta_I$",
+    "eta_h": r"$\eta_h$",
+    "beta": r"$\beta$",
+    "gamma": r"$\gamma$",
+    "u_y": r"$u_y$ (m)",
+}
+
+# reference levels drawn on each map variable: (dataset variable, line style, label)
+_REFS = {
+    "a_c_max_g": [
+        ("ref_fixed_a_c_max_g", "--", "non-isolated"),
+        ("ref_isolated_a_c_max_g", ":", "isolated only"),
+    ],
+    "u2_norm": [("ref_isolated_u2_norm", ":", "isolated only")],
+}
+
+
+def _label(name: str) -> str:
+    return _LABELS.get(name, name)
+
+
+def performance_map(
+    ds,
+    path: str | None = None,
+    *,
+    variables=("a_c_max_g", "u2_norm"),
+    levels: int = 14,
+    axes=None,
+    title: str | None = None,
+):
+    """Performance maps as grayscale filled contours, lighter for lower values.
+
+    Reference levels (thick dashed: non-isolated tunnel; thick dotted: isolated
+    only) are drawn where they fall inside the map's range, and the grid minimum of
+    each variable is marked and labelled, as in Figs. 12-18.
+
+    **Arguments:**
+
+    - `ds`: a Dataset from `performance_map` (two dims named after the fields).
+    - `path`: PNG to write (optional).
+    - `variables`: the data variables to draw, one panel each.
+    - `levels`: number of contour levels.
+    - `axes`: existing axes, one per variable (optional).
+    - `title`: a figure title.
+
+    **Returns:** the matplotlib Figure.
+    """
+    xname, yname = ds[variables[0]].dims
+    x, y = np.asarray(ds[xname]), np.asarray(ds[yname])
+    if axes is None:
+        fig, axes = plt.subplots(1, len(variables), figsize=(5.2 * len(variables), 4.2))
+        axes = np.atleast_1d(axes)
+    else:
+        fig = np.atleast_1d(axes)[0].figure
+    for ax, var in zip(axes, variables, strict=True):
+        Z = np.asarray(ds[var]).T  # rows: y, columns: x
+        cs = ax.contourf(x, y, Z, levels=levels, cmap="Greys")
+        ax.contour(x, y, Z, levels=cs.levels, colors="0.35", linewidths=0.3)
+        fig.colorbar(cs, ax=ax, label=_label(var))
+        zmin, zmax = np.nanmin(Z), np.nanmax(Z)
+        handles = []
+        for ref, ls, lab in _REFS.get(var, []):
+            if ref not in ds:
+                continue
+            level = np.asarray(ds[ref])
+            if level.ndim == 0:
+                if zmin < level < zmax:
+                    ax.contour(x, y, Z, levels=[float(level)], colors="k",
+                               linewidths=2.2, linestyles=ls)  # fmt: skip
+                    handles.append(plt.Line2D([], [], color="k", lw=2.2, ls=ls,
+                                              label=f"{lab} ({float(level):.3g})"))  # fmt: skip
+            else:  # a reference varying along one axis: draw Z - ref = 0
+                R = np.broadcast_to(_along(ds[ref], xname, yname), Z.shape)
+                D = Z - R
+                if np.nanmin(D) < 0 < np.nanmax(D):
+                    ax.contour(x, y, D, levels=[0.0], colors="k", linewidths=2.2,
+                               linestyles=ls)  # fmt: skip
+                    handles.append(
+                        plt.Line2D([], [], color="k", lw=2.2, ls=ls, label=lab)
+                    )
+        if "failed" in ds and bool(np.asarray(ds["failed"]).any()):
+            F = np.asarray(ds["failed"]).T
+            yy, xx = np.nonzero(F)
+            ax.plot(x[xx], y[yy], "rx", ms=4, label="failed")
+        j, i = np.unravel_index(np.nanargmin(Z), Z.shape)
+        ax.plot(x[i], y[j], "o", mfc="w", mec="k", ms=7)
+        ax.annotate(f"min {Z[j, i]:.3g}\n({x[i]:.3g}, {y[j]:.3g})", (x[i], y[j]),
+                    textcoords="offset points", xytext=(6, 6), fontsize=8,
+                    bbox=dict(boxstyle="round", fc="w", ec="0.5", alpha=0.85))  # fmt: skip
+        ax.set_xlabel(_label(xname))
+        ax.set_ylabel(_label(yname))
+        if handles:
+            ax.legend(handles=handles, loc="upper right", fontsize=7, framealpha=0.85)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    if path:
+        fig.savefig(path, dpi=130)
+    return fig
+
+
+def _along(da, xname, yname):
+    """A reference array over one of the map axes, shaped to broadcast with Z.T."""
+    a = np.asarray(da)
+    return a[np.newaxis, :] if da.dims == (xname,) else a[:, np.newaxis]
+
+
+def frequency_response(
+    curves: dict,
+    path: str | None = None,
+    *,
+    resonance: float | None = None,
+    g: float = 9.81,
+    axes=None,
+    title: str | None = None,
+):
+    """Frequency-response curves of a_c and u2 (Figs. 7-9).
+
+    **Arguments:**
+
+    - `curves`: `{label: (Omega, a_c_max, u2_max)}` with arrays in rad/s, m/s^2 and
+      m (u2 may be None). Labels `"fixed"`, `"isolated"`, `"hmd"`, `"hmdi"` get the
+      paper's styles: thin solid isolated only, dashed HMD, thick solid HMDI.
+    - `path`: PNG to write (optional).
+    - `resonance`: the isolated-only primary resonance (rad/s), drawn dashed.
+    - `g`: to normalise a_c.
+    - `axes`: two existing axes (optional); `title`: a title.
+
+    **Returns:** the matplotlib Figure.
+    """
+    if axes is None:
+        fig, axes = plt.subplots(2, 1, figsize=(5.5, 6), sharex=True)
+    else:
+        fig = axes[0].figure
+    for label, (omega, a_c, u2) in curves.items():
+        style = dict(STYLES.get(label, dict(lw=1.0)))
+        style.setdefault("label", label)
+        axes[0].plot(np.asarray(omega), np.asarray(a_c) / g, **style)
+        if u2 is not None:
+            axes[1].plot(np.asarray(omega), np.asarray(u2), **style)
+    if resonance is not None:
+        for ax in axes:
+            ax.axvline(resonance, color="k", ls="--", lw=0.7)
+    axes[0].set_ylabel(r"max $a_c/g$")
+    axes[1].set_ylabel(r"max $u_2$ (m)")
+    axes[1].set_xlabel(r"$\Omega$ (rad/s)")
+    axes[0].legend(frameon=False, fontsize=8)
+    if title:
+        axes[0].set_title(title, fontsize=9)
+    fig.tight_layout()
+    if path:
+        fig.savefig(path, dpi=130)
+    return fig
+
+
+def record_and_spectrum(records, path: str | None = None, *, zeta: float = 0.05,
+                        periods=None):  # fmt: skip
+    """A record's time history beside its pseudo-acceleration spectrum (Fig. 11).
+
+    **Arguments:**
+
+    - `records`: a `Record` or a list of them.
+    - `path`: PNG to write (optional).
+    - `zeta`: damping ratio of the spectrum (default 5 %).
+    - `periods`: spectral periods (s); default 0.02-5 s.
+
+    **Returns:** the matplotlib Figure.
+    """
+    from ._ground import G_RECORD
+    from ._spectrum import response_spectrum
+
+    records = records if isinstance(records, list | tuple) else [records]
+    periods = np.geomspace(0.02, 5.0, 200) if periods is None else np.asarray(periods)
+    n = len(records)
+    fig, axes = plt.subplots(n, 2, figsize=(10, 2.6 * n), squeeze=False,
+                             gridspec_kw=dict(width_ratios=[1.6, 1]))  # fmt: skip
+    for row, rec in zip(axes, records, strict=True):
+        row[0].plot(
+            np.asarray(rec.times), np.asarray(rec.accel) / G_RECORD, "k", lw=0.6
+        )
+        row[0].set_ylabel(r"$\ddot x_G/g$")
+        row[0].set_title(rec.name, fontsize=9, loc="left")
+        sp = response_spectrum(rec, periods, zeta=zeta)
+        row[1].plot(periods, np.asarray(sp.PSa_g), "k", lw=1.0)
+        row[1].set_ylabel(f"PSa/g ({zeta:.0%})")
+    axes[-1][0].set_xlabel("t (s)")
+    axes[-1][1].set_xlabel("T (s)")
+    fig.tight_layout()
+    if path:
+        fig.savefig(path, dpi=130)
     return fig

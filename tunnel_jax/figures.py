@@ -1,0 +1,453 @@
+"""One recipe per figure of the paper, with the parameters of the captions and of
+`../shared/paper/NOTES.md` where the captions are silent.
+
+Records are found by file name in a records folder (`--records-dir` or the
+`TUNNEL_JAX_RECORDS` environment variable); see `RECORDS` for the accepted names.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from . import plot
+from ._devices import hysteresis_loop
+from ._ground import Harmonic, Record
+from ._params import Design, ParameterError, Structure
+from ._solve import simulate
+from .records import read_record
+
+
+__all__ = ["FIGURES", "RECORDS", "RecordNotFound", "find_record", "make_figure"]
+
+
+class RecordNotFound(FileNotFoundError):
+    """A record needed by a figure is not in the records folder."""
+
+
+# name -> (accepted file patterns with their reader arguments, where to get it)
+RECORDS: dict[str, tuple[list[tuple[str, dict]], str]] = {
+    "kobe": (
+        [
+            ("kobe_takarazuka_000*.txt", dict(dt=0.01, units="cm/s2")),
+            ("*KOBE*TAZ000*.AT2", {}),
+            ("*TAZ000*.AT2", {}),
+        ],
+        "Kobe 1995, Takarazuka, component 000: PEER NGA-West2 RSN 1119 "
+        "(RSN1119_KOBE_TAZ000.AT2, https://ngawest2.berkeley.edu, free account), or "
+        "SLAMMER's records/Kobe, Japan 1995/TAZ-000 saved as "
+        "kobe_takarazuka_000.txt (cm/s^2, dt = 0.01 s)",
+    ),
+    "parkfield": (
+        [
+            ("parkfield_cholame2_065*.txt", dict(dt=0.01, units="g")),
+            ("*PARKF*C02065*.AT2", {}),
+            ("*C02065*.AT2", {}),
+        ],
+        "Parkfield 1966, Cholame-Shandon array no. 2, component 065: PEER record "
+        "PARKF/C02065 (*_PARKF_C02065.AT2 from https://ngawest2.berkeley.edu), or "
+        "SLAMMER's records/Parkfield 1966/C02-065 saved as "
+        "parkfield_cholame2_065.txt (g, dt = 0.01 s)",
+    ),
+    "christchurch": (
+        [
+            ("*CCHURCH*REHS*.AT2", {}),
+            ("*REHS*.AT2", {}),
+            ("20110221_235142_REHS*.V2A", dict(component="N02E")),
+        ],
+        "Christchurch 22 Feb 2011, Resthaven (REHS): PEER NGA-West2 RSN 8123 "
+        "(RSN8123_CCHURCH_REHSN02E.AT2, https://ngawest2.berkeley.edu, free account) "
+        "or GeoNet's Volume 2 file 20110221_235142_REHS*.V2A of event 3468575 "
+        "(https://www.geonet.org.nz/data/types/strong_motion); the 2016 REHS record is "
+        "a different earthquake and is not accepted",
+    ),
+}
+
+
+def records_dir(path: str | os.PathLike | None = None) -> Path:
+    """The records folder: `path`, else $TUNNEL_JAX_RECORDS, else ../shared/records."""
+    if path is None:
+        path = os.environ.get("TUNNEL_JAX_RECORDS")
+    if path is None:
+        path = Path.cwd().parent / "shared" / "records"
+    return Path(path)
+
+
+def find_record(name: str, folder: str | os.PathLike | None = None) -> Record:
+    """Load the paper's record `name` ("kobe", "parkfield", "christchurch").
+
+    **Returns:** the `Record`. Raises `RecordNotFound` saying which record to get and
+    where when no accepted file name is in the folder.
+    """
+    if name not in RECORDS:
+        raise ParameterError(
+            f"record {name!r} is unknown: use one of {', '.join(RECORDS)}."
+        )
+    folder = records_dir(folder)
+    patterns, where = RECORDS[name]
+    files = sorted(p.name for p in folder.iterdir()) if folder.is_dir() else []
+    for pattern, kwargs in patterns:
+        hits = [f for f in files if fnmatch.fnmatch(f, pattern)]
+        if hits:
+            return read_record(folder / hits[0], **kwargs)
+    accepted = ", ".join(p for p, _ in patterns)
+    raise RecordNotFound(
+        f"the {name} record is not in {folder} (accepted names: {accepted}). "
+        f"Get it: {where}. Point --records-dir (or TUNNEL_JAX_RECORDS) at its folder."
+    )
+
+
+# ----------------------------------------------------------------- helpers
+def _axis(lo: float, hi: float, n: int) -> np.ndarray:
+    return np.linspace(lo, hi, max(int(n), 2))
+
+
+def _map_pair(record, structure, design, x, y, title, path, **kw):
+    """Hardening and softening rows (or whatever `rows` gives) of map pairs."""
+    import matplotlib.pyplot as plt
+
+    from ._maps import performance_map
+
+    rows = kw.pop("rows")
+    fig, axes = plt.subplots(
+        len(rows), 2, figsize=(10.5, 4.2 * len(rows)), squeeze=False
+    )
+    datasets = []
+    for ax_row, (label, d) in zip(axes, rows, strict=True):
+        ds = performance_map(structure, d, record, x, y, progress=False, **kw)
+        plot.performance_map(ds, axes=ax_row)
+        ax_row[0].set_title(label, fontsize=9, loc="left")
+        datasets.append(ds)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return datasets
+
+
+def _hard_soft(design: Design) -> list[tuple[str, Design]]:
+    return [
+        ("hardening, beta = -0.5", design.replace(beta=-0.5)),
+        ("softening, beta = +0.5", design.replace(beta=0.5)),
+    ]
+
+
+MAP_DESIGN = dict(eta_h=0.1, u_y=0.2, zeta_is=0.1, zeta_h=0.0, psi=0.0, gamma=0.25)
+
+
+# ------------------------------------------------------------------ recipes
+def fig2(out: Path, n: int, records: Path | None):
+    """Bouc-Wen loops, Delta_h = 2 u_y sin t, u_y = 0.1 m: roles of gamma and beta."""
+    import matplotlib.pyplot as plt
+
+    u_y = 0.1
+    ts = np.linspace(0.0, 6 * np.pi, max(300, 75 * n))
+    keep = ts >= 4 * np.pi  # the third cycle, once the loop has stabilised
+    panels = [
+        (
+            "(a) hardening, beta = -0.75",
+            [(-0.75, g) for g in (0.1, 0.25, 0.5)],
+            "gamma",
+        ),
+        ("(b) softening, beta = +0.75", [(0.75, g) for g in (0.1, 0.25, 0.5)], "gamma"),
+        ("(c) gamma = 0.25", [(b, 0.25) for b in (-0.75, -0.25, 0.25, 0.75)], "beta"),
+    ]
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.8))
+    for ax, (title, cases, which) in zip(axes, panels, strict=True):
+        for k, (beta, gamma) in enumerate(cases):
+            delta, _, F = hysteresis_loop(ts, 2 * u_y, beta=beta, gamma=gamma, u_y=u_y)
+            lab = f"{which} = {gamma if which == 'gamma' else beta:g}"
+            ax.plot(np.asarray(delta)[keep] / u_y, np.asarray(F)[keep] / u_y,
+                    color=str(0.6 * k / max(len(cases) - 1, 1)), lw=1.2, label=lab)  # fmt: skip
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel(r"$\Delta_h/u_y$")
+        ax.set_ylabel(r"$F_h/F_y$")
+        ax.legend(fontsize=7, frameon=False)
+    fig.tight_layout()
+    fig.savefig(out, dpi=130)
+    plt.close(fig)
+
+
+def _frf_panels(out, title, T_is, T_hs, beta, n, structure=None):
+    import matplotlib.pyplot as plt
+
+    from ._maps import frequency_response
+
+    structure = structure or Structure.content("c1")
+    omegas = _axis(0.5, 8.0, n)
+    base = Design(T_is=T_is, eta_h=0.2, eta_I=0.3, beta=beta, u_y=0.3, **_fixed())
+    fig, axes = plt.subplots(2, len(T_hs), figsize=(4.2 * len(T_hs), 6), squeeze=False)
+    for col, T_h in enumerate(T_hs):
+        d = base.replace(T_h=T_h)
+        hmdi = frequency_response(structure, d, omegas, systems=("isolated", "hmdi"))
+        hmd = frequency_response(
+            structure, d.replace(eta_I=0.0), omegas, systems=("hmdi",)
+        )
+        curves = {
+            "isolated": _curve(hmdi, "isolated"),
+            "hmd": _curve(hmd, "hmdi"),
+            "hmdi": _curve(hmdi, "hmdi"),
+        }
+        res = float(np.asarray(hmdi["isolated_resonance"]))
+        plot.frequency_response(curves, axes=axes[:, col], resonance=res,
+                                title=f"T_is = {T_is:g} s, T_h = {T_h:g} s")  # fmt: skip
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out, dpi=130)
+    plt.close(fig)
+
+
+def _fixed():
+    return dict(zeta_is=0.1, zeta_h=0.0, psi=0.0, A=1.0, gamma=0.25, n=1.0)
+
+
+def _curve(ds, system):
+    sub = ds.sel(system=system)
+    u2 = np.asarray(sub["u2_max"]) if "u2_max" in sub else None
+    return np.asarray(ds["Omega"]), np.asarray(sub["a_c_max"]), u2
+
+
+def linear_amplitudes(model, omegas, a: float = 0.981):
+    """Exact steady-state amplitudes of a_c and u2 of a linear system under
+    a sin(Omega t): (K - Omega^2 M + i Omega C)^-1 (-r a) from `Model.matrices()`.
+
+    **Returns:** `(a_c, u2)` arrays over `omegas` (u2 is None for `"fixed"`).
+    """
+    m = {k: np.asarray(v) for k, v in model.matrices().items()}
+    yc = float(model.structure.y_c)
+    a_c, u2 = [], []
+    for w in np.asarray(omegas, dtype=float):
+        H = np.linalg.solve(m["K"] - w**2 * m["M"] + 1j * w * m["C"], -m["r"] * a)
+        i = 0 if model.system == "fixed" else 3
+        a_c.append(abs(-(w**2) * (H[i] - yc * H[2]) + a))
+        u2.append(abs(H[3]) if model.system != "fixed" else np.nan)
+    return np.array(a_c), (None if model.system == "fixed" else np.array(u2))
+
+
+def fig7(out: Path, n: int, records: Path | None):
+    """FRCs of a_c: isolated (thick) vs non-isolated (thin) for three soils (both
+    systems are linear: exact transfer functions)."""
+    import matplotlib.pyplot as plt
+
+    from ._systems import Model
+
+    omegas = np.geomspace(0.5, 300.0, max(int(n), 3) * 5)
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    grays = ("0.0", "0.35", "0.65")
+    for K, gray in zip((16_667e3, 166_667e3, 1_666_667e3), grays, strict=True):
+        s = Structure.content("c1", K=K)
+        lab = f"K = {K / 1e3:,.0f} kN/m$^3$"
+        for system, lw in (("fixed", 0.8), ("isolated", 2.2)):
+            a_c, _ = linear_amplitudes(Model(s, Design(T_is=2.0), system), omegas)
+            name = "non-isolated" if system == "fixed" else "isolated"
+            ax.loglog(omegas, a_c / 9.81, color=gray, lw=lw, label=f"{name}, {lab}")
+    ax.set_xlabel(r"$\Omega$ (rad/s)")
+    ax.set_ylabel(r"max $a_c/g$ (a = 0.1 g)")
+    ax.legend(fontsize=7, frameon=False)
+    fig.tight_layout()
+    fig.savefig(out, dpi=130)
+    plt.close(fig)
+
+
+def fig8(out, n, records):
+    """FRCs, hardening (beta = -0.5): (a) T_is = 2 s, (b) T_is = 3 s in one PNG each."""
+    _frf_panels(out.with_name(out.stem + "a.png"), "Fig. 8a, hardening", 2.0,
+                (1.5, 2.0, 2.5), -0.5, n)  # fmt: skip
+    _frf_panels(out, "Fig. 8b, hardening", 3.0, (2.5, 3.0, 3.5), -0.5, n)
+
+
+def fig9(out, n, records):
+    """FRCs, softening (beta = +0.5, NOTES.md): (a) T_is = 2 s, (b) T_is = 3 s."""
+    _frf_panels(out.with_name(out.stem + "a.png"), "Fig. 9a, softening", 2.0,
+                (1.0, 1.5, 2.0), 0.5, n)  # fmt: skip
+    _frf_panels(out, "Fig. 9b, softening", 3.0, (2.0, 2.5, 3.0), 0.5, n)
+
+
+def fig10(out, n, records):
+    """Time histories at point A (Omega = 3.1, hardening, T_h = 1.5 s) and B
+    (Omega = 3.0, softening, T_h = 1.0 s), T_is = 2 s, content c1."""
+    import matplotlib.pyplot as plt
+
+    s = Structure.content("c1")
+    points = [("A", 3.1, -0.5, 1.5), ("B", 3.0, 0.5, 1.0)]
+    fig, axes = plt.subplots(2, 3, figsize=(13, 6))
+    t_end = 60.0
+    for row, (name, omega, beta, T_h) in zip(axes, points, strict=True):
+        d = Design(T_is=2.0, T_h=T_h, eta_h=0.2, eta_I=0.3, beta=beta, u_y=0.3)
+        ground = Harmonic(omega)
+        runs = {
+            "isolated": simulate(s, d, ground, "isolated", t_end=t_end),
+            "hmd": simulate(s, d.replace(eta_I=0.0), ground, "hmdi", t_end=t_end),
+            "hmdi": simulate(s, d, ground, "hmdi", t_end=t_end),
+        }
+        for label, th in runs.items():
+            st = plot.STYLES[label]
+            row[0].plot(th.t, np.asarray(th.outputs["a_c"]) / 9.81, **st)
+            row[1].plot(th.t, th.outputs["u2"], **st)
+        row[2].plot(runs["hmdi"].t, runs["hmdi"].outputs["u2"], "k", lw=1.8, label="u2")
+        row[2].plot(
+            runs["hmdi"].t, runs["hmdi"].outputs["u_h"], "0.5", lw=0.8, label="u_h"
+        )
+        row[0].set_title(
+            f"point {name}: Omega = {omega} rad/s, T_h = {T_h} s", fontsize=9
+        )
+        row[0].set_ylabel(r"$a_c/g$")
+        row[1].set_ylabel(r"$u_2$ (m)")
+        row[2].set_ylabel("m")
+        for ax in row:
+            ax.set_xlim(t_end - 6 * 2 * np.pi / omega, t_end)
+        row[0].legend(fontsize=7, frameon=False)
+        row[2].legend(fontsize=7, frameon=False)
+    for ax in axes[-1]:
+        ax.set_xlabel("t (s)")
+    fig.tight_layout()
+    fig.savefig(out, dpi=130)
+    plt.close(fig)
+
+
+def fig11(out, n, records):
+    """The records and their 5 % pseudo-acceleration spectra (those available)."""
+    recs, missing = [], []
+    for name in ("christchurch", "kobe", "parkfield"):
+        try:
+            recs.append(find_record(name, records))
+        except RecordNotFound as e:
+            missing.append(str(e))
+    if not recs:
+        raise RecordNotFound(" ".join(missing))
+    plot.record_and_spectrum(recs, out)
+    return missing
+
+
+def fig12(out, n, records, T_is=2.0, title="Fig. 12"):
+    """T_h-eta_I maps under Kobe, T_is = 2 s, content c2, hardening and softening."""
+    lo, hi = (0.5, 3.0) if T_is == 2.0 else (1.0, 4.0)
+    d = Design(T_is=T_is, **MAP_DESIGN)
+    return _map_pair(find_record("kobe", records), Structure.content("c2"), d,
+                     ("T_h", _axis(lo, hi, n)), ("eta_I", _axis(0.0, 0.5, n)),
+                     f"{title}: T_h-eta_I, Kobe, T_is = {T_is:g} s", out,
+                     rows=_hard_soft(d))  # fmt: skip
+
+
+def fig13(out, n, records):
+    """As Fig. 12 with T_is = 3 s (T_h from 1 to 4 s)."""
+    return fig12(out, n, records, T_is=3.0, title="Fig. 13")
+
+
+def fig14(out, n, records):
+    """Time histories at the minima A, B (hardening) and C, D (softening) of Fig. 12."""
+    import matplotlib.pyplot as plt
+
+    rec = find_record("kobe", records)
+    s = Structure.content("c2")
+    tmp = out.with_name(out.stem + "_maps.png")
+    datasets = fig12(tmp, n, records)
+    points = []
+    for ds, (label, d), names in zip(datasets, _hard_soft(Design(**MAP_DESIGN)),
+                                     (("A", "B"), ("C", "D")), strict=True):  # fmt: skip
+        for var, nm in zip(("a_c_max_g", "u2_norm"), names, strict=True):
+            T_h = float(ds[f"argmin_{var}_T_h"])
+            eta_I = float(ds[f"argmin_{var}_eta_I"])
+            points.append((nm, label, d.replace(T_h=T_h, eta_I=eta_I)))
+    fig, axes = plt.subplots(4, 3, figsize=(13, 11))
+    for row, (nm, label, d) in zip(axes, points, strict=True):
+        th = simulate(s, d, rec)
+        row[0].plot(
+            th.t, np.asarray(th.outputs["a_c"]) / 9.81, "k", lw=1.4, label="a_c"
+        )
+        row[0].plot(
+            th.t, np.asarray(th.outputs["a_h"]) / 9.81, "0.5", lw=0.6, label="a_h"
+        )
+        row[1].plot(th.t, th.outputs["u2"], "k", lw=1.4, label="u2")
+        row[1].plot(th.t, th.outputs["u_h"], "0.5", lw=0.6, label="u_h")
+        plot.hysteresis(th, ax=row[2])
+        row[0].set_title(f"{nm}: {label}, T_h = {float(d.T_h):.2f} s, "
+                         f"eta_I = {float(d.eta_I):.2f}", fontsize=8, loc="left")  # fmt: skip
+        row[0].set_ylabel("a/g")
+        row[1].set_ylabel("m")
+        row[0].legend(fontsize=7, frameon=False)
+        row[1].legend(fontsize=7, frameon=False)
+    fig.tight_layout()
+    fig.savefig(out, dpi=130)
+    plt.close(fig)
+
+
+def fig15(out, n, records):
+    """T_h-beta maps under Kobe, eta_I = 0.2: T_is = 2 s (top) and 3 s (bottom)."""
+    import matplotlib.pyplot as plt
+
+    from ._maps import performance_map
+
+    rec = find_record("kobe", records)
+    s = Structure.content("c2")
+    fig, axes = plt.subplots(2, 2, figsize=(10.5, 8.4))
+    for row, (T_is, lo, hi) in zip(
+        axes, ((2.0, 0.5, 3.0), (3.0, 1.0, 4.0)), strict=True
+    ):
+        d = Design(T_is=T_is, eta_I=0.2, **MAP_DESIGN)
+        ds = performance_map(s, d, rec, ("T_h", _axis(lo, hi, n)),
+                             ("beta", _axis(-0.75, 0.75, n)), progress=False)  # fmt: skip
+        plot.performance_map(ds, axes=row)
+        row[0].set_title(f"T_is = {T_is:g} s", fontsize=9, loc="left")
+    fig.suptitle("Fig. 15: T_h-beta, Kobe, eta_I = 0.2", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out, dpi=130)
+    plt.close(fig)
+
+
+def fig16(out, n, records):
+    """T_h-u_y maps under Kobe, eta_I = 0.2, T_is = 2 s, hardening and softening."""
+    d = Design(T_is=2.0, eta_I=0.2, **MAP_DESIGN)
+    return _map_pair(find_record("kobe", records), Structure.content("c2"), d,
+                     ("T_h", _axis(0.5, 3.0, n)), ("u_y", _axis(0.05, 0.5, n)),
+                     "Fig. 16: T_h-u_y, Kobe, eta_I = 0.2", out, rows=_hard_soft(d))  # fmt: skip
+
+
+def _record_maps(name, title):
+    def recipe(out, n, records):
+        d = Design(T_is=2.0, **MAP_DESIGN)
+        return _map_pair(find_record(name, records), Structure.content("c2"), d,
+                         ("T_h", _axis(0.5, 3.0, n)), ("eta_I", _axis(0.0, 0.5, n)),
+                         title, out, rows=_hard_soft(d))  # fmt: skip
+
+    recipe.__doc__ = f"{title}: T_h-eta_I maps, T_is = 2 s, hardening and softening."
+    return recipe
+
+
+fig17 = _record_maps("christchurch", "Fig. 17: T_h-eta_I, Christchurch")
+fig18 = _record_maps("parkfield", "Fig. 18: T_h-eta_I, Parkfield")
+
+FIGURES: dict[str, Callable] = {
+    f"fig{k}": globals()[f"fig{k}"]
+    for k in (2, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18)
+}
+
+
+def make_figure(name: str, out_dir: str | os.PathLike = ".", *, resolution: int = 41,
+                records_dir_: str | os.PathLike | None = None) -> Path:  # fmt: skip
+    """Draw one figure of the paper to `<out_dir>/<name>.png`.
+
+    **Arguments:**
+
+    - `name`: `"fig2"`, `"fig7"`, ..., `"fig18"`.
+    - `out_dir`: output folder.
+    - `resolution`: grid points per map axis, or frequencies per curve.
+    - `records_dir_`: the records folder (default `$TUNNEL_JAX_RECORDS` or
+      `../shared/records`).
+
+    **Returns:** the PNG path.
+    """
+    if name not in FIGURES:
+        raise ParameterError(
+            f"figure {name!r} is unknown: use one of {', '.join(FIGURES)}."
+        )
+    if int(resolution) < 2:
+        raise ParameterError(f"resolution = {resolution!r} must be an integer >= 2.")
+    out = Path(out_dir) / f"{name}.png"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    FIGURES[name](out, int(resolution), records_dir_)
+    return out

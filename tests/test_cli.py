@@ -62,3 +62,20 @@ def test_demo_console_script(tmp_path):
     assert out.returncode == 0, out.stderr
     assert "isolated" in out.stdout and "hmdi" in out.stdout and "a_c/g" in out.stdout
     assert png.stat().st_size > 10_000
+
+
+def test_validate_json(capsys, tmp_path):
+    pytest.importorskip("openseespy.opensees", reason="openseespy not installed")
+    if not KOBE.exists():
+        pytest.skip("shared Kobe record missing")
+    path = tmp_path / "kobe6.txt"
+    np.savetxt(path, np.loadtxt(KOBE)[:601])
+    argv = ["validate", "--record", str(path), "--dt", "0.01", "--units", "cm/s2",
+            "--json", "--plots-dir", str(tmp_path)]  # fmt: skip
+    assert main(argv) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert {r["case"] for r in rows} >= {"HMDI hardening c2, Kobe"}
+    for r in rows:
+        assert set(r) == {"case", "quantity", "tunnel_jax", "opensees", "rel_diff"}
+        assert r["rel_diff"] < (0.01 if r["quantity"].endswith("peak") else 0.02)
+    assert (tmp_path / "validate_tmd.png").stat().st_size > 10_000

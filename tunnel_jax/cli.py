@@ -1,6 +1,7 @@
 """The `tunnel-jax` command line: argument parsing, messages and exit codes only.
 
-Exit codes: 0 success, 2 bad input (parameters, files), 3 a solver failure.
+Exit codes: 0 success, 2 bad input (parameters, files), 3 a solver failure,
+4 a validation outside its limits.
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ import csv
 import json
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -218,6 +220,58 @@ def cmd_figure(args) -> int:
     return 0
 
 
+EXIT_DISAGREE = 4
+
+
+def cmd_validate(args) -> int:
+    import tunnel_jax as tj
+    from tunnel_jax import figures
+    from tunnel_jax.validate import opensees as vo
+
+    if args.record:
+        rec = _load_record(args)
+        records = {"kobe": rec}  # the Kobe-keyed cases (TMD, HMD, HMDI) on this record
+        cases = [c for c in vo.standard_cases() if c.record == "kobe"]
+    else:
+        records, cases = {}, vo.standard_cases()
+        for key in ("kobe", "parkfield"):
+            try:
+                records[key] = figures.find_record(key, args.records_dir)
+            except figures.RecordNotFound as e:
+                print(f"validate: {e}", file=sys.stderr)
+        if not records:
+            raise _InputError(
+                "no record to validate with: give --record or --records-dir"
+            )
+    progress = (
+        None
+        if args.json
+        else (lambda name: print(f"  running {name}", file=sys.stderr))
+    )
+    rows = vo.validation_table(
+        records, cases=cases, substeps=args.substeps, progress=progress
+    )
+    keys = ("case", "quantity", "tunnel_jax", "opensees", "rel_diff")
+    if args.json:
+        print(json.dumps([{k: r[k] for k in keys} for r in rows]))
+    else:
+        print(vo.format_table(rows))
+    if args.plots_dir:
+        out = Path(args.plots_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        kobe = records.get("kobe")
+        path = vo.overlay_plot(tj.Structure.content("c1"), tj.Design.tmd_benchmark(),
+                               kobe, out / "validate_tmd.png",
+                               title=f"TMD benchmark (Fig. 6), {kobe.name}")  # fmt: skip
+        if not args.json:
+            print(f"overlay plot written to {path}")
+    bad = [r for r in rows if not r.get("ok", True)]
+    if bad:
+        print(f"validate: {len(bad)} comparison(s) outside the limits", file=sys.stderr)
+        return EXIT_DISAGREE
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="tunnel-jax",
@@ -267,6 +321,14 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--resolution", type=int, default=41, help="points per map axis")
     f.add_argument("--out-dir", default=".")
     f.set_defaults(func=cmd_figure)
+
+    v = sub.add_parser("validate", help="compare with the same model in OpenSees")
+    record_args(v)
+    v.add_argument("--records-dir", help="folder with the Kobe and Parkfield records")
+    v.add_argument("--substeps", type=int, default=10, help="OpenSees steps per dt")
+    v.add_argument("--plots-dir", default=".", help="where to write the overlay PNG")
+    v.add_argument("--json", action="store_true")
+    v.set_defaults(func=cmd_validate)
 
     d = sub.add_parser("demo", help="the three systems under the built-in record")
     d.add_argument("--seed", type=int, default=0)

@@ -26,7 +26,7 @@ Elements (all `zeroLength`):
 - HMDI link, hmdi-corner in u (deformation u_corner - u_h = Delta_h): OpenSees
   `BoucWen` with alpha = psi, ko = k_h, n, gamma_OS = beta/u_y^n,
   beta_OS = gamma/u_y^n, Ao = A, deltaA = deltaNu = deltaEta = 0 (the mapping of
-  `../../../shared/paper/NOTES.md`; OpenSees' z is u_y z of the paper), in
+  the paper notes, `shared/paper/NOTES.md`; OpenSees' z is u_y z of the paper), in
   parallel with a dashpot c_h when c_h > 0; a linear Elastic(k_h, c_h) for psi = 1.
 
 The grounded inerter: the hmdi node carries M_h + M_I, so the inertance adds to the
@@ -38,14 +38,16 @@ Gravity is applied as nodal loads (-m g in v on the tunnel, frame and content no
 the HMDI mass has no vertical DOF in Eq. 16), solved statically and held with
 `loadConst`. It deflects only v1 and phi1 and leaves Delta_h = 0 and z = 0, and the
 model is linear in v1 and phi1, so it does not change the dynamic response; it is
-applied anyway so that displacements (u_c includes -phi1 y_c) match tunnel-jax,
-which starts from the static equilibrium.
+applied anyway so that displacements match tunnel-jax, which starts from the static
+equilibrium (u_c holds the static -phi1 y_c and u_h the static phi1 l_y*).
 
 Time integration: Newmark average acceleration (gamma = 1/2, beta = 1/4), Newton
 iterations, h = dt / substeps (10 by default) so every step ends on the linear
-interpolation of the record between samples. Outputs are taken at the record's
-samples; the absolute content acceleration is the relative nodal acceleration plus
-the ground acceleration.
+interpolation of the record between samples. OpenSees would start with zero
+accelerations although xdd_G(0) != 0; one step of 1e-8 dt first puts the
+accelerations in equilibrium with the load at t = 0. Outputs are taken at the
+record's samples; the absolute content acceleration is the relative nodal
+acceleration plus the ground acceleration.
 
 OpenSeesPy holds one global model: every function here starts with `wipe()` and
 leaves its own model in the domain.
@@ -262,7 +264,9 @@ def build_model(
 
     # Soil: Kelvin-Voigt springs in u, v and rotation at the tunnel centre.
     lx3ly3 = 2.0 / 3.0 * (v["l_x"] ** 3 + v["l_y"] ** 3)
-    for tag, factor in zip(_MAT_SOIL, (2 * v["l_y"], 2 * v["l_x"], lx3ly3), strict=True):
+    for tag, factor in zip(
+        _MAT_SOIL, (2 * v["l_y"], 2 * v["l_x"], lx3ly3), strict=True
+    ):
         ops.uniaxialMaterial("Elastic", tag, factor * v["k_s"], factor * v["c_s"])
     ops.element(
         "zeroLength", _ELE_SOIL, N["ground"], N["tunnel"],
@@ -423,7 +427,9 @@ def hysteresis_loop_opensees(
         ops.integrator("DisplacementControl", 2, 1, float(delta[i] - delta[i - 1]))
         ops.analysis("Static")
         if ops.analyze(1) != 0:
-            raise RuntimeError(f"OpenSees: the displacement-controlled step {i} failed.")
+            raise RuntimeError(
+                f"OpenSees: the displacement-controlled step {i} failed."
+            )
         force[i] = ops.eleResponse(1, "force")[3]
     ops.wipeAnalysis()
     return delta, force
@@ -494,6 +500,19 @@ def _step(ops, substeps: int, h: float, t_now: float) -> None:
         )
 
 
+def _initial_acceleration(ops, dt: float) -> None:
+    """Start from accelerations in equilibrium with the load at t = 0.
+
+    OpenSees starts a transient analysis with zero accelerations, although
+    xdd_G(0) != 0 asks for M qdd(0) = -r xdd_G(0). One Newmark step of 1e-8 dt
+    solves that equilibrium (the increments of u and v are of order 1e-16 dt^2
+    and 1e-8 dt times the acceleration: negligible); the clock is then reset to 0.
+    """
+    if ops.analyze(1, 1e-8 * dt) != 0:
+        raise RuntimeError("OpenSees: the initial-acceleration step failed.")
+    ops.setTime(0.0)
+
+
 def _run(
     info: OpenSeesModel,
     make_series: Callable[[int, float], None],
@@ -505,6 +524,7 @@ def _run(
     ops = _ops()
     _add_excitation(ops, info, make_series)
     _transient_setup(ops)
+    _initial_acceleration(ops, dt)
     sample = _sampler(ops, info)
     h = dt / substeps
     n = ag.size
@@ -557,7 +577,11 @@ def run_opensees(
     values = [float(a) for a in accel]
 
     def make_series(tag: int, factor: float) -> None:
-        ops.timeSeries("Path", tag, "-dt", dt, "-values", *values, "-factor", factor)
+        # -useLast: the step that ends on the last sample may overshoot it by
+        # round-off in the accumulated time; the series must not drop to 0 there.
+        ops.timeSeries(
+            "Path", tag, "-dt", dt, "-values", *values, "-factor", factor, "-useLast"
+        )
 
     return _run(info, make_series, accel, dt, int(substeps))
 
@@ -668,8 +692,11 @@ def _rows_for(case, a: Mapping, b: Mapping, names=("tunnel_jax", "opensees")):
     for q in keys:
         pa = a.get(f"{q}_peak", float(np.max(np.abs(a[q]))))
         pb = b.get(f"{q}_peak", float(np.max(np.abs(b[q]))))
-        rows.append({"case": case, "quantity": f"{q}_peak", ka: pa, kb: pb,
-                     "rel_diff": abs(pb - pa) / abs(pa), "limit": PEAK_TOL})  # fmt: skip
+        rel = abs(pb - pa) / abs(pa)
+        rows.append(
+            {"case": case, "quantity": f"{q}_peak", ka: pa, kb: pb, "rel_diff": rel,
+             "limit": PEAK_TOL}
+        )  # fmt: skip
     for q in keys:
         ra, rb = _rms(a[q]), _rms(b[q])
         diff = _rms(np.asarray(b[q]) - np.asarray(a[q]))
@@ -820,7 +847,9 @@ def format_table(rows: Iterable[Mapping[str, Any]]) -> str:
     rows = list(rows)
     if not rows:
         return ""
-    cols = [k for k in rows[0] if k not in ("case", "quantity", "rel_diff", "limit", "ok")]
+    cols = [
+        k for k in rows[0] if k not in ("case", "quantity", "rel_diff", "limit", "ok")
+    ]
     head = ["case", "quantity", *cols, "rel. diff", "limit", "ok"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
@@ -906,4 +935,3 @@ def _main() -> None:  # pragma: no cover - manual run
 
 if __name__ == "__main__":  # pragma: no cover
     _main()
-

@@ -79,3 +79,55 @@ def test_validate_json(capsys, tmp_path):
         assert set(r) == {"case", "quantity", "tunnel_jax", "opensees", "rel_diff"}
         assert r["rel_diff"] < (0.01 if r["quantity"].endswith("peak") else 0.02)
     assert (tmp_path / "validate_tmd.png").stat().st_size > 10_000
+
+
+def test_map_command_writes_netcdf_and_png(capsys, tmp_path):
+    if not KOBE.exists():
+        pytest.skip("shared Kobe record missing")
+    xr = pytest.importorskip("xarray")
+    path = tmp_path / "kobe5.txt"
+    np.savetxt(path, np.loadtxt(KOBE)[:501])
+    out, png = tmp_path / "map.nc", tmp_path / "map.png"
+    argv = ["map", "--record", str(path), "--dt", "0.01", "--units", "cm/s2",
+            "--x", "T_h=1.0:2.0:3", "--y", "eta_I=0:0.4:2", "--no-progress", "--json",
+            "--out", str(out), "--plot", str(png)]  # fmt: skip
+    assert main(argv) == 0
+    summary = json.loads(capsys.readouterr().out)
+    ds = xr.open_dataset(out)
+    assert ds["a_c_max_g"].dims == ("T_h", "eta_I")
+    assert summary["min_a_c_max_g"] == pytest.approx(float(ds["a_c_max_g"].min()))
+    assert "ref_isolated_a_c_max_g" in ds and summary["failed_points"] == 0
+    assert png.stat().st_size > 10_000
+    ds.close()
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (
+            ["map", "--x", "T_h=0.5:3:4", "--y", "eta_I=0:0.5:3"],
+            "--record PATH or --suite",
+        ),
+        (
+            ["map", "--record", "r.txt", "--x", "T_h", "--y", "eta_I=0:1:3"],
+            "NAME=START",
+        ),
+        (
+            ["map", "--record", "r.txt", "--x", "T_h=3:0.5:4", "--y", "eta_I=0:1:3"],
+            "STOP > START",
+        ),
+        (["frf", "--omega", "1:2"], "START:STOP:COUNT"),
+    ],
+)
+def test_map_frf_bad_input(argv, message, capsys):
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_frf_json(capsys):
+    argv = ["frf", "--omega", "2.5:3.5:2", "--system", "isolated", "--content", "c1",
+            "--json"]  # fmt: skip
+    assert main(argv) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert got["isolated_resonance"] == pytest.approx(3.11, abs=0.02)
+    assert len(got["systems"]["isolated"]["a_c_max_g"]) == 2

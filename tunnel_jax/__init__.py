@@ -21,6 +21,7 @@ from ._ground import (
     Record,
     synthetic_record,
 )
+from ._maps import frequency_response, performance_map, performance_map_suite
 from ._params import Coefficients, Design, ParameterError, Structure, calibrate
 from ._solve import (
     RK4,

@@ -223,6 +223,124 @@ def cmd_figure(args) -> int:
 EXIT_DISAGREE = 4
 
 
+def _parse_axis(text: str, what: str):
+    if "=" not in text:
+        raise _InputError(
+            f"{what} {text!r}: expected NAME=START:STOP:COUNT, e.g. T_h=0.5:3.0:41"
+        )
+    name, rng = text.split("=", 1)
+    return name.strip(), _parse_range(rng, f"{what} {name.strip()}")
+
+
+def cmd_map(args) -> int:
+    import tunnel_jax as tj
+
+    structure, design = _build_parameters(args.content, _parse_sets(args.set))
+    x, y = _parse_axis(args.x, "--x"), _parse_axis(args.y, "--y")
+    kw = dict(system=args.system, substeps=args.substeps, chunk_size=args.chunk_size,
+              progress=not args.no_progress, shard=args.shard)  # fmt: skip
+    t0 = time.perf_counter()
+    if args.suite:
+        from tunnel_jax.suites import load_suite
+
+        if args.record:
+            raise _InputError("give either --record or --suite, not both")
+        records = load_suite(args.suite)
+        ds = tj.performance_map_suite(
+            structure, design, records, x, y, out=args.out, **kw
+        )
+    else:
+        if not args.record:
+            raise _InputError("give --record PATH or --suite NAME")
+        ds = tj.performance_map(
+            structure, design, _load_record(args), x, y, out=args.out, **kw
+        )
+    elapsed = time.perf_counter() - t0
+    summary = _map_summary(ds, x[0], y[0])
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        label = args.suite or ds.attrs.get("record_name", "")
+        print(f"map {x[0]} x {y[0]} ({len(x[1])} x {len(y[1])}), system {args.system}, "
+              f"content {args.content}, {label}: {elapsed:.1f} s")  # fmt: skip
+        for k, v in summary.items():
+            print(f"  {k:32s} {v}")
+        if args.out:
+            print(f"written to {args.out}")
+    if args.plot:
+        from tunnel_jax import plot
+
+        if args.suite:
+            env = ds[["a_c_max_g_max_over_records", "u2_norm_max_over_records"]]
+            env = env.rename(a_c_max_g_max_over_records="a_c_max_g",
+                             u2_norm_max_over_records="u2_norm")  # fmt: skip
+            plot.performance_map(env, args.plot, title=f"{args.suite}: envelope (max)")
+        else:
+            plot.performance_map(ds, args.plot, title=ds.attrs.get("record_name"))
+    return 0
+
+
+def _map_summary(ds, xname, yname) -> dict:
+    out = {}
+    for var in ("a_c_max_g", "u2_norm"):
+        if f"min_{var}" in ds:
+            out[f"min_{var}"] = float(ds[f"min_{var}"])
+            out[f"argmin_{var}_{xname}"] = float(ds[f"argmin_{var}_{xname}"])
+            out[f"argmin_{var}_{yname}"] = float(ds[f"argmin_{var}_{yname}"])
+    for ref in (
+        "ref_fixed_a_c_max_g",
+        "ref_isolated_a_c_max_g",
+        "ref_isolated_u2_norm",
+    ):
+        if ref in ds:
+            v = np.asarray(ds[ref])
+            out[ref] = float(v) if v.ndim == 0 else [float(a) for a in v.ravel()]
+    out["failed_points"] = int(np.asarray(ds["failed"]).sum()) if "failed" in ds else 0
+    return out
+
+
+def cmd_frf(args) -> int:
+    import tunnel_jax as tj
+
+    structure, design = _build_parameters(args.content, _parse_sets(args.set))
+    omegas = _parse_range(args.omega, "--omega")
+    systems = tuple(args.system or ("isolated", "hmdi"))
+    ds = tj.frequency_response(structure, design, omegas, systems=systems,
+                               a=args.amplitude, sweep=args.sweep)  # fmt: skip
+    if args.out:
+        ds.to_netcdf(args.out)
+    res = float(ds["isolated_resonance"]) if "isolated_resonance" in ds else None
+    if args.json:
+        rows = {sy: {"a_c_max_g": [float(v) for v in ds["a_c_max_g"].sel(system=sy)],
+                     "u2_max": [None if np.isnan(v) else float(v)
+                                for v in ds["u2_max"].sel(system=sy).values]}
+                for sy in systems}  # fmt: skip
+        print(json.dumps({"Omega": [float(w) for w in omegas], "isolated_resonance": res,
+                          "systems": rows}))  # fmt: skip
+    else:
+        print(f"frequency response, a = {args.amplitude:g} m/s2, content {args.content}; "
+              f"isolated-only resonance {res:.3f} rad/s")  # fmt: skip
+        for sy in systems:
+            a = np.asarray(ds["a_c_max_g"].sel(system=sy))
+            i = int(np.nanargmax(a))
+            print(f"  {sy:9s} max a_c/g = {a[i]:.4f} at Omega = {omegas[i]:.3f} rad/s")
+        n_bad = int(np.asarray(ds["failed"]).sum() + np.asarray(ds["unsettled"]).sum())
+        if n_bad:
+            print(
+                f"  warning: {n_bad} point(s) failed or did not settle (see the masks)"
+            )
+    if args.plot:
+        from tunnel_jax import plot
+
+        curves = {}
+        for sy in systems:
+            sub = ds.sel(system=sy)
+            u2 = None if sy == "fixed" else np.asarray(sub["u2_max"])
+            curves[sy] = (omegas, np.asarray(sub["a_c_max"]), u2)
+        plot.frequency_response(curves, args.plot, resonance=res)
+    return 0
+
+
 def cmd_validate(args) -> int:
     import tunnel_jax as tj
     from tunnel_jax import figures
@@ -304,6 +422,34 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true")
     s.add_argument("--out", metavar="FILE.csv", help="write time histories (CSV)")
     s.set_defaults(func=cmd_simulate)
+
+    m = sub.add_parser("map", help="a performance map over two design parameters")
+    record_args(m)
+    m.add_argument("--suite", help="a named record suite, e.g. fema-p695-far-field")
+    m.add_argument("--x", required=True, metavar="NAME=START:STOP:COUNT")
+    m.add_argument("--y", required=True, metavar="NAME=START:STOP:COUNT")
+    m.add_argument("--system", choices=["fixed", "isolated", "hmdi"], default="hmdi")
+    m.add_argument("--substeps", type=int, default=1)
+    m.add_argument("--chunk-size", type=int)
+    m.add_argument("--shard", action="store_true", help="split over all JAX devices")
+    m.add_argument("--no-progress", action="store_true")
+    m.add_argument("--out", metavar="MAP.nc", help="netCDF, resumable")
+    m.add_argument("--plot", metavar="MAP.png")
+    m.add_argument("--json", action="store_true")
+    common(m)
+    m.set_defaults(func=cmd_map)
+
+    fr = sub.add_parser("frf", help="steady-state frequency-response curves")
+    fr.add_argument("--omega", default="0.5:8:200", metavar="START:STOP:COUNT")
+    fr.add_argument("--system", action="append", choices=["fixed", "isolated", "hmdi"],
+                    help="repeatable; default isolated and hmdi")  # fmt: skip
+    fr.add_argument("--amplitude", type=float, default=0.981, help="m/s2 (0.1 g)")
+    fr.add_argument("--sweep", choices=["none", "up", "down"], default="none")
+    fr.add_argument("--out", metavar="FRF.nc")
+    fr.add_argument("--plot", metavar="FRF.png")
+    fr.add_argument("--json", action="store_true")
+    common(fr)
+    fr.set_defaults(func=cmd_frf)
 
     sp = sub.add_parser("spectrum", help="a record's elastic response spectrum")
     record_args(sp, required=True)

@@ -69,11 +69,15 @@ RECORDS: dict[str, tuple[list[tuple[str, dict]], str]] = {
 
 
 def records_dir(path: str | os.PathLike | None = None) -> Path:
-    """The records folder: `path`, else $TUNNEL_JAX_RECORDS, else ../shared/records."""
+    """The records folder: `path`, else $TUNNEL_JAX_RECORDS, else the first
+    `shared/records` found in the working directory or one of its parents."""
     if path is None:
         path = os.environ.get("TUNNEL_JAX_RECORDS")
     if path is None:
-        path = Path.cwd().parent / "shared" / "records"
+        for folder in (Path.cwd(), *Path.cwd().parents):
+            if (folder / "shared" / "records").is_dir():
+                return folder / "shared" / "records"
+        return Path.cwd() / "shared" / "records"
     return Path(path)
 
 

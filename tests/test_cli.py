@@ -131,3 +131,23 @@ def test_frf_json(capsys):
     got = json.loads(capsys.readouterr().out)
     assert got["isolated_resonance"] == pytest.approx(3.11, abs=0.02)
     assert len(got["systems"]["isolated"]["a_c_max_g"]) == 2
+
+
+def test_tune_json(capsys, tmp_path):
+    if not KOBE.exists():
+        pytest.skip("shared Kobe record missing")
+    path = tmp_path / "kobe8.txt"
+    np.savetxt(path, np.loadtxt(KOBE)[:801])
+    argv = ["tune", "--record", str(path), "--dt", "0.01", "--units", "cm/s2",
+            "--vary", "T_h", "--bounds", "T_h=1.0:2.5", "--starts", "2", "--json"]  # fmt: skip
+    assert main(argv) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert {"design", "a_c_max_g", "u2_norm", "converged"} <= set(got)
+    assert 1.0 <= got["design"]["T_h"] <= 2.5
+    # the optimum is no worse than a few designs on the same record
+    rec = tj.read_one_column(path, 0.01, "cm/s2")
+    s = tj.Structure.content("c2")
+    for T in (1.0, 1.5, 2.0, 2.5):
+        other = float(tj.peaks(s, tj.Design(T_h=T), rec).a_c_max_g)
+        assert got["a_c_max_g"] <= other + 1e-9
+    assert main(argv[:-1] + ["--vary", "T_x"]) == 2

@@ -34,6 +34,17 @@ from ._solve import (
 )
 from ._spectrum import Spectrum, response_spectrum, sdof_response
 from ._systems import DOFS, SYSTEMS, Dynamics, Model
+from ._tune import (
+    FrequencyBand,
+    ParetoFront,
+    TuneResult,
+    pareto_front,
+    peak_function,
+    plot_pareto,
+    sensitivities,
+    sensitivity_map,
+    tune,
+)
 from .records import (
     RecordFormatError,
     read_at2,

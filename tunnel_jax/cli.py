@@ -390,6 +390,68 @@ def cmd_validate(args) -> int:
     return 0
 
 
+def cmd_tune(args) -> int:
+    import tunnel_jax as tj
+    from tunnel_jax import _tune
+
+    sets = _parse_sets(args.set)
+    bounds = _tune.parse_bounds(args.bounds or []) or None
+    for name, (lo, hi) in (bounds or {}).items():
+        sets.setdefault(name, 0.5 * (lo + hi))  # start mid-box unless --set says
+    structure, design = _build_parameters(args.content, sets)
+    records = []
+    for path in args.record:
+        rec = tj.read_record(path, fmt=args.format, dt=args.dt, units=args.units,
+                             component=args.component)  # fmt: skip
+        records.append(rec.window(args.window) if args.window else rec)
+    vary = tuple(v.strip() for v in args.vary.split(",") if v.strip())
+    objective = args.objective or ("single" if len(records) == 1 else "mean")
+    kw = dict(system=args.system, starts=args.starts)
+    t0 = time.perf_counter()
+    result = _tune.tune(structure, design, records, objective, vary, bounds,
+                        args.limit_u2, **kw)  # fmt: skip
+    out = result.as_dict()
+    if args.pareto:
+        front = _tune.pareto_front(structure, design, records, objective=objective,
+                                   vary=vary, bounds=bounds, **kw)  # fmt: skip
+        Path(f"{args.pareto}.json").write_text(json.dumps(front.as_dict(), indent=1))
+        x, y = vary[0], vary[1] if len(vary) > 1 else None
+        if y is not None:
+            (xl, xh), (yl, yh) = result.bounds[x], result.bounds[y]
+            ds = _tune.sensitivity_map(
+                structure, design, records[0], (x, np.linspace(xl, xh, 21)),
+                (y, np.linspace(yl, yh, 21)), wrt=(x,),
+                output=("a_c_max_g", "u2_norm"), system=args.system,
+            )  # fmt: skip
+            _tune.plot_pareto(front, ds, f"{args.pareto}.png",
+                              title=f"{records[0].name}: Pareto front")  # fmt: skip
+        out["pareto"] = {"json": f"{args.pareto}.json",
+                         "png": f"{args.pareto}.png" if y is not None else None}  # fmt: skip
+    elapsed = time.perf_counter() - t0
+    if args.json:
+        print(json.dumps(out))
+    else:
+        names = ", ".join(r.name for r in records)
+        print(
+            f"tune {', '.join(vary)} ({objective} over {names}; system {args.system})"
+        )
+        for k, v in out["design"].items():
+            lo, hi = out["bounds"][k]
+            print(f"  {k:10s} = {v:.5g}   (bounds {lo:g} .. {hi:g})")
+        lim = "" if args.limit_u2 is None else f" (limit {args.limit_u2:g})"
+        print(
+            f"  a_c/g = {out['a_c_max_g']:.4f}, u2/(2 l_x) = {out['u2_norm']:.5f}{lim}"
+        )
+        print(f"  active: {', '.join(out['active']) or 'none'}; converged: "
+              f"{out['converged']}; feasible: {out['feasible']} ({elapsed:.1f} s)")  # fmt: skip
+        if args.pareto:
+            print(f"  Pareto front written to {args.pareto}.json / .png")
+    if not result.converged:
+        print("tunnel-jax tune: the optimiser did not converge (see 'converged').",
+              file=sys.stderr)  # fmt: skip
+    return 0 if result.feasible else EXIT_SOLVER
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="tunnel-jax",
@@ -475,6 +537,32 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--plots-dir", default=".", help="where to write the overlay PNG")
     v.add_argument("--json", action="store_true")
     v.set_defaults(func=cmd_validate)
+
+    t = sub.add_parser("tune", help="gradient-based HMDI design (min peak a_c/g)")
+    t.add_argument("--record", action="append", required=True, metavar="PATH",
+                   help="a record (repeat for a suite)")  # fmt: skip
+    t.add_argument("--dt", type=float, help="sample interval (s), one-column files")
+    t.add_argument("--units", help="g, m/s2, cm/s2, mm/s2 (one-column, csv)")
+    t.add_argument("--component", help="V2A component name, e.g. N00E")
+    t.add_argument("--format", choices=["at2", "v2a", "csv", "column"])
+    t.add_argument("--window", type=float, metavar="T_END",
+                   help="use the first T_END seconds of every record")  # fmt: skip
+    t.add_argument(
+        "--vary", default="T_h,eta_I", help="fields to tune, comma-separated"
+    )
+    t.add_argument("--bounds", action="append", metavar="NAME=LO:HI",
+                   help="box bounds, repeatable (defaults: T_h=0.5:3.0, eta_I=0:0.5, ...)")  # fmt: skip
+    t.add_argument("--limit-u2", type=float, metavar="LIMIT",
+                   help="upper limit of u2/(2 l_x) for every record")  # fmt: skip
+    t.add_argument("--objective", choices=["single", "mean", "worst"],
+                   help="default: single for one record, mean for several")  # fmt: skip
+    t.add_argument("--starts", type=int, default=8, help="parallel starts")
+    t.add_argument("--system", choices=["isolated", "hmdi"], default="hmdi")
+    t.add_argument("--pareto", metavar="OUT_PREFIX",
+                   help="also sweep the u2 limit: OUT_PREFIX.json and OUT_PREFIX.png")  # fmt: skip
+    common(t)
+    t.add_argument("--json", action="store_true")
+    t.set_defaults(func=cmd_tune)
 
     d = sub.add_parser("demo", help="the three systems under the built-in record")
     d.add_argument("--seed", type=int, default=0)

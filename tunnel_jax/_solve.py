@@ -2,9 +2,9 @@
 
 - `simulate`: an error-controlled adaptive solve (Tsit5 + PID, steps clipped at the
   record's kinks) that returns time histories at the record's samples;
-- `peaks`: a fixed-step RK4 solve on the record's own grid (or an integer
-  subdivision of it) that keeps running peaks instead of trajectories; this is the
-  path that maps vmap;
+- `peaks`: a fixed-step RK4 solve (`FsalRK4`) on the record's own grid (or an
+  integer subdivision of it) that keeps running peaks instead of trajectories; this
+  is the path that maps vmap;
 - `steady_state`: steady-state peaks under harmonic excitation.
 
 All share `Dynamics.rates`, the one vector field.
@@ -13,6 +13,7 @@ All share `Dynamics.rates`, the one vector field.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import ClassVar
 
 import diffrax
 import equinox as eqx
@@ -28,6 +29,7 @@ from ._systems import Model
 
 __all__ = [
     "RK4",
+    "FsalRK4",
     "Peaks",
     "SolverError",
     "TimeHistory",
@@ -61,6 +63,58 @@ class RK4(diffrax.AbstractERK):
 
     def order(self, terms):
         return 4
+
+
+class FsalRK4(diffrax.AbstractSolver):
+    """The classical 4th-order Runge-Kutta method with its stages unrolled, carrying
+    f(t1, y1) from one step to the next (first same as last), for constant steps.
+
+    Each step evaluates the vector field four times: at the midpoint twice, at t1
+    (stage 4), and at the new point (t1, y1). The last one is the next step's first
+    stage, so a step costs four evaluations like `RK4`, and the derivative at the new
+    point (the accelerations there) comes for free. The numbers are those of `RK4`
+    up to rounding; dense output is the cubic Hermite interpolant. For `ODETerm`s
+    only, and without an error estimate (do not pair it with an adaptive controller).
+    """
+
+    term_structure: ClassVar = diffrax.ODETerm
+    interpolation_cls: ClassVar[Callable[..., diffrax.AbstractLocalInterpolation]] = (
+        diffrax.ThirdOrderHermitePolynomialInterpolation
+    )
+
+    def order(self, terms):
+        return 4
+
+    def init(self, terms, t0, t1, y0, args):
+        return terms.vf(t0, y0, args)
+
+    def step(self, terms, t0, t1, y0, args, solver_state, made_jump):
+        f0 = solver_state
+        if made_jump is not False:  # after a jump the carried f(t0, y0) is stale
+            f0 = jax.lax.cond(made_jump, lambda: terms.vf(t0, y0, args), lambda: f0)
+        h = t1 - t0
+        t_half = t0 + 0.5 * h
+
+        def ahead(c, k):
+            return jax.tree.map(lambda y, k: y + c * k, y0, k)
+
+        # Stages written out, no stage loop over stacked buffers: XLA fuses the step.
+        k2 = terms.vf(t_half, ahead(0.5 * h, f0), args)
+        k3 = terms.vf(t_half, ahead(0.5 * h, k2), args)
+        k4 = terms.vf(t1, ahead(h, k3), args)
+        combine = lambda y, a, b, c, d: y + h / 6 * ((a + d) + 2 * (b + c))
+        y1 = jax.tree.map(combine, y0, f0, k2, k3, k4)
+        f1 = terms.vf(t1, y1, args)  # FSAL: the next step's first stage
+        dense_info = dict(
+            y0=y0,
+            y1=y1,
+            k0=jax.tree.map(lambda f: h * f, f0),
+            k1=jax.tree.map(lambda f: h * f, f1),
+        )
+        return y1, None, dense_info, f1, diffrax.RESULTS.successful
+
+    def func(self, terms, t0, y0, args):
+        return terms.vf(t0, y0, args)
 
 
 # ----------------------------------------------------------------- containers
@@ -172,9 +226,15 @@ def peaks(
     """Peak responses under a record by fixed-step RK4 with running peaks.
 
     The step is h = dt / substeps, so no step straddles a kink of the linearly
-    interpolated record; peaks are taken at the record's samples. Nothing is
-    stored per step, so this is the path to `jax.vmap` over large grids. It is
-    pure and jit-able; a failed run has `failed = True` (never silent numbers).
+    interpolated record; peaks are taken at the record's samples. The solver is
+    `FsalRK4`: four evaluations of the vector field per step, the accelerations at
+    each sample included. Nothing is stored per step, so this is the path to
+    `jax.vmap` over large grids. It is pure and jit-able; a failed run has
+    `failed = True` (never silent numbers).
+
+    For speed on CPU, see benchmarks/README.md: XLA's multi-output fusion
+    (`XLA_FLAGS=--xla_backend_extra_options=xla_cpu_use_multi_output_fusion`)
+    makes this path several times faster.
 
     **Arguments:**
 
@@ -193,23 +253,40 @@ def peaks(
     substeps = int(substeps)
     model = _model(structure, design, system)
     dyn = model.prepare()
-    term = _term(dyn, record)
-    solver = RK4()
+    nd = model.n_dof
+    solver = FsalRK4()
     h = record.dt / substeps
+    a = record.accel
+    slope = jnp.diff(a) / record.dt
+
+    def vf(t, y, args):
+        # Index-based forcing: args = the interval's (start, slope); no floor(t / dt).
+        a_i, slope_i = args
+        return dyn.rates(y, a_i + slope_i * t)[0]
+
+    term = diffrax.ODETerm(vf)
+
+    def abs_outputs(y, dy, ag):
+        # dy = (q', q'', z') at the sample, carried by FsalRK4: no extra evaluation.
+        out = dyn.outputs(y, dy[nd : 2 * nd], ag)
+        return {k: jnp.abs(out[k]) for k in _PEAK_KEYS if k in out}
+
     y0 = model.equilibrium()
-    running0 = _abs_outputs(dyn, y0, record.accel[0])
+    dy0 = solver.init(term, 0.0, h, y0, (a[0], slope[0]))
+    running0 = abs_outputs(y0, dy0, a[0])
 
-    def body(carry, i):
-        y, running = carry
-        t_i = i * record.dt
+    def body(carry, xs):
+        y, dy, running = carry
+        a_i, slope_i, a_next = xs
         for j in range(substeps):
-            t0 = t_i + j * h
-            y, _, _, _, _ = solver.step(term, t0, t0 + h, y, None, None, False)
-        new = _abs_outputs(dyn, y, record.accel[i + 1])
+            step = solver.step(term, j * h, (j + 1) * h, y, (a_i, slope_i), dy, False)
+            y, _, _, dy, _ = step
+        new = abs_outputs(y, dy, a_next)
         running = {k: jnp.maximum(running[k], new[k]) for k in running}
-        return (y, running), None
+        return (y, dy, running), None
 
-    (y, running), _ = jax.lax.scan(body, (y0, running0), jnp.arange(record.n - 1))
+    xs = (a[:-1], slope, a[1:])
+    (y, _, running), _ = jax.lax.scan(body, (y0, dy0, running0), xs)
     failed = ~(_finite(running) & _finite(y))
     return _make_peaks(model, running, failed)
 

@@ -270,18 +270,34 @@ def _check_common(structure, design, record, system, substeps):
 
 
 # -------------------------------------------------------------- jitted cores
-@eqx.filter_jit
+# The fixed parameters and the record are compile-time constants of each map's jitted
+# function (one compile per map, shared by its chunks): XLA then folds what they fix
+# (zeta_h = 0, psi = 0, n = 1, ...), about 3x faster per step than traced parameters.
+_COMPILED: dict = {}
+_COMPILED_MAX = 16
+
+
 def _grid_peaks(structure, design, record, values, names, system, substeps):
     """Peaks at the points `values` (a tuple of equal-length 1-D arrays, one per
-    name in `names`), by vmap; with no names, one run."""
+    name in `names`), by vmap in one jitted call; with no names, one run."""
+    key = (id(structure), id(design), id(record), names, system, substeps)
+    hit = _COMPILED.get(key)
+    if (
+        hit is None
+        or hit[0] is not structure
+        or hit[1] is not design
+        or hit[2] is not record
+    ):
 
-    def one(*vals):
-        s, d = _with_fields(structure, design, dict(zip(names, vals, strict=True)))
-        return _peak_dict(peaks(s, d, record, system, substeps=substeps))
+        def one(*vals):
+            s, d = _with_fields(structure, design, dict(zip(names, vals, strict=True)))
+            return _peak_dict(peaks(s, d, record, system, substeps=substeps))
 
-    if not names:
-        return one()
-    return jax.vmap(one)(*values)
+        fn = jax.jit(jax.vmap(one) if names else one)
+        while len(_COMPILED) >= _COMPILED_MAX:
+            _COMPILED.pop(next(iter(_COMPILED)))
+        hit = _COMPILED[key] = (structure, design, record, fn)
+    return hit[3](*values) if names else hit[3]()
 
 
 def _mesh_sharding():

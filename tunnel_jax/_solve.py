@@ -232,9 +232,10 @@ def peaks(
     `jax.vmap` over large grids. It is pure and jit-able; a failed run has
     `failed = True` (never silent numbers).
 
-    For speed on CPU, see benchmarks/README.md: XLA's multi-output fusion
-    (`XLA_FLAGS=--xla_backend_extra_options=xla_cpu_use_multi_output_fusion`)
-    makes this path several times faster.
+    For speed on CPU, XLA's multi-output fusion (opt-in through XLA_FLAGS, see the
+    README's "Performance") makes this path about 3x faster, and parameters that
+    are constants of the jitted function (not traced) are folded by XLA, another
+    ~3x (`performance_map` does this).
 
     **Arguments:**
 

@@ -667,35 +667,13 @@ def _record_attrs(record) -> dict[str, Any]:
             "record_dt": float(record.dt), "record_n": np.int32(record.n)}  # fmt: skip
 
 
-def _parse_axis(which: str, axis, structure, design) -> tuple[str, np.ndarray]:
-    if (
-        not isinstance(axis, tuple | list)
-        or len(axis) != 2
-        or not isinstance(axis[0], str)
-    ):
-        raise ParameterError(
-            f"{which} must be a pair (field_name, values), e.g. "
-            f"('T_h', np.linspace(0.5, 3.0, 21)); got {axis!r:.80}."
-        )
-    name, values = axis
-    (name,) = _check_fields((name,), what=which)
-    try:
-        v = np.asarray(values, dtype=np.float64)
-    except (TypeError, ValueError) as e:
-        raise ParameterError(f"{which} ({name}): values are not numbers ({e}).") from e
-    if v.ndim != 1 or v.size == 0:
-        raise ParameterError(
-            f"{which} ({name}): values must be 1-D and non-empty, got shape {v.shape}."
-        )
-    if not np.all(np.isfinite(v)) or np.any(np.diff(v) <= 0):
-        raise ParameterError(
-            f"{which} ({name}): values must be finite and strictly increasing."
-        )
-    try:  # the field's own range check at both ends
-        _apply(structure, design, (name,), [np.array([v[0], v[-1]])])
-    except ParameterError as e:
-        raise ParameterError(f"{which} ({name}) runs out of range: {e}") from e
-    return name, v
+def _parse_axis(which: str, axis, structure, design, system) -> tuple[str, np.ndarray]:
+    """The map's axis checks (`_maps._parse_axis`), then the fields tuning accepts."""
+    from ._maps import _parse_axis as _map_axis
+
+    ax = _map_axis(which, axis, structure, design, system)
+    (name,) = _check_fields((ax.name,), what=which)
+    return name, ax.values
 
 
 @eqx.filter_jit
@@ -765,8 +743,8 @@ def sensitivity_map(
     substeps = _check_substeps(substeps)
     record = _check_record(record)
     _check_modules(structure, design)
-    xname, xv = _parse_axis("x", x, structure, design)
-    yname, yv = _parse_axis("y", y, structure, design)
+    xname, xv = _parse_axis("x", x, structure, design, system)
+    yname, yv = _parse_axis("y", y, structure, design, system)
     if xname == yname:
         raise ParameterError(f"x and y are both {xname!r}: use two different fields.")
     wrt = _check_fields(wrt, what="wrt")

@@ -1,4 +1,4 @@
-"""Record readers (tunnel_jax.records) and the synthetic Kanai-Tajimi record."""
+"""Record readers (tunnel_jax.ground.records) and the synthetic Kanai-Tajimi record."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from tunnel_jax import G_RECORD, ParameterError, Record
-from tunnel_jax._ground import synthetic_record
-from tunnel_jax.records import (
+from tunnel_jax.ground._motion import synthetic_record
+from tunnel_jax.ground.records import (
     RecordFormatError,
     read_at2,
     read_csv,

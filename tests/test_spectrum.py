@@ -1,4 +1,4 @@
-"""Tests of tunnel_jax._spectrum: the Nigam-Jennings SDOF recurrence and spectra."""
+"""Tests of tunnel_jax.ground._spectrum: the Nigam-Jennings SDOF recurrence and spectra."""
 
 from __future__ import annotations
 
@@ -13,9 +13,8 @@ import scipy.linalg
 from scipy.integrate import solve_ivp
 
 import tunnel_jax  # noqa: F401  (enables float64)
-from tunnel_jax._ground import G_RECORD, Record
-from tunnel_jax._params import ParameterError
-from tunnel_jax._spectrum import (
+from tunnel_jax.ground._motion import G_RECORD, Record
+from tunnel_jax.ground._spectrum import (
     Spectrum,
     _closed_form_coefficients,
     _series_coefficients,
@@ -23,6 +22,7 @@ from tunnel_jax._spectrum import (
     response_spectrum,
     sdof_response,
 )
+from tunnel_jax.model._params import ParameterError
 
 
 RECORDS = Path(__file__).resolve().parents[2] / "shared" / "records"

@@ -6,23 +6,8 @@ import jax as _jax
 # float64 is the default for accuracy (README, "Precision").
 _jax.config.update("jax_enable_x64", True)
 
-from ._devices import (
-    bouc_wen_force,
-    bouc_wen_rate,
-    hysteresis_loop,
-    inertance_two_flywheels,
-    kelvin_voigt,
-)
 from ._energy import EnergyBalance, energy_balance
-from ._ground import (
-    G_RECORD,
-    AbstractGroundMotion,
-    Harmonic,
-    Record,
-    synthetic_record,
-)
 from ._maps import frequency_response, performance_map, performance_map_suite
-from ._params import Coefficients, Design, ParameterError, Structure, calibrate
 from ._solve import (
     RK4,
     Peaks,
@@ -32,7 +17,6 @@ from ._solve import (
     simulate,
     steady_state,
 )
-from ._spectrum import Spectrum, response_spectrum, sdof_response
 from ._systems import DOFS, SYSTEMS, Dynamics, Model
 from ._tune import (
     FrequencyBand,
@@ -45,7 +29,15 @@ from ._tune import (
     sensitivity_map,
     tune,
 )
-from .records import (
+from .ground._motion import (
+    G_RECORD,
+    AbstractGroundMotion,
+    Harmonic,
+    Record,
+    synthetic_record,
+)
+from .ground._spectrum import Spectrum, response_spectrum, sdof_response
+from .ground.records import (
     RecordFormatError,
     read_at2,
     read_csv,
@@ -53,6 +45,14 @@ from .records import (
     read_record,
     read_v2a,
 )
+from .model._devices import (
+    bouc_wen_force,
+    bouc_wen_rate,
+    hysteresis_loop,
+    inertance_two_flywheels,
+    kelvin_voigt,
+)
+from .model._params import Coefficients, Design, ParameterError, Structure, calibrate
 
 
 __version__ = "0.1.0"

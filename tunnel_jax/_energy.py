@@ -17,8 +17,8 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from ._ground import AbstractGroundMotion
 from ._systems import DOFS, Dynamics
+from .ground._motion import AbstractGroundMotion
 
 
 __all__ = ["EnergyBalance", "energy_balance"]

@@ -31,10 +31,10 @@ import numpy as np
 import xarray as xr
 from jaxtyping import Array, ArrayLike, Float
 
-from ._ground import Harmonic, Record
-from ._params import _UNITS, Design, ParameterError, Structure
 from ._solve import RK4, _abs_outputs, _finite, _make_peaks, _term, peaks
 from ._systems import SYSTEMS, Model
+from .ground._motion import Harmonic, Record
+from .model._params import _UNITS, Design, ParameterError, Structure
 
 
 __all__ = ["frequency_response", "performance_map", "performance_map_suite"]

@@ -22,9 +22,9 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float
 
-from ._ground import AbstractGroundMotion, Harmonic, Record
-from ._params import Design, ParameterError, Structure
 from ._systems import Model
+from .ground._motion import AbstractGroundMotion, Harmonic, Record
+from .model._params import Design, ParameterError, Structure
 
 
 __all__ = [

@@ -18,8 +18,8 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from ._devices import bouc_wen_force, bouc_wen_rate, kelvin_voigt
-from ._params import Coefficients, Design, ParameterError, Structure, calibrate
+from .model._devices import bouc_wen_force, bouc_wen_rate, kelvin_voigt
+from .model._params import Coefficients, Design, ParameterError, Structure, calibrate
 
 
 __all__ = ["DOFS", "SYSTEMS", "Model", "SystemName"]

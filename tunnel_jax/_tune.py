@@ -62,10 +62,17 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ._ground import Record
-from ._params import _UNITS, Design, ParameterError, Structure, _as_float, _concrete
 from ._solve import RK4, SolverError, _abs_outputs, _finite, _model, _term, peaks
 from ._systems import DOFS, SYSTEMS
+from .ground._motion import Record
+from .model._params import (
+    _UNITS,
+    Design,
+    ParameterError,
+    Structure,
+    _as_float,
+    _concrete,
+)
 
 
 __all__ = [

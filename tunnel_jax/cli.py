@@ -241,7 +241,7 @@ def cmd_map(args) -> int:
               progress=not args.no_progress, shard=args.shard)  # fmt: skip
     t0 = time.perf_counter()
     if args.suite:
-        from tunnel_jax.suites import load_suite
+        from tunnel_jax.ground.suites import load_suite
 
         if args.record:
             raise _InputError("give either --record or --suite, not both")

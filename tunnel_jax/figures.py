@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 
 from . import plot
-from ._devices import hysteresis_loop
-from ._ground import Harmonic, Record
-from ._params import Design, ParameterError, Structure
 from ._solve import simulate
-from .records import read_record
+from .ground._motion import Harmonic, Record
+from .ground.records import read_record
+from .model._devices import hysteresis_loop
+from .model._params import Design, ParameterError, Structure
 
 
 __all__ = ["FIGURES", "RECORDS", "RecordNotFound", "find_record", "make_figure"]

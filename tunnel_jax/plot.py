@@ -258,8 +258,8 @@ def record_and_spectrum(records, path: str | None = None, *, zeta: float = 0.05,
 
     **Returns:** the matplotlib Figure.
     """
-    from ._ground import G_RECORD
-    from ._spectrum import response_spectrum
+    from .ground._motion import G_RECORD
+    from .ground._spectrum import response_spectrum
 
     records = records if isinstance(records, list | tuple) else [records]
     periods = np.geomspace(0.02, 5.0, 200) if periods is None else np.asarray(periods)

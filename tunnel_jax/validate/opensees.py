@@ -66,9 +66,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .._ground import Record
-from .._params import Design, ParameterError, Structure, calibrate
 from .._systems import DOFS, SYSTEMS, Model
+from ..ground._motion import Record
+from ..model._params import Design, ParameterError, Structure, calibrate
 
 
 __all__ = [
@@ -801,7 +801,7 @@ def standard_cases() -> list[Case]:
 
 def load_records(folder: str | os.PathLike) -> dict[str, Record]:
     """Read the records of `RECORD_FILES` that exist in `folder` (m/s^2)."""
-    from ..records import read_one_column
+    from ..ground.records import read_one_column
 
     folder = Path(folder)
     out = {}

@@ -24,8 +24,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ._ground import G_RECORD, Record
-from ._params import ParameterError, _as_float, _concrete
+from ..model._params import ParameterError, _as_float, _concrete
+from ._motion import G_RECORD, Record
 
 
 __all__ = [

@@ -20,8 +20,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._ground import G_RECORD, Record
-from ._params import ParameterError
+from ..model._params import ParameterError
+from ._motion import G_RECORD, Record
 
 
 __all__ = [

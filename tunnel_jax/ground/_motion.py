@@ -12,7 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ._params import ParameterError, _as_float, _concrete
+from ..model._params import ParameterError, _as_float, _concrete
 
 
 __all__ = ["AbstractGroundMotion", "G_RECORD", "Harmonic", "Record"]

@@ -9,8 +9,8 @@ scaled by the event's normalisation factor, FEMA P-695 Sect. A.8).
 
 from __future__ import annotations
 
-from ._ground import G_RECORD, Record
-from ._params import ParameterError
+from ..model._params import ParameterError
+from ._motion import G_RECORD, Record
 
 
 __all__ = ["SUITES", "fema_p695_far_field", "load_suite"]

@@ -1,0 +1,38 @@
+"""Ground motions (layer 1): records and their readers, harmonic input, the
+synthetic record, record suites and response spectra.
+"""
+
+from . import records, suites
+from ._motion import G_RECORD, AbstractGroundMotion, Harmonic, Record, synthetic_record
+from ._spectrum import Spectrum, response_spectrum, sdof_response
+from .records import (
+    RecordFormatError,
+    read_at2,
+    read_csv,
+    read_one_column,
+    read_record,
+    read_v2a,
+)
+from .suites import fema_p695_far_field, load_suite
+
+
+__all__ = [
+    "G_RECORD",
+    "AbstractGroundMotion",
+    "Harmonic",
+    "Record",
+    "RecordFormatError",
+    "Spectrum",
+    "fema_p695_far_field",
+    "load_suite",
+    "read_at2",
+    "read_csv",
+    "read_one_column",
+    "read_record",
+    "read_v2a",
+    "records",
+    "response_spectrum",
+    "sdof_response",
+    "suites",
+    "synthetic_record",
+]

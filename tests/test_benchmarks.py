@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import tunnel_jax as tj
-from tunnel_jax._solve import FsalRK4
+from tunnel_jax import FsalRK4
 
 
 BENCH = Path(__file__).resolve().parents[1] / "benchmarks"

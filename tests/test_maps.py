@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 import tunnel_jax as tj
-from tunnel_jax import _maps
-from tunnel_jax._maps import frequency_response, performance_map, performance_map_suite
+from tunnel_jax import frequency_response, performance_map, performance_map_suite
+from tunnel_jax.runner import _runner, read_netcdf
 
 
 S2 = tj.Structure.content("c2")
@@ -108,15 +108,21 @@ class _Interrupt(Exception):
 def test_resume_after_interruption(base_map, rec, tmp_path, monkeypatch):
     out = tmp_path / "map.nc"
     partial = tmp_path / "map.nc.partial.npz"
-    real = _maps._grid_peaks
+    real = _runner._compiled
     computed = []
 
-    def counting(structure, design, record, values, names, system, substeps):
-        if system == "hmdi":
-            computed.append(values[0].shape[0])
-        return real(structure, design, record, values, names, system, substeps)
+    def counting(point_fn, statics, config):
+        fn = real(point_fn, statics, config)
+        if not any(getattr(c, "name", None) == "hmdi" for c in config):
+            return fn
 
-    monkeypatch.setattr(_maps, "_grid_peaks", counting)
+        def chunk(*values):
+            computed.append(values[0].shape[0])
+            return fn(*values)
+
+        return chunk
+
+    monkeypatch.setattr(_runner, "_compiled", counting)
 
     def stop(done, total):
         if done > 0:
@@ -135,7 +141,7 @@ def test_resume_after_interruption(base_map, rec, tmp_path, monkeypatch):
     assert out.exists() and not partial.exists()
     for k in PEAK_VARS:
         np.testing.assert_allclose(resumed[k], base_map[k], rtol=1e-12, atol=0)
-    on_disk = _maps._read_netcdf(out)
+    on_disk = read_netcdf(out)
     for k in (*PEAK_VARS, "failed", "ref_fixed_a_c_max_g", "min_u2_norm"):
         np.testing.assert_array_equal(on_disk[k], resumed[k])
     assert on_disk.attrs["record_sha256"] == rec.sha256()
@@ -170,7 +176,7 @@ def test_suite_dims_and_envelopes(rec, tmp_path):
     out = tmp_path / "suite.nc"
     ds = performance_map_suite(S2, D, recs, X, Y, out=out, progress=True)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["suite.nc"]
-    on_disk = _maps._read_netcdf(out)
+    on_disk = read_netcdf(out)
     np.testing.assert_array_equal(on_disk["u2_norm_max_over_records"],
                                   ds["u2_norm_max_over_records"])  # fmt: skip
     assert list(on_disk["record"].values) == [r.name for r in recs]
@@ -225,7 +231,8 @@ _SHARD_SCRIPT = textwrap.dedent(
     import numpy as np
     import jax
     import tunnel_jax as tj
-    from tunnel_jax import _maps
+    from tunnel_jax.runner import _runner
+    from tunnel_jax.studies import _maps
     rec = tj.Record(np.loadtxt(sys.argv[1]) * 0.01, 0.01, name="kobe").window(2.0)
     d = tj.Design()
     x, y = ("m_c", np.array([3000.0, 4000.0, 5000.0])), ("K", np.array([1e8, 2e8]))
@@ -233,14 +240,15 @@ _SHARD_SCRIPT = textwrap.dedent(
     kw = dict(system="fixed", substeps=2, chunk_size=3, out=None, progress=False,
               max_points=100)
     # The sharded part is the grid; the reference runs are not sharded.
-    a, _ = _maps._run_grid(_maps._plan_map(s, d, rec, x, y, shard=True, **kw))
-    b, _ = _maps._run_grid(_maps._plan_map(s, d, rec, x, y, shard=False, **kw))
+    a = _maps._MapPlan(s, d, rec, x, y, shard=True, **kw).run()
+    b = _maps._MapPlan(s, d, rec, x, y, shard=False, **kw).run()
     diff = max(float(np.max(np.abs(a[k] / b[k] - 1)))
                for k in ("a_c_max_g", "a_c_max"))
-    sharding = _maps._mesh_sharding()[0]
+    sharding = _runner._shardings()
     vals = jax.device_put((np.linspace(3e3, 5e3, 4), np.full(4, 1e8)), sharding)
-    r = _maps._grid_peaks(s, d, _maps._anonymous(rec), vals, ("m_c", "K"),
-                          "fixed", 2)
+    fn = _maps._peaks_at(s, d, _maps.anonymous(rec), ("m_c", "K"),
+                         tj.as_system("fixed"), 2)
+    r = jax.jit(jax.vmap(fn))(*vals)
     spread = len(r["a_c_max"].sharding.device_set)
     print(json.dumps({"devices": jax.device_count(), "spread": spread,
                       "diff": diff, "done": bool(a["done"].all()),

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import tunnel_jax as tj
-from tunnel_jax import _tune as tt
+from tunnel_jax import studies as tt
+from tunnel_jax.studies._objective import peak_values
 
 
 # ------------------------------------------------------------------ helpers
@@ -46,7 +47,7 @@ S2 = tj.Structure.content("c2")
 def test_scan_reproduces_tj_peaks(short):
     d = tj.Design(T_h=1.6, eta_I=0.15, beta=0.5)
     pk = tj.peaks(S2, d, short)
-    mine = jax.jit(lambda: tt._peak_scan(S2, d, short, "hmdi", 1, None))()
+    mine = jax.jit(lambda: peak_values(S2, d, short, "hmdi", 1, None))()
     for k in ("a_c_max_g", "u2_norm", "stroke_max", "u_h_max"):
         assert float(mine[k]) == pytest.approx(float(getattr(pk, k)), rel=1e-10), k
     assert not bool(mine["failed"])
@@ -81,7 +82,7 @@ def test_smooth_peak_converges_to_true_peak(short):
     d = tj.Design(T_h=1.5, eta_I=0.2)
     true = tj.peaks(S2, d, short)
     ps = jnp.array([8.0, 32.0, 128.0, 512.0, 2048.0, 8192.0])
-    sm = jax.jit(jax.vmap(lambda p: tt._peak_scan(S2, d, short, "hmdi", 1, p)))(ps)
+    sm = jax.jit(jax.vmap(lambda p: peak_values(S2, d, short, "hmdi", 1, p)))(ps)
     for k in ("a_c_max_g", "u2_norm"):
         v, t = np.asarray(sm[k]), float(getattr(true, k))
         err = v / t - 1

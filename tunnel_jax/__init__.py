@@ -1,4 +1,16 @@
-"""tunnel-jax: seismic protection of utility-tunnel contents, in JAX."""
+"""tunnel-jax: seismic protection of utility-tunnel contents, in JAX.
+
+The layers, each importing only from those below it:
+
+- `model`: parameter pytrees, calibration, device laws;
+- `ground`: records, readers, suites, spectra;
+- `systems`: `AbstractSystem` and the three systems, `Model`, `Dynamics`;
+- `solve`: the one fixed-step kernel (forcings, accumulators), peaks, the adaptive
+  solve;
+- `runner`: the one batch runner (plan, chunk, shard, store, resume, label);
+- `studies`: maps, suites, frequency response, sensitivities, tuning, Pareto;
+- `plot`, `figures`, `cli`, `validate`.
+"""
 
 import jax as _jax
 
@@ -6,53 +18,84 @@ import jax as _jax
 # float64 is the default for accuracy (README, "Precision").
 _jax.config.update("jax_enable_x64", True)
 
-from ._energy import EnergyBalance, energy_balance
-from ._maps import frequency_response, performance_map, performance_map_suite
-from ._solve import (
-    RK4,
-    Peaks,
-    SolverError,
-    TimeHistory,
-    peaks,
-    simulate,
-    steady_state,
-)
-from ._systems import DOFS, SYSTEMS, Dynamics, Model
-from ._tune import (
-    FrequencyBand,
-    ParetoFront,
-    TuneResult,
-    pareto_front,
-    peak_function,
-    plot_pareto,
-    sensitivities,
-    sensitivity_map,
-    tune,
-)
-from .ground._motion import (
+from .ground import (
     G_RECORD,
     AbstractGroundMotion,
     Harmonic,
     Record,
-    synthetic_record,
-)
-from .ground._spectrum import Spectrum, response_spectrum, sdof_response
-from .ground.records import (
     RecordFormatError,
+    Spectrum,
+    fema_p695_far_field,
+    load_suite,
     read_at2,
     read_csv,
     read_one_column,
     read_record,
     read_v2a,
+    response_spectrum,
+    sdof_response,
+    synthetic_record,
 )
-from .model._devices import (
+from .model import (
+    Coefficients,
+    Design,
+    ParameterError,
+    Structure,
     bouc_wen_force,
     bouc_wen_rate,
+    calibrate,
     hysteresis_loop,
     inertance_two_flywheels,
     kelvin_voigt,
 )
-from .model._params import Coefficients, Design, ParameterError, Structure, calibrate
+from .solve import (
+    RK4,
+    AbstractAccumulator,
+    AbstractForcing,
+    FsalRK4,
+    HarmonicForcing,
+    Integration,
+    Peaks,
+    PeakTime,
+    RunningMax,
+    SampledForcing,
+    SmoothMax,
+    SolverError,
+    TimeHistory,
+    Windowed,
+    integrate,
+    peaks,
+    simulate,
+    steady_state,
+)
+from .studies import (
+    EnergyBalance,
+    FrequencyBand,
+    ParetoFront,
+    TuneResult,
+    energy_balance,
+    frequency_response,
+    pareto_front,
+    peak_function,
+    performance_map,
+    performance_map_suite,
+    plot_pareto,
+    sensitivities,
+    sensitivity_map,
+    transfer,
+    tune,
+)
+from .systems import (
+    DOFS,
+    SYSTEMS,
+    AbstractSystem,
+    Dynamics,
+    HMDIFrame,
+    IsolatedFrame,
+    Model,
+    NonIsolatedTunnel,
+    as_system,
+)
 
 
 __version__ = "0.1.0"

@@ -392,7 +392,7 @@ def cmd_validate(args) -> int:
 
 def cmd_tune(args) -> int:
     import tunnel_jax as tj
-    from tunnel_jax import _tune
+    from tunnel_jax import studies as _tune
 
     sets = _parse_sets(args.set)
     bounds = _tune.parse_bounds(args.bounds or []) or None

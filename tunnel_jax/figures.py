@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 
 from . import plot
-from ._solve import simulate
 from .ground._motion import Harmonic, Record
 from .ground.records import read_record
 from .model._devices import hysteresis_loop
 from .model._params import Design, ParameterError, Structure
+from .solve._adaptive import simulate
 
 
 __all__ = ["FIGURES", "RECORDS", "RecordNotFound", "find_record", "make_figure"]
@@ -114,7 +114,7 @@ def _map_pair(record, structure, design, x, y, title, path, **kw):
     """Hardening and softening rows (or whatever `rows` gives) of map pairs."""
     import matplotlib.pyplot as plt
 
-    from ._maps import performance_map
+    from .studies._maps import performance_map
 
     rows = kw.pop("rows")
     fig, axes = plt.subplots(
@@ -179,7 +179,7 @@ def fig2(out: Path, n: int, records: Path | None):
 def _frf_panels(out, title, T_is, T_hs, beta, n, structure=None):
     import matplotlib.pyplot as plt
 
-    from ._maps import frequency_response
+    from .studies._frequency import frequency_response
 
     structure = structure or Structure.content("c1")
     omegas = _axis(0.5, 8.0, n)
@@ -217,19 +217,18 @@ def _curve(ds, system):
 
 def linear_amplitudes(model, omegas, a: float = 0.981):
     """Exact steady-state amplitudes of a_c and u2 of a linear system under
-    a sin(Omega t): (K - Omega^2 M + i Omega C)^-1 (-r a) from `Model.matrices()`.
+    a sin(Omega t) (`tunnel_jax.transfer`).
 
-    **Returns:** `(a_c, u2)` arrays over `omegas` (u2 is None for `"fixed"`).
+    **Returns:** `(a_c, u2)` arrays over `omegas` (u2 is None where the system has
+    no frame).
     """
-    m = {k: np.asarray(v) for k, v in model.matrices().items()}
-    yc = float(model.structure.y_c)
-    a_c, u2 = [], []
-    for w in np.asarray(omegas, dtype=float):
-        H = np.linalg.solve(m["K"] - w**2 * m["M"] + 1j * w * m["C"], -m["r"] * a)
-        i = 0 if model.system == "fixed" else 3
-        a_c.append(abs(-(w**2) * (H[i] - yc * H[2]) + a))
-        u2.append(abs(H[3]) if model.system != "fixed" else np.nan)
-    return np.array(a_c), (None if model.system == "fixed" else np.array(u2))
+    from .studies._linear import transfer
+
+    amps = transfer(model, np.asarray(omegas, dtype=float), a)
+    u2 = amps.get("u2")
+    return np.abs(np.asarray(amps["a_c"])), (
+        None if u2 is None else np.abs(np.asarray(u2))
+    )
 
 
 def fig7(out: Path, n: int, records: Path | None):
@@ -237,7 +236,7 @@ def fig7(out: Path, n: int, records: Path | None):
     systems are linear: exact transfer functions)."""
     import matplotlib.pyplot as plt
 
-    from ._systems import Model
+    from .systems._model import Model
 
     omegas = np.geomspace(0.5, 300.0, max(int(n), 3) * 5)
     fig, ax = plt.subplots(figsize=(6.5, 4.2))
@@ -247,7 +246,7 @@ def fig7(out: Path, n: int, records: Path | None):
         lab = f"K = {K / 1e3:,.0f} kN/m$^3$"
         for system, lw in (("fixed", 0.8), ("isolated", 2.2)):
             a_c, _ = linear_amplitudes(Model(s, Design(T_is=2.0), system), omegas)
-            name = "non-isolated" if system == "fixed" else "isolated"
+            name = Model(s, Design(), system).system.label.split()[0]
             ax.loglog(omegas, a_c / 9.81, color=gray, lw=lw, label=f"{name}, {lab}")
     ax.set_xlabel(r"$\Omega$ (rad/s)")
     ax.set_ylabel(r"max $a_c/g$ (a = 0.1 g)")
@@ -384,7 +383,7 @@ def fig15(out, n, records):
     """T_h-beta maps under Kobe, eta_I = 0.2: T_is = 2 s (top) and 3 s (bottom)."""
     import matplotlib.pyplot as plt
 
-    from ._maps import performance_map
+    from .studies._maps import performance_map
 
     rec = find_record("kobe", records)
     s = Structure.content("c2")

@@ -66,9 +66,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .._systems import DOFS, SYSTEMS, Model
 from ..ground._motion import Record
 from ..model._params import Design, ParameterError, Structure, calibrate
+from ..systems._model import DOFS, SYSTEMS, Model
 
 
 __all__ = [
@@ -654,7 +654,7 @@ def transfer_function_check(
 
 # ------------------------------------------------------------------ comparison
 def _tj_histories(structure, design, record, system) -> dict[str, np.ndarray]:
-    from .._solve import simulate
+    from ..solve._adaptive import simulate
 
     th = simulate(structure, design, record, system)
     out = {"t": np.asarray(th.t)}

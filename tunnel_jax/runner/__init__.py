@@ -1,0 +1,25 @@
+"""The batch runner (layer 4): axes, the chunked/sharded/resumable run of a
+batch, labelled results, the store and the provenance attributes."""
+
+from ._axes import Axis, parse_axis, with_fields
+from ._provenance import now, record_attrs, scalar_fields, version
+from ._runner import grid, label, run_batch
+from ._store import Sidecar, cached, read_netcdf, write_netcdf
+
+
+__all__ = [
+    "Axis",
+    "Sidecar",
+    "cached",
+    "grid",
+    "label",
+    "now",
+    "parse_axis",
+    "read_netcdf",
+    "record_attrs",
+    "run_batch",
+    "scalar_fields",
+    "version",
+    "with_fields",
+    "write_netcdf",
+]

@@ -1,0 +1,209 @@
+"""The one batch runner: a flat batch of independent points through one jitted,
+vmapped chunk function, sharded over the devices, streamed to a resumable sidecar,
+with progress.
+
+Every grid-shaped study is a recipe on `run_batch`: it supplies the function of
+one point (a dict of outputs from the point's values) and the points; `grid`
+flattens axes into points and `label` turns the flat results back into a
+labelled `xarray.Dataset`.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import xarray as xr
+
+from ..model._params import ParameterError
+from ._axes import Axis
+from ._provenance import field_attrs
+from ._store import Sidecar
+
+
+__all__ = ["grid", "label", "run_batch"]
+
+_TARGET_CHUNK = 1024  # points per device and call: larger chunks fall out of the
+# CPU caches (measured)
+_COMPILED: dict = {}
+_COMPILED_MAX = 16
+
+
+def _compiled(point_fn, statics: tuple, config: tuple):
+    """`jit(vmap(point_fn))`, reused while `statics` are the same objects and
+    `config` is equal: the statics are compile-time constants of the function, so
+    XLA folds what they fix (about 3x faster per step than traced parameters)."""
+    key = (tuple(id(s) for s in statics), config)
+    hit = _COMPILED.get(key)
+    if hit is None or any(a is not b for a, b in zip(hit[0], statics, strict=True)):
+        while len(_COMPILED) >= _COMPILED_MAX:
+            _COMPILED.pop(next(iter(_COMPILED)))
+        hit = _COMPILED[key] = (statics, jax.jit(jax.vmap(point_fn)))
+    return hit[1]
+
+
+def _shardings():
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+    mesh = Mesh(np.array(jax.devices()), ("batch",))
+    return NamedSharding(mesh, PartitionSpec("batch"))
+
+
+def progress_bar(progress, total: int, desc: str):
+    """A callable `update(n_points)` and a `close()`; tqdm when progress is True,
+    or a user callable `progress(done, total)`."""
+    if callable(progress):
+        state = {"done": 0}
+
+        def update(n):
+            state["done"] += n
+            progress(state["done"], total)
+
+        return update, lambda: None
+    if not progress:
+        return (lambda n: None), (lambda: None)
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=total, desc=desc, unit="pt", leave=False)
+    return bar.update, bar.close
+
+
+def chunking(n: int, chunk_size: int | None, shard: bool | None) -> tuple[int, bool]:
+    """(points per call, shard) for n points: by default near-equal chunks of at
+    most 1024 points per device, sharded when there are several devices."""
+    n_dev = len(jax.devices())
+    if shard is None:
+        shard = n_dev > 1
+    n_dev = n_dev if shard else 1
+    if chunk_size is None:
+        target = _TARGET_CHUNK * n_dev
+        chunk_size = math.ceil(n / math.ceil(n / target))
+    elif (
+        isinstance(chunk_size, bool) or int(chunk_size) != chunk_size or chunk_size < 1
+    ):
+        raise ParameterError(f"chunk_size = {chunk_size!r} must be an integer >= 1.")
+    chunk_size = min(int(chunk_size), n)
+    return math.ceil(chunk_size / n_dev) * n_dev, bool(shard)
+
+
+def run_batch(
+    point_fn: Callable[..., dict[str, Any]],
+    values: Sequence[np.ndarray],
+    *,
+    statics: tuple = (),
+    config: tuple = (),
+    chunk_size: int | None = None,
+    shard: bool | None = None,
+    sidecar: Sidecar | None = None,
+    progress: bool | Callable[[int, int], None] = True,
+    desc: str = "",
+    order: np.ndarray | None = None,
+) -> dict[str, np.ndarray]:
+    """Evaluate `point_fn` at every point, chunk by chunk.
+
+    **Arguments:**
+
+    - `point_fn`: the function of one point, `point_fn(*point_values) -> dict` of
+      arrays (scalars, or arrays of a fixed shape); pure and jit-able.
+    - `values`: flat arrays of equal length, one per argument of `point_fn`.
+    - `statics`, `config`: the objects `point_fn` closes over and a hashable
+      configuration; the compiled chunk function is reused while both match.
+    - `chunk_size`: points per call; default near-equal chunks of at most 1024 per
+      device. The last chunk is padded with a repeated point, so every call has the
+      same shape and compiles once.
+    - `shard`: split each chunk over all `jax.devices()` (a 1-D mesh); default:
+      when there are several devices.
+    - `sidecar`: a `Sidecar` to resume from and save to after every chunk.
+    - `progress`: a tqdm bar if True, or a callable `progress(done, total)`.
+    - `desc`: the progress bar's label.
+    - `order`: a permutation of the points to run them in (e.g. grouped by run
+      length, so that the points of a chunk take equally long).
+
+    **Returns:** a dict of flat arrays, one per output of `point_fn`, and `done`.
+    """
+    n = int(np.asarray(values[0]).shape[0])
+    chunk_size, shard = chunking(n, chunk_size, shard)
+    fn = _compiled(point_fn, statics, config + (chunk_size, shard))
+    sharding = _shardings() if shard else None
+    buffers = None if sidecar is None else sidecar.load()
+    done = np.zeros(n, dtype=bool) if buffers is None else buffers["done"]
+    todo = np.arange(n) if order is None else np.asarray(order)
+    todo = todo[~done[todo]]
+    update, close = progress_bar(progress, n, desc)
+    update(n - todo.size)
+    try:
+        for start in range(0, todo.size, chunk_size):
+            idx = todo[start : start + chunk_size]
+            padded = np.concatenate([idx, np.full(chunk_size - idx.size, idx[-1])])
+            vals = tuple(jnp.asarray(np.asarray(v)[padded]) for v in values)
+            if sharding is not None:
+                vals = jax.device_put(vals, sharding)
+            res = jax.device_get(fn(*vals))
+            if buffers is None:
+                buffers = {"done": done}
+                for k, v in res.items():
+                    v = np.asarray(v)
+                    fill = False if v.dtype == bool else np.nan
+                    buffers[k] = np.full((n,) + v.shape[1:], fill, dtype=v.dtype)
+            for k, v in res.items():
+                buffers[k][idx] = np.asarray(v)[: idx.size]
+            buffers["done"][idx] = True
+            if sidecar is not None:
+                sidecar.save(buffers)
+            update(idx.size)
+    finally:
+        close()
+    return buffers
+
+
+def grid(axes: Sequence[Axis]) -> tuple[np.ndarray, ...]:
+    """The flat values (ij order) of every point of the grid over `axes`."""
+    mesh = np.meshgrid(*(a.values for a in axes), indexing="ij")
+    return tuple(m.ravel() for m in mesh)
+
+
+def label(
+    buffers: dict[str, np.ndarray],
+    axes: Sequence[Axis],
+    variables: dict[str, dict[str, str]],
+    *,
+    failed: str = "failed",
+) -> xr.Dataset:
+    """A Dataset over `axes` from flat results: each of `variables` (name ->
+    attrs) reshaped to the grid, NaN where `failed`, plus the `failed` mask.
+    Variables absent from the buffers are all NaN with a note."""
+    shape = tuple(a.values.size for a in axes)
+    dims = tuple(a.name for a in axes)
+    fl = buffers[failed].reshape(shape)
+    data = {}
+    for k, attrs in variables.items():
+        if k in buffers:
+            v = buffers[k]
+            v = v.reshape(shape + v.shape[1:])
+            extra = tuple(f"{k}_dim{i}" for i in range(v.ndim - len(shape)))
+            mask = fl.reshape(shape + (1,) * len(extra))
+            data[k] = (dims + extra, np.where(mask, np.nan, v), dict(attrs))
+        else:
+            data[k] = (dims, np.full(shape, np.nan), {**attrs, "note": "not "
+                       "applicable to this system"})  # fmt: skip
+    data["failed"] = (dims, fl, {"long_name": "the run failed (values are NaN)"})
+    coords = {a.name: (a.name, a.values, field_attrs(a.name)) for a in axes}
+    return xr.Dataset(data, coords=coords)
+
+
+def warn_failed(
+    n_failed: int, n: int, what: str, where: str = "", stacklevel: int = 3
+) -> None:
+    """Warn that `n_failed` of `n` points failed (their values are NaN)."""
+    if n_failed:
+        warnings.warn(
+            f"{n_failed} of {n} {what} failed{where}; they are NaN and flagged in "
+            "'failed'.",
+            RuntimeWarning,
+            stacklevel=stacklevel,
+        )

@@ -1,0 +1,120 @@
+"""The one fixed-step integration kernel.
+
+`integrate(model, forcing, accumulator)` steps the model's vector field over the
+forcing's grid of intervals (each split into `substeps` steps of `FsalRK4`), calls
+the accumulator at t = 0 and at the end of every interval, and returns what it
+kept, the final state and a failed flag. Nothing is stored per step, so it is the
+path that `jax.vmap` takes over large batches; it is pure, jit-able and
+differentiable (forward mode, and reverse mode where the step count is static).
+
+Every fixed-step study calls it: `peaks` (running maxima under a record), the
+tuner's smooth peaks (`SmoothMax`), the harmonic steady state and the frequency
+response (`HarmonicForcing` with `Windowed` maxima), IDA (a scaled
+`SampledForcing`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Bool
+
+from ..systems._model import Model
+from ._accumulators import AbstractAccumulator
+from ._forcing import AbstractForcing
+from ._solvers import FsalRK4
+
+
+__all__ = ["Integration", "integrate"]
+
+
+class Integration(eqx.Module):
+    """The result of `integrate`.
+
+    **Fields:** `result`, what the accumulator(s) kept (their `finish`); `y`, the
+    final state tuple; `failed`, True where the run produced non-finite numbers.
+    """
+
+    result: Any
+    y: tuple
+    failed: Bool[Array, ""]
+
+
+def _is_acc(x) -> bool:
+    return isinstance(x, AbstractAccumulator)
+
+
+def _finite(tree) -> Bool[Array, ""]:
+    leaves = [jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(tree)]
+    return jnp.all(jnp.stack(leaves)) if leaves else jnp.asarray(True)
+
+
+def integrate(
+    model: Model,
+    forcing: AbstractForcing,
+    accumulator: AbstractAccumulator | tuple | None = None,
+    *,
+    y0: tuple | None = None,
+    n_steps=None,
+    first=0,
+    substeps: int = 1,
+) -> Integration:
+    """Integrate one configuration over the forcing's intervals.
+
+    **Arguments:**
+
+    - `model`: the `Model` (structure, design, system).
+    - `forcing`: an `AbstractForcing` (a sampled record or a harmonic input).
+    - `accumulator`: an `AbstractAccumulator`, a tuple of them, or None.
+    - `y0`: the initial state; default the static equilibrium at rest.
+    - `n_steps`: how many intervals; default `forcing.n_intervals`. A Python int
+      gives a `lax.scan` (reverse-mode differentiable); a traced one a while loop.
+    - `first`: the index of the first interval (to continue a run).
+    - `substeps`: solver steps per interval (static), >= 1.
+
+    **Returns:** an `Integration`.
+    """
+    dyn = model.prepare()
+    nd = model.n_dof
+    solver = FsalRK4()
+    h = forcing.dt / substeps
+    y0 = model.equilibrium() if y0 is None else tuple(y0)
+    n_steps = forcing.n_intervals if n_steps is None else n_steps
+    accs = () if accumulator is None else accumulator
+
+    def vf(t, y, args):
+        return dyn.rates(y, forcing.at(args, t))[0]
+
+    term = diffrax.ODETerm(vf)
+
+    def outputs(y, dy, ag):
+        # dy = (q', q'', z') at the sample, carried by FsalRK4: no extra evaluation.
+        return dyn.outputs(y, dy[nd : 2 * nd], ag)
+
+    args0 = forcing.interval(first)
+    dy0 = solver.init(term, 0.0, h, y0, args0)
+    out0 = outputs(y0, dy0, forcing.at(args0, 0.0))
+    t0 = first * forcing.dt
+    state0 = jax.tree.map(lambda a: a.init(out0, t0), accs, is_leaf=_is_acc)
+
+    def body(k, carry):
+        y, dy, state = carry
+        i = first + k
+        args = forcing.interval(i)
+        for j in range(substeps):
+            y, _, _, dy, _ = solver.step(term, j * h, (j + 1) * h, y, args, dy, False)
+        out = outputs(y, dy, forcing.end(args))
+        t = (i + 1) * forcing.dt
+        state = jax.tree.map(
+            lambda a, s: a.update(s, out, i + 1, t), accs, state, is_leaf=_is_acc
+        )
+        return y, dy, state
+
+    y, _, state = jax.lax.fori_loop(0, n_steps, body, (y0, dy0, state0))
+    result = jax.tree.map(lambda a, s: a.finish(s), accs, state, is_leaf=_is_acc)
+    failed = ~(_finite(result) & _finite(y))
+    return Integration(None if accumulator is None else result, y, failed)

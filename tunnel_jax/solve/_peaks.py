@@ -1,0 +1,197 @@
+"""Peak responses by the one kernel: under a record (`peaks`) and in the harmonic
+steady state (`steady_state`)."""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Bool, Float
+
+from ..ground._motion import Harmonic, Record
+from ..model._params import Design, ParameterError, Structure
+from ..systems._model import Model
+from ._accumulators import RunningMax
+from ._forcing import HarmonicForcing, SampledForcing
+from ._kernel import integrate
+
+
+__all__ = ["Peaks", "SolverError", "make_peaks", "peaks", "steady_state"]
+
+
+class SolverError(RuntimeError):
+    """An integration that did not finish or produced non-finite numbers."""
+
+
+class Peaks(eqx.Module):
+    """Peak responses of one run (or a batch of runs, leading dims `*b`).
+
+    **Fields:** `a_c_max` (m/s^2), `a_c_max_g` (/g of the model), `u2_max` (m),
+    `u2_norm` (u2_max / (2 l_x)), `stroke_max` (max |u2 - u1|, m), `u_h_max` (m),
+    `failed` (True where the solve stopped or went non-finite). Fields that do not
+    apply to the system (u2 for `"fixed"`, u_h unless `"hmdi"`) are None.
+    """
+
+    a_c_max: Float[Array, "*b"]
+    a_c_max_g: Float[Array, "*b"]
+    u2_max: Float[Array, "*b"] | None
+    u2_norm: Float[Array, "*b"] | None
+    stroke_max: Float[Array, "*b"] | None
+    u_h_max: Float[Array, "*b"] | None
+    failed: Bool[Array, "*b"]
+
+    def as_dict(self) -> dict[str, float | None]:
+        """The peaks as plain floats (JSON-ready); None where not applicable."""
+        keys = ("a_c_max", "a_c_max_g", "u2_max", "u2_norm", "stroke_max", "u_h_max")
+        return {k: (None if getattr(self, k) is None else float(getattr(self, k)))
+                for k in keys}  # fmt: skip
+
+
+def make_peaks(model: Model, running: dict, failed) -> Peaks:
+    """`Peaks` from running maxima keyed by output (`a_c`, `u2`, `stroke`, `u_h`)."""
+    s = model.structure
+    get = running.get
+    u2 = get("u2")
+    return Peaks(
+        a_c_max=running["a_c"],
+        a_c_max_g=running["a_c"] / s.g,
+        u2_max=u2,
+        u2_norm=None if u2 is None else u2 / (2 * s.l_x),
+        stroke_max=get("stroke"),
+        u_h_max=get("u_h"),
+        failed=failed,
+    )
+
+
+def check_substeps(substeps) -> int:
+    if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
+        raise ParameterError(f"substeps = {substeps!r} must be an integer >= 1.")
+    return int(substeps)
+
+
+def peaks(
+    structure: Structure,
+    design: Design,
+    record: Record,
+    system="hmdi",
+    *,
+    substeps: int = 1,
+    scale: float = 1.0,
+) -> Peaks:
+    """Peak responses under a record by fixed-step RK4 with running peaks.
+
+    The step is h = dt / substeps, so no step straddles a kink of the linearly
+    interpolated record; peaks are taken at the record's samples. The solver is
+    `FsalRK4`: four evaluations of the vector field per step, the accelerations at
+    each sample included. Nothing is stored per step, so this is the path to
+    `jax.vmap` over large grids. It is pure and jit-able; a failed run has
+    `failed = True` (never silent numbers). It is `integrate` with the
+    `RunningMax` accumulator.
+
+    **Arguments:**
+
+    - `structure`, `design`: the parameters (any field may be batched by vmap).
+    - `record`: a `Record`.
+    - `system`: `"fixed"`, `"isolated"`, `"hmdi"` or an `AbstractSystem`.
+    - `substeps`: integer subdivision of the record's dt (static), >= 1.
+    - `scale`: a factor on the record's amplitude (batchable; IDA scales by it).
+
+    **Returns:** a `Peaks`.
+    """
+    if not isinstance(record, Record):
+        raise ParameterError("peaks() needs a sampled Record; for harmonic input use "
+                             "steady_state().")  # fmt: skip
+    substeps = check_substeps(substeps)
+    model = Model(structure, design, system)
+    forcing = SampledForcing.from_record(record, scale)
+    run = integrate(
+        model, forcing, RunningMax(model.system.peak_outputs), substeps=substeps
+    )
+    return make_peaks(model, run.result, run.failed)
+
+
+# ------------------------------------------------------------------ harmonic
+def harmonic_steps(omega: float, h_max: float, per_period: int) -> tuple[float, int]:
+    """(period, steps per period) with h <= h_max and at least `per_period`."""
+    period = 2 * np.pi / omega
+    n = max(per_period, int(np.ceil(period / h_max)))
+    return period, n
+
+
+@eqx.filter_jit
+def _segment(model, forcing, y0, first, n_steps, window: bool):
+    acc = RunningMax(model.system.peak_outputs) if window else None
+    run = integrate(model, forcing, acc, y0=y0, n_steps=n_steps, first=first)
+    return run
+
+
+def steady_state(
+    structure: Structure,
+    design: Design,
+    harmonic: Harmonic,
+    system="hmdi",
+    *,
+    settle_periods: int | None = None,
+    measure_periods: int = 4,
+    steps_per_period: int = 512,
+    h_max: float = 0.004,
+    rtol: float = 2e-4,
+    max_doublings: int = 4,
+) -> Peaks:
+    """Steady-state peaks under xdd_G = a sin(Omega t).
+
+    Fixed-step RK4 (h <= h_max, an integer number of steps per period) runs for a
+    settle time, then the peaks are the maxima over `measure_periods` periods.
+    The settle time doubles until the peaks change by less than `rtol`. Both
+    segments are `integrate` with a `HarmonicForcing`.
+
+    **Arguments:**
+
+    - `structure`, `design`: the parameters.
+    - `harmonic`: a `Harmonic` (scalar Omega and a).
+    - `system`: `"fixed"`, `"isolated"`, `"hmdi"` or an `AbstractSystem`.
+    - `settle_periods`: first settle length; default covers 40 s and 20 periods.
+    - `measure_periods`, `steps_per_period`, `h_max`: the measuring window and step.
+    - `rtol`: convergence tolerance on the peaks between two settle lengths.
+    - `max_doublings`: how often the settle time may double before giving up.
+
+    **Returns:** a `Peaks`. Raises `SolverError` if it does not converge.
+    """
+    model = Model(structure, design, system)
+    omega = float(harmonic.Omega)
+    period, n = harmonic_steps(omega, h_max, steps_per_period)
+    forcing = HarmonicForcing(harmonic.Omega, harmonic.a, n)
+    if settle_periods is None:
+        settle_periods = max(20, int(np.ceil(40.0 / period)))
+    y = model.equilibrium()
+    done = 0
+    prev = None
+    for _ in range(max_doublings + 1):
+        steps = jnp.asarray((settle_periods - done) * n)
+        y = _segment(model, forcing, y, jnp.asarray(done * n), steps, False).y
+        done = settle_periods
+        steps = jnp.asarray(measure_periods * n)
+        run = _segment(model, forcing, y, jnp.asarray(done * n), steps, True)
+        pk = make_peaks(model, run.result, run.failed)
+        if bool(pk.failed):
+            raise SolverError(
+                f"steady_state: non-finite response at Omega = {omega:g} rad/s."
+            )
+        if prev is not None and _close(prev, pk, rtol):
+            return pk
+        prev = pk
+        settle_periods *= 2
+    raise SolverError(
+        f"steady_state: peaks at Omega = {omega:g} rad/s did not settle within "
+        f"rtol = {rtol:g} after {settle_periods // 2} periods."
+    )
+
+
+def _close(a: Peaks, b: Peaks, rtol) -> bool:
+    for k in ("a_c_max", "u2_max", "u_h_max"):
+        x, y = getattr(a, k), getattr(b, k)
+        if x is not None and abs(float(x) - float(y)) > rtol * max(
+            abs(float(y)), 1e-30
+        ):
+            return False
+    return True

@@ -1,0 +1,39 @@
+"""The studies (layer 5): recipes on the kernel and the runner.
+
+Performance maps and suites, frequency-response curves, exact transfer functions,
+energy balance, peak functions and sensitivities, sensitivity maps, tuning and
+Pareto fronts.
+"""
+
+from ._energy import EnergyBalance, energy_balance
+from ._frequency import frequency_response
+from ._linear import isolated_resonance, transfer
+from ._maps import MAP_VARIABLES, performance_map, performance_map_suite
+from ._objective import OUTPUTS, FrequencyBand, peak_function, sensitivities
+from ._pareto import ParetoFront, pareto_front, plot_pareto
+from ._sensitivity import sensitivity_map
+from ._tune import DEFAULT_BOUNDS, TuneResult, parse_bounds, tune
+
+
+__all__ = [
+    "DEFAULT_BOUNDS",
+    "MAP_VARIABLES",
+    "OUTPUTS",
+    "EnergyBalance",
+    "FrequencyBand",
+    "ParetoFront",
+    "TuneResult",
+    "energy_balance",
+    "frequency_response",
+    "isolated_resonance",
+    "parse_bounds",
+    "pareto_front",
+    "peak_function",
+    "performance_map",
+    "performance_map_suite",
+    "plot_pareto",
+    "sensitivities",
+    "sensitivity_map",
+    "transfer",
+    "tune",
+]

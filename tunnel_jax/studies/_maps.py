@@ -1,0 +1,427 @@
+"""Performance maps: peak responses under one record, or a suite of records, on a
+grid over two fields of `Design` or `Structure` (Figs. 12-18).
+
+A recipe on the runner: the point function is `peaks` with the grid's two fields
+set; the reference levels are the same runner on the reference systems.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+import warnings
+from collections.abc import Callable, Sequence
+
+import numpy as np
+import xarray as xr
+from jaxtyping import ArrayLike, Float
+
+from ..ground._motion import Record
+from ..model._params import Design, ParameterError, Structure
+from ..runner._axes import Axis, parse_axis, with_fields
+from ..runner._provenance import now, record_attrs, scalar_fields, version
+from ..runner._runner import chunking, grid, label, run_batch, warn_failed
+from ..runner._store import Sidecar, cached, check_out, write_netcdf
+from ..solve._peaks import check_substeps, peaks
+from ..systems._model import as_system
+
+
+__all__ = ["MAP_VARIABLES", "performance_map", "performance_map_suite"]
+
+#: Peak variables of a map, in the order they are stored, with their attributes.
+VAR_ATTRS = {
+    "a_c_max_g": {"long_name": "peak absolute content acceleration / g",
+                  "units": "1"},
+    "u2_norm": {"long_name": "peak frame displacement / (2 l_x)", "units": "1"},
+    "stroke_max": {"long_name": "peak isolator stroke |u2 - u1|", "units": "m"},
+    "u_h_max": {"long_name": "peak HMD displacement", "units": "m"},
+    "a_c_max": {"long_name": "peak absolute content acceleration",
+                "units": "m/s^2"},
+    "u2_max": {"long_name": "peak frame displacement relative to the ground",
+               "units": "m"},
+}  # fmt: skip
+MAP_VARIABLES: tuple[str, ...] = tuple(VAR_ATTRS)
+REF_SUBSTEPS = 2  # the "fixed" system needs 2 for 0.1 % (see `peaks`)
+MAX_POINTS = 4_000_000
+_REFERENCES = (("fixed", ("a_c_max_g",)), ("isolated", ("a_c_max_g", "u2_norm")))
+
+
+def peak_dict(pk) -> dict:
+    """The map variables of a `Peaks` that apply, and `failed`."""
+    out = {k: getattr(pk, k) for k in MAP_VARIABLES if getattr(pk, k) is not None}
+    out["failed"] = pk.failed
+    return out
+
+
+def anonymous(record: Record) -> Record:
+    """The record without its (static) name, so that records of equal length share
+    one compiled function."""
+    return Record(record.accel, record.dt, name="record")
+
+
+def _peaks_at(structure, design, record, names, system, substeps):
+    """The point function: the peaks with the fields `names` set."""
+
+    def one(*vals):
+        s, d = with_fields(structure, design, dict(zip(names, vals, strict=True)))
+        return peak_dict(peaks(s, d, record, system, substeps=substeps))
+
+    return one
+
+
+def _field_dtype(structure, design, name):
+    module = design if name in Design.field_names() else structure
+    return np.asarray(getattr(module, name)).dtype
+
+
+def grid_peaks(structure, design, record, axes, system, substeps, **run_kw):
+    """Flat peaks at every point of the grid over `axes` (one run if no axes)."""
+    names = tuple(a.name for a in axes)
+    record = anonymous(record)
+    values = grid(axes) if axes else (np.zeros(1),)
+    # The grid in the precision of the fields it replaces (float32 stays float32).
+    values = tuple(v.astype(_field_dtype(structure, design, n))
+                   for v, n in zip(values, names, strict=False))  # fmt: skip
+    fn = _peaks_at(structure, design, record, names, system, substeps)
+    point = fn if axes else (lambda _: fn())
+    return run_batch(point, values, statics=(structure, design, record),
+                     config=(names, system, substeps), **run_kw)  # fmt: skip
+
+
+def _check_record(record) -> Record:
+    if not isinstance(record, Record):
+        raise ParameterError(
+            f"record must be a tunnel_jax.Record, got {type(record).__name__}."
+        )
+    if np.asarray(record.accel).ndim != 1:
+        raise ParameterError("record must hold one accelerogram (1-D accel).")
+    return record
+
+
+class _MapPlan:
+    """Everything a map needs, checked before anything is computed or written."""
+
+    def __init__(self, structure, design, record, x, y, *, system, substeps,
+                 chunk_size, out, progress, shard, max_points):  # fmt: skip
+        if not isinstance(structure, Structure):
+            raise ParameterError(
+                f"structure must be a Structure, got {type(structure)}."
+            )
+        if not isinstance(design, Design):
+            raise ParameterError(f"design must be a Design, got {type(design)}.")
+        self.record = _check_record(record)
+        self.system = as_system(system)
+        self.substeps = check_substeps(substeps)
+        s_attrs = scalar_fields(structure, "structure")
+        d_attrs = scalar_fields(design, "design")
+        self.x = parse_axis("x", x, structure, design, self.system)
+        self.y = parse_axis("y", y, structure, design, self.system)
+        if self.x.name == self.y.name:
+            raise ParameterError(
+                f"x and y are the same field {self.x.name!r}: choose two different "
+                "fields."
+            )
+        n = self.x.values.size * self.y.values.size
+        if not (isinstance(max_points, int | float) and max_points >= 1):
+            raise ParameterError(f"max_points = {max_points!r} must be a number >= 1.")
+        if n > max_points:
+            raise ParameterError(
+                f"the grid has {self.x.values.size} x {self.y.values.size} = {n} "
+                f"points, more than max_points = {int(max_points)}; use fewer "
+                "values or raise max_points."
+            )
+        self.structure, self.design = structure, design
+        chunking(n, chunk_size, shard)  # checks chunk_size now
+        self.chunk_size, self.shard, self.progress = chunk_size, shard, progress
+        self.out = check_out(out)
+        axes = (self.x.name, self.y.name)
+        self.fixed_attrs = {k: v for k, v in {**d_attrs, **s_attrs}.items()
+                            if k.split(".", 1)[1] not in axes}  # fmt: skip
+        self.fingerprint = {
+            "tunnel_jax_version": version(),
+            "system": self.system.name,
+            "substeps": self.substeps,
+            "x": [self.x.name, self.x.values.tolist()],
+            "y": [self.y.name, self.y.values.tolist()],
+            **{k: float.hex(v) for k, v in self.fixed_attrs.items()},
+            "record_name": record.name,
+            "record_sha256": record.sha256(),
+            "record_n": int(record.n),
+            "record_dt": float(record.dt),
+            "ref_substeps": REF_SUBSTEPS,
+        }
+
+    @property
+    def axes(self) -> tuple[Axis, Axis]:
+        return self.x, self.y
+
+    def run(self) -> dict[str, np.ndarray]:
+        sidecar = None if self.out is None else Sidecar(self.out, self.fingerprint)
+        return grid_peaks(
+            self.structure, self.design, self.record, self.axes, self.system,
+            self.substeps, chunk_size=self.chunk_size, shard=self.shard,
+            sidecar=sidecar, progress=self.progress,
+            desc=f"map {self.record.name}",
+        )  # fmt: skip
+
+    def references(self) -> dict[str, xr.DataArray]:
+        """The non-isolated and isolated-only reference levels (Sect. 5.3). They
+        vary along an axis only where that axis enters the reference system."""
+        out = {}
+        for name, keys in _REFERENCES:
+            system = as_system(name)
+            axes = [a for a in self.axes if a.name not in system.unread_fields]
+            shape = tuple(a.values.size for a in axes)
+            res = grid_peaks(
+                self.structure, self.design, self.record, axes, system,
+                max(REF_SUBSTEPS, self.substeps), progress=False,
+            )  # fmt: skip
+            failed = res["failed"].reshape(shape)
+            if failed.any():
+                warnings.warn(
+                    f"{int(failed.sum())} run(s) of the {name!r} reference system "
+                    f"failed under {self.record.name!r}; their levels are NaN.",
+                    RuntimeWarning,
+                    stacklevel=5,
+                )
+            dims = tuple(a.name for a in axes)
+            for k in keys:
+                v = np.where(failed, np.nan, res[k].reshape(shape))
+                attrs = VAR_ATTRS[k]
+                out[f"ref_{name}_{k}"] = xr.DataArray(
+                    v, dims=dims, attrs={"long_name": f"{attrs['long_name']}, "
+                                         f"{name} system", "units": attrs["units"]}
+                )  # fmt: skip
+        return out
+
+    def assemble(self, buffers, wall_s: float) -> xr.Dataset:
+        ds = label(buffers, self.axes, VAR_ATTRS)
+        for k in MAP_VARIABLES:
+            if "note" in ds[k].attrs:
+                ds[k].attrs["note"] = f"not applicable to system {self.system.name!r}"
+        ds = ds.assign(self.references())
+        ds = ds.assign(minima(ds, self.x.name, self.y.name))
+        n_failed = int(ds["failed"].values.sum())
+        ds.attrs = {
+            **self.fixed_attrs,
+            "system": self.system.name,
+            "substeps": np.int32(self.substeps),
+            "ref_substeps": np.int32(max(REF_SUBSTEPS, self.substeps)),
+            **record_attrs(self.record),
+            "tunnel_jax_version": version(),
+            "created": now(),
+            "wall_time_s": float(wall_s),
+            "n_failed": np.int32(n_failed),
+            "fingerprint": json.dumps(self.fingerprint),
+        }
+        warn_failed(n_failed, ds["failed"].size, "map points",
+                    f" under {self.record.name!r} (system {self.system.name!r})",
+                    stacklevel=4)  # fmt: skip
+        return ds
+
+    def execute(self) -> xr.Dataset:
+        hit = cached(self.out, self.fingerprint)
+        if hit is not None:
+            return hit
+        t0 = time.perf_counter()
+        buffers = self.run()
+        ds = self.assemble(buffers, time.perf_counter() - t0)
+        if self.out is not None:
+            write_netcdf(ds, self.out)
+            Sidecar(self.out, self.fingerprint).remove()
+        return ds
+
+
+def minima(ds: xr.Dataset, x: str, y: str) -> dict[str, xr.DataArray]:
+    """The grid minima of a_c/g and u2/(2 l_x) over the points that did not fail,
+    with their coordinates."""
+    out = {}
+    for k in ("a_c_max_g", "u2_norm"):
+        v = ds[k].values
+        ok = np.isfinite(v)
+        if ok.any():
+            i, j = np.unravel_index(np.nanargmin(np.where(ok, v, np.nan)), v.shape)
+            m, ax, ay = float(v[i, j]), float(ds[x].values[i]), float(ds[y].values[j])
+        else:
+            m = ax = ay = np.nan
+        out[f"min_{k}"] = xr.DataArray(m, attrs={**ds[k].attrs, "note": "grid minimum"
+                                                 " over points that did not fail"})  # fmt: skip
+        out[f"argmin_{k}_{x}"] = xr.DataArray(ax, attrs=ds[x].attrs)
+        out[f"argmin_{k}_{y}"] = xr.DataArray(ay, attrs=ds[y].attrs)
+    return out
+
+
+def performance_map(
+    structure: Structure,
+    design: Design,
+    record: Record,
+    x: tuple[str, Float[ArrayLike, " nx"]],
+    y: tuple[str, Float[ArrayLike, " ny"]],
+    *,
+    system="hmdi",
+    substeps: int = 1,
+    chunk_size: int | None = None,
+    out: str | os.PathLike | None = None,
+    progress: bool | Callable[[int, int], None] = True,
+    shard: bool | None = None,
+    max_points: int = MAX_POINTS,
+) -> xr.Dataset:
+    """Peak responses under one record on a grid over two parameters (Figs. 12-18).
+
+    Every point runs `tunnel_jax.peaks` (fixed-step RK4, running peaks); the grid
+    is flattened and computed by the batch runner: `jax.vmap` inside one
+    `jax.jit`, `chunk_size` points per call, sharded over the devices when there
+    are several (the CLI gives one host device per core). All arguments are checked
+    before anything is computed or written.
+
+    **Arguments:**
+
+    - `structure`, `design`: the fixed parameters (scalar fields).
+    - `record`: the ground motion, a `Record`.
+    - `x`, `y`: `(field_name, values)`: a field of `Design` or `Structure` (e.g.
+      `("T_h", np.linspace(0.5, 3.0, 41))`, `"eta_I"`, `"beta"`, `"u_y"`, `"T_is"`,
+      `"m_c"`) and its strictly increasing, finite, in-range values.
+    - `system`: `"hmdi"`, `"isolated"`, `"fixed"` or an `AbstractSystem`.
+    - `substeps`: RK4 steps per record sample (see `peaks`).
+    - `chunk_size`: points per jitted call; default near-equal chunks of at most
+      1024 per device (on a CPU larger chunks run slower per point; on a GPU pass a
+      large one, e.g. the whole grid).
+    - `out`: a netCDF path. Completed points go to `<out>.partial.npz` after every
+      chunk; a rerun with the same arguments resumes from it (it refuses one made
+      with other arguments) and writes `out` at the end. An `out` that already
+      holds this map is read back instead of recomputed.
+    - `progress`: a tqdm bar if True, or a callable `progress(done, total)` called
+      at the start and after every chunk with the number of finished points.
+    - `shard`: split each chunk over all devices; default when there are several.
+    - `max_points`: the largest grid accepted (default 4e6).
+
+    **Returns:** an `xarray.Dataset` with dims `(x name, y name)` and variables
+    `a_c_max_g`, `u2_norm`, `stroke_max`, `u_h_max`, `a_c_max`, `u2_max` (NaN
+    where a run failed, or all NaN where the system has no such output) and
+    `failed`; the reference levels `ref_fixed_a_c_max_g` (non-isolated tunnel),
+    `ref_isolated_a_c_max_g` and `ref_isolated_u2_norm` (isolated frame without
+    HMDI), scalars unless an axis enters that system (then over that axis); the
+    grid minima `min_a_c_max_g`, `argmin_a_c_max_g_<x>`, `argmin_a_c_max_g_<y>`
+    and the same for `u2_norm`; attributes with every fixed field
+    (`design.<name>`, `structure.<name>`), `system`, `substeps`, `record_name`,
+    `record_sha256`, `record_dt`, `record_n`, `tunnel_jax_version`, `created`.
+    Warns (`RuntimeWarning`) if any point failed.
+    """
+    plan = _MapPlan(
+        structure, design, record, x, y, system=system, substeps=substeps,
+        chunk_size=chunk_size, out=out, progress=progress, shard=shard,
+        max_points=max_points,
+    )  # fmt: skip
+    return plan.execute()
+
+
+def _check_records(records) -> list[str]:
+    if isinstance(records, Record) or not isinstance(records, Sequence):
+        raise ParameterError("records must be a list of Records.")
+    if not records:
+        raise ParameterError("records is empty: give at least one Record.")
+    for i, r in enumerate(records):
+        if not isinstance(r, Record):
+            raise ParameterError(f"records[{i}] is a {type(r).__name__}, not a Record.")
+    names = [r.name for r in records]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ParameterError(
+            f"records have duplicate names {dup}: give each a distinct name "
+            "(Record(..., name=...))."
+        )
+    return names
+
+
+def performance_map_suite(
+    structure: Structure,
+    design: Design,
+    records: Sequence[Record],
+    x: tuple[str, Float[ArrayLike, " nx"]],
+    y: tuple[str, Float[ArrayLike, " ny"]],
+    *,
+    out: str | os.PathLike | None = None,
+    **kwargs,
+) -> xr.Dataset:
+    """`performance_map` under several records, stacked along a `record` dim.
+
+    **Arguments:**
+
+    - `structure`, `design`, `x`, `y`: as for `performance_map`.
+    - `records`: a non-empty sequence of `Record`s with distinct names.
+    - `out`: a netCDF path for the stacked result; each record's map is kept
+      resumable in `<out>.<i>.nc` (and its sidecar) until the suite is complete.
+    - `**kwargs`: `system`, `substeps`, `chunk_size`, `progress`, `shard`,
+      `max_points`, as for `performance_map`.
+
+    **Returns:** an `xarray.Dataset` with dims `(record, x name, y name)` (record
+    names as the coordinate, with `record_sha256`, `record_dt`, `record_n` over
+    it), every variable of `performance_map` per record, and the envelopes
+    `<var>_max_over_records` and `<var>_mean_over_records` of each peak variable
+    (NaN where a record failed at that point) and `failed_any_record`.
+    """
+    names = _check_records(records)
+    unknown = sorted(set(kwargs) - {"system", "substeps", "chunk_size", "progress",
+                                    "shard", "max_points"})  # fmt: skip
+    if unknown:
+        raise ParameterError(f"performance_map_suite got unknown arguments {unknown}.")
+    defaults = dict(system="hmdi", substeps=1, chunk_size=None, progress=True,
+                    shard=None, max_points=MAX_POINTS)  # fmt: skip
+    opts = {**defaults, **kwargs}
+    out = check_out(out)
+    plans = [
+        _MapPlan(
+            structure,
+            design,
+            r,
+            x,
+            y,
+            out=None if out is None else out.with_name(f"{out.name}.{i}.nc"),
+            **opts,
+        )  # fmt: skip
+        for i, r in enumerate(records)
+    ]
+    suite_fp = {"suite": [p.fingerprint for p in plans]}
+    hit = cached(out, suite_fp)
+    if hit is not None:
+        return hit
+    maps = [p.execute() for p in plans]
+    ds = stack_records(maps, names)
+    ds.attrs["fingerprint"] = json.dumps(suite_fp)
+    if out is not None:
+        write_netcdf(ds, out)
+        for p in plans:
+            p.out.unlink(missing_ok=True)
+    return ds
+
+
+_PER_RECORD = ("record_sha256", "record_dt", "record_n", "created", "wall_time_s",
+               "n_failed", "fingerprint", "record_name")  # fmt: skip
+
+
+def stack_records(maps: list[xr.Dataset], names: list[str]) -> xr.Dataset:
+    """Maps of one grid under several records, stacked along `record`, with the
+    envelopes over the records."""
+    extra = {k: ("record", [m.attrs[k] for m in maps]) for k in _PER_RECORD
+             if k not in ("record_name", "fingerprint")}  # fmt: skip
+    stripped = [m.drop_attrs(deep=False) for m in maps]
+    ds = xr.concat(stripped, dim="record", data_vars="all", coords="minimal",
+                   compat="equals", join="exact")  # fmt: skip
+    ds = ds.assign_coords(record=("record", names), **extra)
+    for k in MAP_VARIABLES:
+        long_name, units = VAR_ATTRS[k]["long_name"], VAR_ATTRS[k]["units"]
+        ds[f"{k}_max_over_records"] = (
+            ds[k]
+            .max("record", skipna=False)
+            .assign_attrs(long_name=f"{long_name}, maximum over records", units=units)
+        )
+        ds[f"{k}_mean_over_records"] = (
+            ds[k]
+            .mean("record", skipna=False)
+            .assign_attrs(long_name=f"{long_name}, mean over records", units=units)
+        )
+    ds["failed_any_record"] = ds["failed"].any("record")
+    attrs = {k: v for k, v in maps[0].attrs.items() if k not in _PER_RECORD}
+    ds.attrs = {**attrs, "records": json.dumps(names), "created": now()}
+    return ds

@@ -1,0 +1,20 @@
+"""The systems (layer 2): `AbstractSystem` and its final classes, the alias table,
+`Model` (a configuration) and `Dynamics` (its vector field)."""
+
+from ._base import AbstractSystem
+from ._frame import HMDIFrame, IsolatedFrame
+from ._model import DOFS, SYSTEMS, Dynamics, Model, as_system
+from ._tunnel import NonIsolatedTunnel
+
+
+__all__ = [
+    "DOFS",
+    "SYSTEMS",
+    "AbstractSystem",
+    "Dynamics",
+    "HMDIFrame",
+    "IsolatedFrame",
+    "Model",
+    "NonIsolatedTunnel",
+    "as_system",
+]

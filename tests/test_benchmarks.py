@@ -129,16 +129,14 @@ def test_tunnel_jax_map_float32(tiny):
     assert "float64" in mt.float_dtypes(jax.vmap(f64.one), *f64.inputs(T, E)[:2])
 
 
-def test_numba_loop(tiny):
-    pytest.importorskip("numba")
+def test_numba_loop(tiny, numba):
     s, d, rec, T, E, ref = tiny
     out = rl.numba_peaks(rl.numba_prepare(mt.reference_params(s, d, T, E)),
                          np.asarray(rec.accel), float(rec.dt))  # fmt: skip
     _check(np.stack([out[:, 0] / float(s.g), out[:, 1] / (2 * float(s.l_x))], 1), ref)
 
 
-def test_scipy_loop(tiny):
-    pytest.importorskip("scipy")
+def test_scipy_loop(tiny, scipy):
     s, d, rec, T, E, ref = tiny
     vals = []
     for i in range(len(T)):

@@ -4,15 +4,14 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import KOBE
+from conftest import KOBE, OPENSEES_HOW, require_file, require_module
 
 import tunnel_jax as tj
 from tunnel_jax.cli import main
 
 
 def test_simulate_json_matches_library(capsys, tmp_path):
-    if not KOBE.exists():
-        pytest.skip("shared Kobe record missing")
+    require_file(KOBE)
     # the first 8 s of Kobe as a one-column cm/s^2 file
     path = tmp_path / "kobe8.txt"
     np.savetxt(path, np.loadtxt(KOBE)[:801])
@@ -65,9 +64,8 @@ def test_demo_console_script(tmp_path):
 
 
 def test_validate_json(capsys, tmp_path):
-    pytest.importorskip("openseespy.opensees", reason="openseespy not installed")
-    if not KOBE.exists():
-        pytest.skip("shared Kobe record missing")
+    require_module("openseespy.opensees", OPENSEES_HOW)
+    require_file(KOBE)
     path = tmp_path / "kobe6.txt"
     np.savetxt(path, np.loadtxt(KOBE)[:601])
     argv = ["validate", "--record", str(path), "--dt", "0.01", "--units", "cm/s2",
@@ -82,9 +80,9 @@ def test_validate_json(capsys, tmp_path):
 
 
 def test_map_command_writes_netcdf_and_png(capsys, tmp_path):
-    if not KOBE.exists():
-        pytest.skip("shared Kobe record missing")
-    xr = pytest.importorskip("xarray")
+    require_file(KOBE)
+    import xarray as xr  # a core dependency
+
     path = tmp_path / "kobe5.txt"
     np.savetxt(path, np.loadtxt(KOBE)[:501])
     out, png = tmp_path / "map.nc", tmp_path / "map.png"
@@ -134,8 +132,7 @@ def test_frf_json(capsys):
 
 
 def test_tune_json(capsys, tmp_path):
-    if not KOBE.exists():
-        pytest.skip("shared Kobe record missing")
+    require_file(KOBE)
     path = tmp_path / "kobe8.txt"
     np.savetxt(path, np.loadtxt(KOBE)[:801])
     argv = ["tune", "--record", str(path), "--dt", "0.01", "--units", "cm/s2",

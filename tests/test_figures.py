@@ -1,7 +1,7 @@
 """Each figure recipe runs at low resolution and writes a non-empty PNG."""
 
 import pytest
-from conftest import RECORDS
+from conftest import RECORDS, require
 
 from tunnel_jax import figures
 
@@ -11,8 +11,8 @@ NEEDS_RECORDS = {"fig11", "fig12", "fig13", "fig14", "fig15", "fig16", "fig17", 
 
 @pytest.mark.parametrize("name", sorted(set(figures.FIGURES) - {"fig17"}))
 def test_figure_writes_png(name, tmp_path):
-    if name in NEEDS_RECORDS and not RECORDS.is_dir():
-        pytest.skip("shared records missing")
+    if name in NEEDS_RECORDS:
+        require(RECORDS.is_dir(), f"the shared records {RECORDS}", "../shared/records")
     path = figures.make_figure(name, tmp_path, resolution=2, records_dir_=RECORDS)
     assert path.stat().st_size > 10_000
 

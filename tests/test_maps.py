@@ -290,7 +290,8 @@ BAD_AXES = [
 
 
 @pytest.mark.parametrize("bad, message", BAD_AXES)
-def test_bad_map_inputs_write_nothing(bad, message, rec, tmp_path):
+def test_bad_map_inputs_write_nothing(bad, message, synthetic, tmp_path):
+    rec = synthetic  # any record: the checks come before any run
     args = {**dict(x=X, y=Y, out=tmp_path / "m.nc", progress=False), **bad}
     x, y = args.pop("x"), args.pop("y")
     with pytest.raises(tj.ParameterError, match=message):
@@ -298,7 +299,8 @@ def test_bad_map_inputs_write_nothing(bad, message, rec, tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_bad_suite_and_record_inputs(rec):
+def test_bad_suite_and_record_inputs(synthetic):
+    rec = synthetic  # any record: the checks come before any run
     with pytest.raises(tj.ParameterError, match="duplicate names"):
         performance_map_suite(S2, D, [rec, rec], X, Y, progress=False)
     with pytest.raises(tj.ParameterError, match="empty"):

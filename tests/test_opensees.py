@@ -1,8 +1,10 @@
 """Issue 6: the reduced-order model rebuilt in OpenSeesPy against tunnel-jax.
 
-Needs the optional dependency OpenSeesPy (`pip install "tunnel-jax[validate]"`;
-its library needs `apt-get install libblas3 liblapack3`). The record comparisons use
-the first 15 s of Kobe; `python -m tunnel_jax.validate.opensees` runs the full table.
+Most tests need OpenSeesPy (`pip install "tunnel-jax[validate]"`; its library needs
+`apt-get install libblas3 liblapack3`) through the `openseespy` fixture: they skip
+locally without it and fail under CI (tests/conftest.py). The tests of the API that
+needs no OpenSees always run. The record comparisons use the first 15 s of Kobe;
+`python -m tunnel_jax.validate.opensees` runs the full table.
 """
 
 import sys
@@ -10,15 +12,8 @@ import sys
 import numpy as np
 import pytest
 
-
-pytest.importorskip(
-    "openseespy.opensees",
-    reason='OpenSeesPy is not installed: pip install "tunnel-jax[validate]" '
-    "(and apt-get install libblas3 liblapack3)",
-)
-
-import tunnel_jax as tj  # noqa: E402
-from tunnel_jax.validate import opensees as vo  # noqa: E402
+import tunnel_jax as tj
+from tunnel_jax.validate import opensees as vo
 
 
 WINDOW = 15.0  # s of Kobe for the record comparisons
@@ -42,7 +37,7 @@ def kobe_window(kobe):
 
 
 @pytest.fixture(scope="module")
-def histories(kobe_window):
+def histories(kobe_window, openseespy):
     """run_both(...) of each case, computed once."""
     cache = {}
 
@@ -62,7 +57,7 @@ def histories(kobe_window):
     ids=["tmd-c1", "hmdi-c2-damped"],
 )
 @pytest.mark.parametrize("system", ["fixed", "isolated", "hmdi"])
-def test_assembled_matrices_equal_eq16(structure, design, system):
+def test_assembled_matrices_equal_eq16(structure, design, system, openseespy):
     """T^T M T of the OpenSees nodal masses (and C, K) is Eq. 16 / Eq. 27."""
     got = vo.assembled_matrices(structure, design, system)
     ref = {k: np.asarray(v) for k, v in tj.Model(structure, design, system)
@@ -83,7 +78,7 @@ def test_assembled_matrices_equal_eq16(structure, design, system):
 
 
 @pytest.mark.parametrize(("beta", "psi"), [(-0.5, 0.0), (0.5, 0.0), (-0.5, 0.3)])
-def test_bouc_wen_mapping_loop(beta, psi):
+def test_bouc_wen_mapping_loop(beta, psi, openseespy):
     """OpenSees BoucWen (mapped per NOTES.md) vs tj.hysteresis_loop, within 1 %."""
     u_y, k_h = 0.2, 2.0e4
     ts = np.linspace(0.0, 4 * np.pi, 2001)  # two cycles, 1000 steps each
@@ -98,7 +93,7 @@ def test_bouc_wen_mapping_loop(beta, psi):
     assert (np.max(force) > k_h * 2 * u_y) == (beta < 0)
 
 
-def test_inerter_transfer_function():
+def test_inerter_transfer_function(openseespy):
     """Linear HMDI (psi = 1): OpenSees steady state vs the exact transfer function
     of Model.matrices(); this checks the grounded-inerter load compensation."""
     d = HMDI[-0.5].replace(psi=1.0, zeta_h=0.1)
@@ -108,7 +103,7 @@ def test_inerter_transfer_function():
         assert r["rel_diff"] < 0.01, r
 
 
-def test_gravity_does_not_change_the_dynamics(kobe):
+def test_gravity_does_not_change_the_dynamics(kobe, openseespy):
     rec = kobe.window(3.0)
     with_g = vo.run_opensees(C2, HMDI[-0.5], rec, "hmdi", gravity=True)
     without = vo.run_opensees(C2, HMDI[-0.5], rec, "hmdi", gravity=False)
@@ -194,6 +189,7 @@ def test_missing_openseespy_message(monkeypatch):
         vo.build_model(C1, TMD, "isolated")
 
 
-def test_batched_parameters_are_refused():
+def test_batched_parameters_are_refused(openseespy):
+    # build_model imports OpenSees before it reads the parameters
     with pytest.raises(tj.ParameterError, match="scalar"):
         vo.build_model(C1.replace(m_c=np.array([1e3, 2e3])), TMD, "isolated")

@@ -3,13 +3,10 @@ import matplotlib
 
 matplotlib.use("Agg")
 import numpy as np  # noqa: E402
-import pytest  # noqa: E402
+import xarray as xr  # noqa: E402  (a core dependency: never skipped)
 
 import tunnel_jax as tj  # noqa: E402
 from tunnel_jax import plot  # noqa: E402
-
-
-xr = pytest.importorskip("xarray")
 
 
 def _map():

@@ -24,10 +24,8 @@ RECORDS = Path(__file__).resolve().parents[2] / "shared" / "records"
 AT2 = "ALT_parkfield_cholame5_085_RSN30.AT2"
 V2A = "ALT_christchurch_2016-02-14_REHS_geonet.V2A"
 
-needs_records = pytest.mark.skipif(
-    not RECORDS.is_dir(),
-    reason=f"shared strong-motion records not found at {RECORDS}",
-)
+# Skips locally, fails under CI (tests/conftest.py, `require`).
+needs_records = pytest.mark.usefixtures("shared_records")
 
 
 def _pga_g(record: Record) -> float:

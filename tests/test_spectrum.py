@@ -10,6 +10,7 @@ import jax
 import numpy as np
 import pytest
 import scipy.linalg
+from conftest import require_file
 from scipy.integrate import solve_ivp
 
 import tunnel_jax  # noqa: F401  (enables float64)
@@ -338,8 +339,8 @@ def test_bad_dt_raises():
 # --------------------------------------------------------------------------------------
 
 
-@pytest.mark.skipif(not KOBE.exists(), reason=f"record file not found: {KOBE}")
 def test_kobe_spectrum_against_solve_ivp():
+    require_file(KOBE)
     accel = np.loadtxt(KOBE) / 100.0  # cm/s^2 -> m/s^2
     dt = 0.01
     assert accel.shape == (4096,)

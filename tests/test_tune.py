@@ -246,7 +246,8 @@ def test_pareto_front_over_band(tmp_path):
 
 
 # -------------------------------------------------------------- bad input
-def test_bad_input_is_rejected(short):
+def test_bad_input_is_rejected(synthetic):
+    short = synthetic  # any record: the checks come before any run
     d = tj.Design()
     with pytest.raises(tj.ParameterError, match="T_h = 2 .*outside"):
         tt.tune(S2, d, short, bounds={"T_h": (0.5, 1.5)})

@@ -227,3 +227,42 @@ def test_vector_field_linearisation(case):
     assert np.abs(f0).max() < 1e-12
     assert_entries_close(J, J_ref, 1e-10, "d rates / d y")
     assert_entries_close(g, g_ref, 1e-10, "d rates / d xdd_G")
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_vector_field_at_random_states(case):
+    """Away from equilibrium, with z != 0: M q'' from `rates` equals the generalised
+    forces of the energies, -dV/dq - dD/dqd + G - r xdd_G - F_nl dDelta_h/dq with
+    F_nl = k_h u_y (1 - psi) z (Eq. 3), and dz/dt is Eq. 4 written here."""
+    system, content, d = CASES[case]
+    s = tj.Structure.content(content)
+    model = tj.Model(s, d, system)
+    dyn = model.prepare()
+    c = tj.calibrate(s, d)
+    m = lagrangian_matrices(s, d, system)
+    n = len(DOFS[system])
+    grad_V = jax.grad(lambda v: elastic_potential(s, c, d, system, v))
+    grad_D = jax.grad(lambda v: dissipation(s, c, system, v))
+    rng = np.random.default_rng(7)
+    for _ in range(4):
+        y = (
+            rng.normal(size=model.n_state)
+            * np.r_[np.full(2 * n, 1e-2), [0.8]][: model.n_state]
+        )
+        ag = float(rng.normal() * 3.0)
+        dy, qdd = dyn.rates(tuple(jnp.asarray(v) for v in y), ag)
+        q, qd = jnp.asarray(y[:n]), jnp.asarray(y[n : 2 * n])
+        Q = -grad_V(q) - grad_D(qd) + m["G"] - m["r"] * ag
+        if system == "hmdi":
+            z = y[-1]
+            Q = Q - c.k_h * d.u_y * (1 - d.psi) * z * m["b"]
+            dd = float(m["b"] @ y[n : 2 * n])
+            dz = (
+                dd
+                / d.u_y
+                * (d.A - abs(z) ** d.n * (d.beta + d.gamma * np.sign(dd * z)))
+            )
+            np.testing.assert_allclose(float(dy[-1]), float(dz), rtol=1e-12)
+        lhs = np.asarray(m["M"] @ jnp.stack(qdd))
+        assert_entries_close(lhs, np.asarray(Q), 1e-9, "M q''")
+        np.testing.assert_array_equal(np.asarray(dy[:n]), y[n : 2 * n])

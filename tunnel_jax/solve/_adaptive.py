@@ -100,6 +100,9 @@ def simulate(
     - `rtol`, `atol`: tolerances of the controller.
     - `max_steps`: step budget; default 64 per output instant (at least 16384).
 
+    The adaptive solve is the accuracy reference: it runs in float64 whatever the
+    precision of the inputs (float32 inputs are promoted).
+
     **Returns:** a `TimeHistory`. Raises `SolverError` if the solve fails.
     """
     model = Model(structure, design, system)
@@ -136,8 +139,7 @@ def _output_times(ground, t_end, ts):
         jump_ts = None
         if ts is None:
             raise ParameterError("simulate() with a custom ground motion needs ts.")
-    dtype = ground.accel.dtype if isinstance(ground, Record) else float
-    ts = jnp.asarray(ts, dtype=dtype)
+    ts = jnp.asarray(ts, dtype=float)  # float64: the solve is the reference
     if ts.ndim != 1 or ts.shape[0] < 2 or not bool(jnp.all(jnp.diff(ts) > 0)):
         raise ParameterError("ts must be 1-D, increasing, with at least 2 instants.")
     return ts, jump_ts

@@ -79,10 +79,10 @@ def grid_peaks(structure, design, record, axes, system, substeps, **run_kw):
     """Flat peaks at every point of the grid over `axes` (one run if no axes)."""
     names = tuple(a.name for a in axes)
     record = anonymous(record)
-    values = grid(axes) if axes else (np.zeros(1),)
     # The grid in the precision of the fields it replaces (float32 stays float32).
     values = tuple(v.astype(_field_dtype(structure, design, n))
-                   for v, n in zip(values, names, strict=False))  # fmt: skip
+                   for v, n in zip(grid(axes), names, strict=True))  # fmt: skip
+    values = values or (np.zeros(1),)
     fn = _peaks_at(structure, design, record, names, system, substeps)
     point = fn if axes else (lambda _: fn())
     return run_batch(point, values, statics=(structure, design, record),

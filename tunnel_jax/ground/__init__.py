@@ -5,6 +5,14 @@ synthetic record, record suites and response spectra.
 from . import records, suites
 from ._motion import G_RECORD, AbstractGroundMotion, Harmonic, Record, synthetic_record
 from ._spectrum import Spectrum, response_spectrum, sdof_response
+from ._target import (
+    EC8_GROUND_TYPES,
+    AbstractTargetSpectrum,
+    ASCE7Spectrum,
+    EC8Spectrum,
+    TabulatedSpectrum,
+    target_spectrum,
+)
 from .records import (
     RecordFormatError,
     read_at2,
@@ -17,6 +25,12 @@ from .suites import fema_p695_far_field, load_suite
 
 
 __all__ = [
+    "ASCE7Spectrum",
+    "AbstractTargetSpectrum",
+    "EC8Spectrum",
+    "EC8_GROUND_TYPES",
+    "TabulatedSpectrum",
+    "target_spectrum",
     "G_RECORD",
     "AbstractGroundMotion",
     "Harmonic",

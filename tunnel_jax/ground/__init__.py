@@ -4,7 +4,7 @@ synthetic record, record suites and response spectra.
 
 from . import records, suites
 from ._motion import G_RECORD, AbstractGroundMotion, Harmonic, Record, synthetic_record
-from ._spectrum import Spectrum, response_spectrum, sdof_response
+from ._spectrum import Spectrum, response_spectra, response_spectrum, sdof_response
 from ._target import (
     EC8_GROUND_TYPES,
     AbstractTargetSpectrum,
@@ -45,6 +45,7 @@ __all__ = [
     "read_record",
     "read_v2a",
     "records",
+    "response_spectra",
     "response_spectrum",
     "sdof_response",
     "suites",

@@ -12,10 +12,19 @@ the samples follows exactly from the recurrence of Nigam & Jennings (1969),
     [u_{i+1}, v_{i+1}] = A [u_i, v_i] + B [a_i, a_{i+1}],
 
 evaluated with `jax.lax.scan`. The spectrum is `jax.vmap` of it over periods.
+
+Peaks taken at the samples only read low for periods spanning few samples (at
+T = 0.05 s, dt = 0.01 s, about 1 % on real records). With `points_per_period` the
+step of such periods is split into K equal sub-steps, each again exact for the
+linear interpolation of the record, and the peak is taken over all sub-step points:
+the K sub-step states follow from the step's start state in one matrix product
+(x(t_i + j h) = A(j h) x_i + B(j h) [a_i, a(t_i + j h)]), so the cost is K small
+products per step and the scan over the samples is unchanged.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 
 import equinox as eqx
@@ -31,6 +40,7 @@ from ._motion import G_RECORD, Record
 __all__ = [
     "Spectrum",
     "nigam_jennings_coefficients",
+    "response_spectra",
     "response_spectrum",
     "sdof_response",
 ]
@@ -242,6 +252,45 @@ def _peak_displacement(accel, dt, T, zeta):
     return peak
 
 
+def _substep_coefficients(omega, zeta, dt, K: int):
+    """A(j h), B(j h) M_j for j = 1 .. K, h = dt / K (shapes (K, 2, 2)).
+
+    For input linear from a_i to a_{i+1} over the step, the state at t_i + j h is
+    A(j h) x_i + B(j h) [a_i, a(t_i + j h)] with a(t_i + j h) = (1 - f) a_i + f a_{i+1},
+    f = j / K, i.e. B(j h) M_j [a_i, a_{i+1}] with M_j = [[1, 0], [1 - f, f]].
+    """
+    f = jnp.arange(1, K + 1, dtype=jnp.result_type(dt, float)) / K
+    A, B = jax.vmap(_coefficients, in_axes=(None, None, 0))(omega, zeta, f * dt)
+    one, zero = jnp.ones_like(f), jnp.zeros_like(f)
+    M = jnp.stack(
+        [jnp.stack([one, zero], axis=-1), jnp.stack([1.0 - f, f], axis=-1)], axis=1
+    )
+    return A, B @ M
+
+
+def _peak_displacement_sub(accel, dt, T, zeta, n_valid, K: int):
+    """max |u| over the samples and K - 1 points inside each step.
+
+    Only the first `n_valid` samples count (records padded to a common length).
+    """
+    omega = 2.0 * jnp.pi / T
+    A, B = _substep_coefficients(omega, zeta, dt, K)
+    accel = accel.astype(A.dtype)
+    pairs = jnp.stack([accel[:-1], accel[1:]], axis=1)
+    valid = jnp.arange(pairs.shape[0]) < n_valid - 1
+
+    def step(carry, inp):
+        x, peak = carry
+        ab, ok = inp
+        xs = A @ x + B @ ab  # (K, 2)
+        peak = jnp.where(ok, jnp.maximum(peak, jnp.max(jnp.abs(xs[:, 0]))), peak)
+        return (jnp.where(ok, xs[-1], x), peak), None
+
+    init = (jnp.zeros(2, A.dtype), jnp.zeros((), A.dtype))
+    (_, peak), _ = jax.lax.scan(step, init, (pairs, valid))
+    return peak
+
+
 _history_jit = jax.jit(_history)
 
 
@@ -318,16 +367,81 @@ def _spectrum(accel, dt, periods, zeta):
     )
 
 
+@functools.partial(jax.jit, static_argnames="K")
+def _spectrum_sub(accel, dt, n_valid, periods, zeta, K):
+    """Sd of records (r, n) x periods (m,) with K sub-steps: shape (r, m)."""
+    peak = functools.partial(_peak_displacement_sub, K=K)
+    per_period = jax.vmap(peak, in_axes=(None, None, 0, None, None))
+    per_record = jax.vmap(per_period, in_axes=(0, 0, None, None, 0))
+    return per_record(accel, dt, periods, zeta, n_valid)
+
+
+def _substeps(periods: np.ndarray, dt_max: float, points_per_period) -> np.ndarray:
+    """Sub-steps per step for each period, ceil(points_per_period dt / T) >= 1."""
+    if isinstance(points_per_period, bool) or not isinstance(
+        points_per_period, int | np.integer
+    ):
+        raise ParameterError(
+            f"points_per_period = {points_per_period!r} must be None or an integer "
+            ">= 2."
+        )
+    if points_per_period < 2:
+        raise ParameterError(
+            f"points_per_period = {points_per_period!r} is out of range: it must be "
+            ">= 2 (or None for peaks at the samples only)."
+        )
+    return np.maximum(1, np.ceil(points_per_period * dt_max / periods - 1e-9)).astype(
+        int
+    )
+
+
+def _sd_subdivided(accel, dt, n_valid, periods, zeta, points_per_period):
+    """Sd (r, m): periods needing no sub-steps in one call, the others in another."""
+    p = _concrete(periods)
+    d = _concrete(dt)
+    if p is None or d is None:
+        raise ParameterError(
+            "points_per_period needs concrete (not traced) periods and dt: the "
+            "number of sub-steps is chosen from them."
+        )
+    flat = np.ravel(p)
+    K = _substeps(flat, float(np.max(d)), points_per_period)
+    Sd = jnp.zeros((accel.shape[0], flat.size), dtype=accel.dtype)
+    periods_flat = jnp.ravel(periods)
+    for k in sorted({1, int(K.max())}):
+        sel = np.flatnonzero(K == 1) if k == 1 else np.flatnonzero(K > 1)
+        if sel.size:
+            part = _spectrum_sub(accel, dt, n_valid, periods_flat[sel], zeta, K=k)
+            Sd = Sd.at[:, sel].set(part)
+    return Sd
+
+
+def _as_spectrum(periods, zeta, Sd) -> Spectrum:
+    omega = 2.0 * jnp.pi / periods
+    Sa = omega**2 * Sd
+    return Spectrum(
+        periods=periods, zeta=zeta, Sd=Sd, Sv=omega * Sd, Sa=Sa, PSa_g=Sa / G_RECORD
+    )
+
+
 def response_spectrum(
     record_or_accel: Record | Float[ArrayLike, " n"],
     periods: Float[ArrayLike, " m"],
     zeta: Float[ArrayLike, ""] = 0.05,
     dt: Float[ArrayLike, ""] | None = None,
+    *,
+    points_per_period: int | None = None,
 ) -> Spectrum:
     """Elastic displacement / pseudo-velocity / pseudo-acceleration spectrum.
 
     One jitted call: the Nigam-Jennings recurrence (`sdof_response`) is
-    `jax.vmap`-ped over the periods; Sd is the largest |u| at the samples.
+    `jax.vmap`-ped over the periods. By default Sd is the largest |u| at the
+    samples; with `points_per_period` it is the largest |u| of the continuous
+    response to the linearly interpolated record, sampled at least
+    `points_per_period` times per period (each step of a period T <
+    points_per_period dt is split into K = ceil(points_per_period dt / T) exact
+    sub-steps). The worst-case relative shortfall of the peak of a pure sine is
+    then 1 - cos(pi / points_per_period) (0.05 % for 100 points per period).
 
     **Arguments:**
 
@@ -336,6 +450,9 @@ def response_spectrum(
     - `zeta`: damping ratio, 0 <= zeta < 1 (default 0.05).
     - `dt`: sample interval (s); required for bare samples, and if given with a
         `Record` it must equal `record.dt`.
+    - `points_per_period`: None (peaks at the samples only, the former behaviour)
+        or an integer >= 2, the least number of response points per period used
+        for the peak. Needs concrete (untraced) periods and dt.
 
     **Returns:**
 
@@ -363,4 +480,55 @@ def response_spectrum(
     _check_dt(dt)
     _check_periods(periods)
     _check_zeta(zeta)
-    return _spectrum(accel, dt, periods, zeta)
+    if points_per_period is None:
+        return _spectrum(accel, dt, periods, zeta)
+    n = jnp.asarray([accel.shape[0]])
+    Sd = _sd_subdivided(accel[None], dt[None], n, periods, zeta, points_per_period)
+    return _as_spectrum(periods, zeta, Sd[0].reshape(periods.shape))
+
+
+def response_spectra(
+    records: list[Record],
+    periods: Float[ArrayLike, " m"],
+    zeta: Float[ArrayLike, ""] = 0.05,
+    *,
+    points_per_period: int | None = 100,
+) -> Spectrum:
+    """Spectra of several records in one call, vmapped over records x periods.
+
+    Records of different length and dt are padded with zeros to a common length;
+    the samples past each record's end are masked out of the peak. The sub-steps
+    are chosen from the largest dt of the set, so each row equals
+    `response_spectrum(record, periods, zeta, points_per_period=...)` for records
+    of that dt and is at least as fine for the others.
+
+    **Arguments:**
+
+    - `records`: a non-empty list of `Record`.
+    - `periods`: natural periods T (s), each > 0, shape (m,).
+    - `zeta`: damping ratio, 0 <= zeta < 1 (default 0.05).
+    - `points_per_period`: least number of response points per period for the
+        peak (default 100; see `response_spectrum`); None for the sample peaks.
+
+    **Returns:** a `Spectrum` whose `Sd`, `Sv`, `Sa`, `PSa_g` have shape (r, m).
+    """
+    if not records or not all(isinstance(r, Record) for r in records):
+        raise ParameterError("records must be a non-empty list of Record.")
+    periods = _strong_float(periods)
+    zeta = _strong_float(zeta)
+    _check_periods(periods)
+    _check_zeta(zeta)
+    if periods.ndim != 1:
+        raise ParameterError(f"periods must be 1-D, got shape {periods.shape}.")
+    n = max(r.n for r in records)
+    accel = np.zeros((len(records), n))
+    for i, r in enumerate(records):
+        accel[i, : r.n] = np.asarray(r.accel, dtype=float)
+    dt = jnp.asarray([float(r.dt) for r in records])
+    n_valid = jnp.asarray([r.n for r in records])
+    accel = jnp.asarray(accel)
+    if points_per_period is None:
+        Sd = _spectrum_sub(accel, dt, n_valid, periods, zeta, K=1)
+    else:
+        Sd = _sd_subdivided(accel, dt, n_valid, periods, zeta, points_per_period)
+    return _as_spectrum(periods, zeta, Sd)

@@ -1,9 +1,17 @@
 """Ground motions (layer 1): records and their readers, harmonic input, the
-synthetic record, record suites and response spectra.
+synthetic record, record suites, response spectra, code target spectra and
+record selection / scaling.
 """
 
 from . import records, suites
 from ._motion import G_RECORD, AbstractGroundMotion, Harmonic, Record, synthetic_record
+from ._scaling import (
+    ScaledRecord,
+    ScaledSuite,
+    code_period_range,
+    load_scaled_suite,
+    scale_records,
+)
 from ._spectrum import Spectrum, response_spectra, response_spectrum, sdof_response
 from ._target import (
     EC8_GROUND_TYPES,
@@ -25,6 +33,11 @@ from .suites import fema_p695_far_field, load_suite
 
 
 __all__ = [
+    "ScaledRecord",
+    "ScaledSuite",
+    "code_period_range",
+    "load_scaled_suite",
+    "scale_records",
     "ASCE7Spectrum",
     "AbstractTargetSpectrum",
     "EC8Spectrum",

@@ -1,0 +1,187 @@
+"""Tests of tunnel_jax.ground._scaling: record selection and amplitude scaling."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import tunnel_jax as tj
+from tunnel_jax.ground import ASCE7Spectrum, EC8Spectrum, load_suite, response_spectrum
+from tunnel_jax.ground._scaling import (
+    ScaledSuite,
+    code_period_range,
+    load_scaled_suite,
+    scale_records,
+)
+from tunnel_jax.model._params import ParameterError
+
+
+EC8_C = EC8Spectrum(a_gR=0.30, ground="C", spectrum_type=1)
+
+
+@pytest.fixture(scope="module")
+def fema():
+    return load_suite("fema-p695-far-field")
+
+
+@pytest.fixture(scope="module")
+def ec8_suite(fema):
+    return scale_records(fema, EC8_C, 7, period_range=(0.4, 4.0))
+
+
+def _independent_mean(suite, records, periods):
+    """Scaled mean Sa (g) recomputed record by record with response_spectrum."""
+    by_name = {r.name: r for r in records}
+    rows = [
+        s.factor
+        * np.asarray(
+            response_spectrum(
+                by_name[s.name], periods, 0.05, points_per_period=100
+            ).PSa_g
+        )
+        for s in suite.records
+    ]
+    return np.mean(rows, axis=0)
+
+
+def test_ec8_fema_meets_90_percent_rule(ec8_suite, fema):
+    s = ec8_suite
+    assert len(s.records) == 7
+    assert s.period_range == (0.4, 4.0)
+    assert s.periods.size >= 100
+    np.testing.assert_allclose(s.periods[[0, -1]], [0.4, 4.0])
+    assert np.all(np.diff(np.log(s.periods)) > 0)
+    np.testing.assert_allclose(s.target, np.asarray(EC8_C(s.periods)), rtol=1e-14)
+    # the rule on the result's grid, spectra recomputed independently
+    mean = _independent_mean(s, fema, s.periods)
+    np.testing.assert_allclose(mean, s.mean, rtol=2e-3)
+    ratio = mean / s.target
+    assert ratio.min() >= 0.9 * (1 - 2e-3)
+    # no more overshoot than needed: the minimum sits on the bound
+    assert s.mean_to_target_min == pytest.approx(0.9, abs=1e-9)
+    assert (s.mean / s.target).min() == pytest.approx(0.9, abs=1e-9)
+    # and between the grid points (a 4x denser grid) it stays within 1 %
+    dense = np.geomspace(0.4, 4.0, 4 * s.periods.size)
+    assert (_independent_mean(s, fema, dense) / np.asarray(EC8_C(dense))).min() > 0.89
+    # factor limits and one record per station (FEMA: one component per RSN)
+    f = s.factors
+    assert np.all((f >= 0.25) & (f <= 4.0))
+    rsns = [r.rsn for r in s.records]
+    assert None not in rsns and len(set(rsns)) == 7
+    assert all(r.component and r.component in r.name for r in s.records)
+    # shape misfit: the mean spectrum follows the target closely
+    assert s.misfit < 0.05
+
+
+def test_scaled_records_and_round_trip(ec8_suite, fema, tmp_path):
+    s = ec8_suite
+    scaled = s.scaled_records(fema)
+    by_name = {r.name: r for r in fema}
+    for rec, sr in zip(scaled, s.records, strict=True):
+        np.testing.assert_allclose(
+            np.asarray(rec.accel), sr.factor * np.asarray(by_name[sr.name].accel)
+        )
+    path = s.save(tmp_path / "ec8.nc")
+    back = load_scaled_suite(path)
+    assert isinstance(back, ScaledSuite)
+    assert back.records == s.records
+    assert back.period_range == s.period_range
+    assert back.mean_to_target_min == s.mean_to_target_min
+    np.testing.assert_array_equal(back.mean, s.mean)
+    np.testing.assert_array_equal(back.spectra, s.spectra)
+    ds = s.to_dataset()
+    assert ds.sizes == {"record": 7, "period": s.periods.size}
+    assert list(ds["rsn"].values) == [r.rsn for r in s.records]
+    with pytest.raises(ParameterError, match="not found"):
+        ScaledSuite.load(tmp_path / "nope.nc")
+
+
+def test_factor_limits_hold_and_bind(fema):
+    subset = fema[:16]  # 8 stations
+    s = scale_records(
+        subset, EC8_C, 4, period_range=(0.4, 4.0), factor_limits=(0.8, 1.25)
+    )
+    f = s.factors
+    assert np.all((f >= 0.8 - 1e-12) & (f <= 1.25 + 1e-12))
+    assert s.mean_to_target_min >= 0.9 - 1e-9
+    assert len({r.rsn for r in s.records}) == 4
+
+
+def test_asce7_default_range_from_T1(fema):
+    target = ASCE7Spectrum(S_DS=1.0, S_D1=0.6, T_L=8.0)
+    s = scale_records(fema[:20], target, 5, T1=2.5)
+    assert s.period_range == pytest.approx((0.75 * 2.5, 1.25 * 2.5))
+    assert s.mean_to_target_min == pytest.approx(0.9, abs=1e-9)
+    assert np.all((s.factors >= 0.25) & (s.factors <= 4.0))
+
+
+def test_code_period_range():
+    assert code_period_range("EC8", 2.0) == pytest.approx((0.4, 4.0))
+    assert code_period_range("ASCE7", 2.0) == pytest.approx((1.5, 2.5))
+    assert code_period_range("ASCE 7-22", 2.0, isolated=False) == pytest.approx(
+        (0.4, 4.0)
+    )
+    with pytest.raises(ParameterError, match=r"code = 'NZS'"):
+        code_period_range("NZS", 2.0)
+    with pytest.raises(ParameterError, match=r"T1 = -1\.0 s"):
+        code_period_range("EC8", -1.0)
+
+
+def test_impossible_target_refused(fema):
+    huge = EC8Spectrum(a_gR=10.0, ground="D")  # plateau 34 g
+    with pytest.raises(ParameterError, match=r"no 4 records .*f_max = 4 reach only"):
+        scale_records(fema[:10], huge, 4, period_range=(0.4, 4.0))
+
+
+def test_one_per_station_with_shared_records(kobe):
+    # Kobe 000 and a rescaled copy as a second "component" of the same station,
+    # and a third station: with n = 2 the two stations must both appear.
+    rng = np.random.default_rng(0)
+    other = tj.Record(rng.normal(scale=2.0, size=2000), 0.01, name="noise")
+    twin = tj.Record(np.asarray(kobe.accel) * 0.9, kobe.dt, name="kobe-twin")
+    s = scale_records(
+        [kobe, twin, other],
+        EC8_C,
+        2,
+        period_range=(0.4, 4.0),
+        stations=["TAZ", "TAZ", "X"],
+        factor_limits=(0.1, 10.0),
+    )
+    assert sorted(r.station for r in s.records) == ["TAZ", "X"]
+    assert s.mean_to_target_min == pytest.approx(0.9, abs=1e-9)
+    with pytest.raises(ParameterError, match="only 2 stations"):
+        scale_records(
+            [kobe, twin, other],
+            EC8_C,
+            3,
+            period_range=(0.4, 4.0),
+            stations=["TAZ", "TAZ", "X"],
+        )
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(n=0), r"n = 0"),
+        (dict(n_periods=50), r"n_periods = 50 .*>= 100"),
+        (dict(factor_limits=(2.0, 1.0)), r"factor_limits = \(2\.0, 1\.0\)"),
+        (dict(factor_limits=(0.0, 1.0)), r"factor_limits"),
+        (dict(fraction=1.5), r"fraction = 1\.5"),
+        (dict(period_range=(2.0, 1.0)), r"period_range = \(2\.0, 1\.0\)"),
+        (dict(period_range=None), r"period_range=.*or T1"),
+    ],
+)
+def test_bad_input(kobe, kwargs, match):
+    args = dict(n=1, period_range=(0.4, 4.0))
+    args.update(kwargs)
+    with pytest.raises(ParameterError, match=match):
+        scale_records([kobe], EC8_C, **args)
+
+
+def test_bad_records_and_target(kobe):
+    with pytest.raises(ParameterError, match="non-empty list"):
+        scale_records([], EC8_C, 1, period_range=(0.4, 4.0))
+    with pytest.raises(ParameterError, match="AbstractTargetSpectrum"):
+        scale_records([kobe], lambda T: T, 1, period_range=(0.4, 4.0))
+    with pytest.raises(ParameterError, match="unique"):
+        scale_records([kobe, kobe], EC8_C, 1, period_range=(0.4, 4.0))

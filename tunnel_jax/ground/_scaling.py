@@ -1,0 +1,505 @@
+"""Record selection and amplitude scaling to a code target spectrum.
+
+The rule (EN 1998-1:2004 3.2.3.1.2(4)(c); ASCE/SEI 7-22 16.2.3 and, for
+isolated structures, Chapter 17): over a period range, the mean 5 %-damped
+spectrum of the scaled records shall nowhere fall below 90 % of the target.
+`scale_records` checks it on a dense log-spaced grid, picks N records (at most
+one per station) with the smallest spectral-shape misfit, and sets the factors
+so that the smallest mean/target ratio on the grid equals the 90 % bound (no
+more overshoot than the rule requires), within factor limits.
+
+Algorithm (all on the grid T_1 .. T_m, L_ij = ln(Sa_i(T_j) / target(T_j))):
+
+1. Each record's own best log factor c_i = -mean_j L_ij, clipped to the factor
+   limits, and its shape misfit e_i = mean_j (L_ij + c_i)^2 (the mean squared log
+   ratio of the individually scaled spectrum to the target).
+2. One component per station (the one of smallest e_i), then the N stations of
+   smallest e_i. (If that set cannot reach the bound within the factor limits,
+   stations are instead added greedily by the largest attainable mean.)
+3. A common multiplier alpha: f_i = clip(alpha exp(c_i), f_min, f_max), found by
+   bisection such that min_j mean_i f_i Sa_i(T_j) / target(T_j) = fraction.
+
+A target that no N stations can meet within the factor limits (checked by an
+upper bound: at every period, the mean of the N largest f_max Sa over stations)
+is refused.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+
+from ..model._params import ParameterError
+from ._motion import Record
+from ._spectrum import response_spectra
+from ._target import AbstractTargetSpectrum
+
+
+__all__ = [
+    "ScaledRecord",
+    "ScaledSuite",
+    "code_period_range",
+    "load_scaled_suite",
+    "scale_records",
+]
+
+_RSN = re.compile(r"\(RSN (\d+)")
+_FEMA_COMPONENT = re.compile(r"^FEMA-P695-FF \d+[ab] (\S+) \(RSN")
+
+
+def code_period_range(code: str, T1: float, *, isolated: bool = True) -> tuple:
+    """Default period range of the scaling rule for a fundamental period T1.
+
+    - EC8: 0.2 T1 .. 2 T1 (EN 1998-1:2004 3.2.3.1.2(4)(c)). With `isolated`, T1
+      is the isolated period T_is (the same clause; EN 1998-1 Sect. 10 gives no
+      other range).
+    - ASCE7, `isolated=True`: 0.75 T_M .. 1.25 T_M with T_M = T1, the isolation
+      rule of ASCE 7-16/7-22 Sect. 17.3.3 as I recall it (0.75 T_M from
+      upper-bound and 1.25 T_M from lower-bound isolator properties; not
+      checked against the printed 7-22 clause here, so give `period_range`
+      explicitly where that matters).
+    - ASCE7, `isolated=False`: 0.2 T1 .. 2 T1 (ASCE 7-22 16.2.3.1: lower bound
+      at most 0.2 T of the shortest first mode, upper bound at least 2 T of the
+      longest; the 90 % mass-participation limit is not modelled).
+
+    **Arguments:** `code`: "EC8" or "ASCE7"; `T1`: the period (s), > 0;
+    `isolated`: whether T1 is an isolation period.
+
+    **Returns:** `(T_lo, T_hi)` in s.
+    """
+    T1 = float(T1)
+    if not (math.isfinite(T1) and T1 > 0):
+        raise ParameterError(f"T1 = {T1!r} s is out of range: it must be > 0.")
+    key = str(code).upper().replace("-", "").replace(" ", "")
+    if key in ("EC8", "EN19981"):
+        return (0.2 * T1, 2.0 * T1)
+    if key in ("ASCE7", "ASCE722"):
+        return (0.75 * T1, 1.25 * T1) if isolated else (0.2 * T1, 2.0 * T1)
+    raise ParameterError(
+        f"code = {code!r} has no default period range: use 'EC8' or 'ASCE7', or "
+        "give period_range."
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class ScaledRecord:
+    """One selected record and its amplitude factor.
+
+    **Fields:** `name` (the `Record` name), `rsn` (PEER record sequence number,
+    or None), `component` (component name, e.g. "NORTHR/MUL009", or None),
+    `station` (the station key used for one-per-station), `factor`.
+    """
+
+    name: str
+    rsn: int | None
+    component: str | None
+    station: str
+    factor: float
+
+
+@dataclasses.dataclass(frozen=True)
+class ScaledSuite:
+    """A scaled record set and the check of the scaling rule.
+
+    **Fields:**
+
+    - `records`: tuple of `ScaledRecord`, in selection order.
+    - `period_range`: (T_lo, T_hi) (s) of the rule.
+    - `periods`: the check grid (s), shape (m,), log-spaced over the range.
+    - `target`: target Sa (g) on the grid.
+    - `spectra`: unscaled Sa (g) of the selected records, shape (N, m).
+    - `mean`: mean Sa (g) of the scaled records on the grid.
+    - `mean_to_target_min`: min over the grid of mean / target.
+    - `fraction`: the bound (0.9).
+    - `factor_limits`: (f_min, f_max).
+    - `misfit`: mean over the grid of ln(mean / target)^2.
+    - `record_misfit`: mean over records and grid of ln(f_i Sa_i / target)^2.
+    - `zeta`: damping ratio of the spectra.
+    - `description`: the target and rule, as text.
+    """
+
+    records: tuple[ScaledRecord, ...]
+    period_range: tuple[float, float]
+    periods: np.ndarray
+    target: np.ndarray
+    spectra: np.ndarray
+    mean: np.ndarray
+    mean_to_target_min: float
+    fraction: float
+    factor_limits: tuple[float, float]
+    misfit: float
+    record_misfit: float
+    zeta: float
+    description: str
+
+    @property
+    def factors(self) -> np.ndarray:
+        return np.array([r.factor for r in self.records])
+
+    def scaled_records(self, records: list[Record]) -> list[Record]:
+        """The selected records, scaled, picked by name from `records`.
+
+        **Arguments:** `records`: a list containing the selected records (e.g. the
+        suite it was made from).
+
+        **Returns:** a list of `Record` (samples times the factor), in selection order.
+        """
+        by_name = {r.name: r for r in records}
+        out = []
+        for s in self.records:
+            if s.name not in by_name:
+                raise ParameterError(f"record {s.name!r} is not in the given list.")
+            r = by_name[s.name]
+            out.append(Record(r.accel * s.factor, r.dt, name=r.name))
+        return out
+
+    def to_dataset(self):
+        """The suite as an `xarray.Dataset` (dims `record`, `period`).
+
+        **Returns:** variables `factor`, `name`, `rsn` (-1 where unknown),
+        `component` ("" where unknown), `station`, `spectrum` (unscaled Sa, g),
+        `target`, `mean`; the scalars as attributes.
+        """
+        import xarray as xr
+
+        rec = self.records
+        return xr.Dataset(
+            {
+                "factor": ("record", np.array([r.factor for r in rec])),
+                "name": ("record", np.array([r.name for r in rec], dtype=object)),
+                "rsn": (
+                    "record",
+                    np.array([-1 if r.rsn is None else r.rsn for r in rec]),
+                ),
+                "component": (
+                    "record",
+                    np.array([r.component or "" for r in rec], dtype=object),
+                ),
+                "station": ("record", np.array([r.station for r in rec], dtype=object)),
+                "spectrum": (("record", "period"), self.spectra),
+                "target": ("period", self.target),
+                "mean": ("period", self.mean),
+            },
+            coords={"period": self.periods, "record": np.arange(len(rec))},
+            attrs={
+                "period_range_lo": self.period_range[0],
+                "period_range_hi": self.period_range[1],
+                "mean_to_target_min": self.mean_to_target_min,
+                "fraction": self.fraction,
+                "factor_min": self.factor_limits[0],
+                "factor_max": self.factor_limits[1],
+                "misfit": self.misfit,
+                "record_misfit": self.record_misfit,
+                "zeta": self.zeta,
+                "description": self.description,
+                "units": "periods s, spectra g",
+            },
+        )
+
+    def save(self, path: str | Path) -> Path:
+        """Write `to_dataset()` to a netCDF file (h5netcdf).
+
+        **Arguments:** `path`: the file, usually `*.nc`.
+
+        **Returns:** the path.
+        """
+        path = Path(path)
+        self.to_dataset().to_netcdf(path, engine=_engine())
+        return path
+
+    @classmethod
+    def from_dataset(cls, ds) -> ScaledSuite:
+        """Inverse of `to_dataset`."""
+        a = ds.attrs
+        recs = tuple(
+            ScaledRecord(
+                name=str(ds["name"].values[i]),
+                rsn=None if int(ds["rsn"].values[i]) < 0 else int(ds["rsn"].values[i]),
+                component=str(ds["component"].values[i]) or None,
+                station=str(ds["station"].values[i]),
+                factor=float(ds["factor"].values[i]),
+            )
+            for i in range(ds.sizes["record"])
+        )
+        return cls(
+            records=recs,
+            period_range=(float(a["period_range_lo"]), float(a["period_range_hi"])),
+            periods=np.asarray(ds["period"].values, float),
+            target=np.asarray(ds["target"].values, float),
+            spectra=np.asarray(ds["spectrum"].values, float),
+            mean=np.asarray(ds["mean"].values, float),
+            mean_to_target_min=float(a["mean_to_target_min"]),
+            fraction=float(a["fraction"]),
+            factor_limits=(float(a["factor_min"]), float(a["factor_max"])),
+            misfit=float(a["misfit"]),
+            record_misfit=float(a["record_misfit"]),
+            zeta=float(a["zeta"]),
+            description=str(a["description"]),
+        )
+
+    @classmethod
+    def load(cls, path: str | Path) -> ScaledSuite:
+        """Read a suite written by `save`.
+
+        **Arguments:** `path`: the netCDF file.
+
+        **Returns:** a `ScaledSuite`.
+        """
+        import xarray as xr
+
+        path = Path(path)
+        if not path.is_file():
+            raise ParameterError(f"scaled suite file {str(path)!r} not found.")
+        with xr.open_dataset(path, engine=_engine()) as ds:
+            return cls.from_dataset(ds.load())
+
+
+def load_scaled_suite(path: str | Path) -> ScaledSuite:
+    """`ScaledSuite.load(path)`."""
+    return ScaledSuite.load(path)
+
+
+def _engine() -> str:
+    if importlib.util.find_spec("h5netcdf") and importlib.util.find_spec("h5py"):
+        return "h5netcdf"
+    return "scipy"  # pragma: no cover
+
+
+def _identify(record: Record) -> tuple[int | None, str | None]:
+    m = _RSN.search(record.name)
+    c = _FEMA_COMPONENT.match(record.name)
+    return (int(m.group(1)) if m else None, c.group(1) if c else None)
+
+
+def _min_ratio(factors, R):
+    """min over periods of the mean of factors_i R_ij; R = Sa / target."""
+    return float(np.min(factors @ R / R.shape[0]))
+
+
+def _solve_alpha(base, R, lo, hi, fraction):
+    """Common multiplier alpha with min mean(clip(alpha base) R) = fraction."""
+
+    def ratio(log_alpha):
+        return _min_ratio(np.clip(np.exp(log_alpha) * base, lo, hi), R)
+
+    a_lo = math.log(lo / base.max()) - 1e-9
+    a_hi = math.log(hi / base.min()) + 1e-9
+    if ratio(a_hi) < fraction:
+        return None
+    if ratio(a_lo) >= fraction:  # even the smallest factors overshoot
+        return np.clip(np.exp(a_lo) * base, lo, hi)
+    for _ in range(200):
+        mid = 0.5 * (a_lo + a_hi)
+        if ratio(mid) >= fraction:
+            a_hi = mid
+        else:
+            a_lo = mid
+        if a_hi - a_lo < 1e-13:
+            break
+    return np.clip(np.exp(a_hi) * base, lo, hi)
+
+
+def scale_records(
+    records: list[Record],
+    target: AbstractTargetSpectrum,
+    n: int = 7,
+    *,
+    period_range: tuple[float, float] | None = None,
+    T1: float | None = None,
+    code: str | None = None,
+    isolated: bool = True,
+    n_periods: int = 200,
+    factor_limits: tuple[float, float] = (0.25, 4.0),
+    fraction: float = 0.9,
+    zeta: float = 0.05,
+    stations: list | None = None,
+    points_per_period: int | None = 100,
+) -> ScaledSuite:
+    """Select `n` records and their factors to meet the 90 % rule of a code.
+
+    The mean 5 %-damped spectrum of the scaled records is at least `fraction`
+    times the target at every period of a log-spaced grid of `n_periods` points
+    over the period range (EN 1998-1 3.2.3.1.2(4)(c); ASCE 7-22 16.2.3, using
+    single-component spectra, not the maximum-direction spectra of record
+    pairs), and its smallest mean/target ratio equals `fraction` unless the
+    factor limits force more. See the module docstring for the algorithm.
+    EN 1998-1 3.2.3.1.2(4)(b) (mean PGA >= a_g S) is not checked.
+
+    **Arguments:**
+
+    - `records`: candidate `Record`s (a suite, e.g. `load_suite(...)`, or your own).
+    - `target`: an `AbstractTargetSpectrum` (Sa in g).
+    - `n`: number of records to select, >= 1 (EC8 asks for >= 3; ASCE 7-22 for
+      >= 11 pairs in Ch. 16 and >= 7 in Ch. 17).
+    - `period_range`: (T_lo, T_hi) in s; default `code_period_range(code, T1)`.
+    - `T1`: the structure's period (s) for the default range (for the isolated
+      frame, T_is).
+    - `code`: "EC8" or "ASCE7" for the default range; default `target.code`.
+    - `isolated`: passed to `code_period_range`.
+    - `n_periods`: grid size, >= 100.
+    - `factor_limits`: (f_min, f_max), 0 < f_min <= f_max.
+    - `fraction`: the bound, in (0, 1] (0.9 in both codes).
+    - `zeta`: damping ratio of the spectra (0.05).
+    - `stations`: one key per record for the one-per-station rule; default the
+      PEER RSN in the record name ("(RSN 953, ...)", as in the FEMA P-695 suite),
+      else the record name (every record its own station).
+    - `points_per_period`: see `response_spectrum` (default 100).
+
+    **Returns:** a `ScaledSuite`.
+
+    **Raises:** `ParameterError` for bad input, or when no `n` records can meet
+    the rule within the factor limits.
+    """
+    if not records or not all(isinstance(r, Record) for r in records):
+        raise ParameterError("records must be a non-empty list of Record.")
+    if not isinstance(target, AbstractTargetSpectrum):
+        raise ParameterError(
+            f"target must be an AbstractTargetSpectrum (EC8Spectrum, ASCE7Spectrum, "
+            f"TabulatedSpectrum), got {type(target).__name__}."
+        )
+    names = [r.name for r in records]
+    if len(set(names)) != len(names):
+        dup = next(x for x in names if names.count(x) > 1)
+        raise ParameterError(f"record names must be unique; {dup!r} repeats.")
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ParameterError(f"n = {n!r} is out of range: it must be an integer >= 1.")
+    if isinstance(n_periods, bool) or not isinstance(n_periods, int) or n_periods < 100:
+        raise ParameterError(
+            f"n_periods = {n_periods!r} is out of range: it must be an integer >= 100."
+        )
+    lo_f, hi_f = (float(v) for v in factor_limits)
+    if not (math.isfinite(lo_f) and math.isfinite(hi_f) and 0 < lo_f <= hi_f):
+        raise ParameterError(
+            f"factor_limits = {tuple(factor_limits)!r} is out of range: it must be "
+            "(f_min, f_max) with 0 < f_min <= f_max, finite."
+        )
+    fraction = float(fraction)
+    if not (0 < fraction <= 1):
+        raise ParameterError(
+            f"fraction = {fraction!r} is out of range: it must be in (0, 1]."
+        )
+    if period_range is None:
+        if T1 is None:
+            raise ParameterError(
+                "give period_range=(T_lo, T_hi) or T1 (the structure's period, s) "
+                "for the code's default range."
+            )
+        period_range = code_period_range(code or target.code, T1, isolated=isolated)
+    T_lo, T_hi = (float(v) for v in period_range)
+    if not (math.isfinite(T_lo) and math.isfinite(T_hi) and 0 < T_lo < T_hi):
+        raise ParameterError(
+            f"period_range = {(T_lo, T_hi)!r} s is out of range: it must be "
+            "(T_lo, T_hi) with 0 < T_lo < T_hi."
+        )
+    if stations is None:
+        keys = []
+        for r in records:
+            rsn, _ = _identify(r)
+            keys.append(f"RSN {rsn}" if rsn is not None else r.name)
+    else:
+        if len(stations) != len(records):
+            raise ParameterError(
+                f"stations has {len(stations)} keys for {len(records)} records."
+            )
+        keys = [str(s) for s in stations]
+    unique = list(dict.fromkeys(keys))
+    if n > len(unique):
+        raise ParameterError(
+            f"n = {n} records requested but the list has only {len(unique)} "
+            "stations (one record per station)."
+        )
+
+    periods = np.geomspace(T_lo, T_hi, n_periods)
+    tgt = np.asarray(target(periods), dtype=float)
+    if not np.all(np.isfinite(tgt) & (tgt > 0)):
+        raise ParameterError(
+            f"the target spectrum is not > 0 on {T_lo:g}..{T_hi:g} s (a_g = 0?)."
+        )
+    Sa = np.asarray(
+        response_spectra(
+            records, periods, zeta, points_per_period=points_per_period
+        ).PSa_g
+    )
+    R = Sa / tgt  # (r, m)
+    L = np.log(R)
+    c = np.clip(-L.mean(axis=1), math.log(lo_f), math.log(hi_f))
+    err = ((L + c[:, None]) ** 2).mean(axis=1)
+
+    # one component per station: the smallest misfit
+    best = {}
+    for i, k in enumerate(keys):
+        if k not in best or err[i] < err[best[k]]:
+            best[k] = i
+    cand = np.array(sorted(best.values(), key=lambda i: err[i]))
+
+    # upper bound on the attainable mean at each period: any component, f_max
+    top = np.zeros((len(unique), n_periods))
+    for j, k in enumerate(unique):
+        top[j] = hi_f * R[[i for i in range(len(keys)) if keys[i] == k]].max(axis=0)
+    bound = np.sort(top, axis=0)[-n:].mean(axis=0)
+    if bound.min() < fraction:
+        j = int(bound.argmin())
+        raise ParameterError(
+            f"no {n} records (one per station) can meet the rule: at T = "
+            f"{periods[j]:.3g} s even the {n} strongest stations scaled by "
+            f"f_max = {hi_f:g} reach only {bound[j]:.3f} of the target "
+            f"({target.describe()}), below {fraction:g}. Raise the factor limit, "
+            "lower n or use other records."
+        )
+
+    def finish(sel):
+        return _solve_alpha(np.exp(c[sel]), R[sel], lo_f, hi_f, fraction)
+
+    sel = cand[:n]
+    factors = finish(sel)
+    if factors is None:  # greedy: the station raising the attainable minimum most
+        sel = []
+        pool = list(cand)
+        for _ in range(n):
+            scores = [
+                (
+                    _min_ratio(np.full(len(sel) + 1, hi_f), R[sel + [i]]),
+                    -err[i],
+                )
+                for i in pool
+            ]
+            k = max(range(len(pool)), key=lambda q: scores[q])
+            sel.append(pool.pop(k))
+        sel = np.array(sel)
+        factors = finish(sel)
+        if factors is None:  # pragma: no cover - the bound allows it, the search failed
+            raise ParameterError(
+                f"no set of {n} records meeting the rule was found within the factor "
+                f"limits {lo_f:g}..{hi_f:g} (the upper bound does not exclude one); "
+                "raise the factor limit or use other records."
+            )
+
+    mean = factors @ Sa[sel] / len(sel)
+    ratio = mean / tgt
+    out = []
+    for i, f in zip(sel, factors, strict=True):
+        rsn, comp = _identify(records[i])
+        out.append(ScaledRecord(records[i].name, rsn, comp, keys[i], float(f)))
+    return ScaledSuite(
+        records=tuple(out),
+        period_range=(T_lo, T_hi),
+        periods=periods,
+        target=tgt,
+        spectra=Sa[sel],
+        mean=mean,
+        mean_to_target_min=float(ratio.min()),
+        fraction=fraction,
+        factor_limits=(lo_f, hi_f),
+        misfit=float(np.mean(np.log(ratio) ** 2)),
+        record_misfit=float(np.mean((np.log(factors)[:, None] + L[sel]) ** 2)),
+        zeta=float(zeta),
+        description=(
+            f"{target.describe()}; mean of {len(sel)} scaled records >= "
+            f"{fraction:g} x target on {T_lo:g}..{T_hi:g} s ({n_periods} periods)"
+        ),
+    )

@@ -1,0 +1,543 @@
+"""Lognormal fragility functions and limit-state risk (numpy only).
+
+- `fit_fragility`: maximum-likelihood lognormal fragility from a multiple-stripe
+  analysis, i.e. from the number of records exceeding the limit state at each
+  intensity level (Baker 2015, "Efficient analytical fragility function fitting
+  using dynamic structural analysis", Earthquake Spectra 31(1), Eq. 11):
+
+      P(LS | IM = x) = Phi((ln x - ln theta) / beta),
+      max over theta, beta of  sum_j [z_j ln p_j + (n_j - z_j) ln(1 - p_j)].
+
+  Solved as the equivalent probit regression Phi(a + b ln x), b = 1 / beta,
+  a = -ln theta / beta, by Fisher scoring (iteratively reweighted least squares)
+  with step halving on the likelihood.
+- `bootstrap_fragility`: the median's (and beta's) confidence interval from
+  refits to records resampled with replacement (seeded).
+- `HazardCurve`, `read_hazard_curve`, `mean_annual_frequency`,
+  `probability_of_exceedance`: lambda_LS = int P(LS | im) |d lambda_IM / d im| d im
+  and P(at least one exceedance in t years) = 1 - exp(-t lambda_LS) (Poisson).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..model._params import ParameterError
+
+
+__all__ = [
+    "Fragility",
+    "FragilityCI",
+    "HazardCurve",
+    "bootstrap_fragility",
+    "fit_fragility",
+    "mean_annual_frequency",
+    "probability_of_exceedance",
+    "read_hazard_curve",
+]
+
+_erfc = np.frompyfunc(math.erfc, 1, 1)
+_SQRT2 = math.sqrt(2.0)
+
+
+def _Phi(z):
+    """Standard normal CDF, accurate in both tails."""
+    return np.asarray(_erfc(-np.asarray(z, float) / _SQRT2), dtype=float) / 2.0
+
+
+def _phi(z):
+    z = np.asarray(z, float)
+    return np.exp(-0.5 * z * z) / math.sqrt(2 * math.pi)
+
+
+@dataclasses.dataclass(frozen=True)
+class Fragility:
+    """A lognormal fragility P(LS | im) = Phi(ln(im / theta) / beta).
+
+    **Fields:** `theta` (median, units of the IM), `beta` (log standard
+    deviation), `loglik` (log-likelihood at the fit; nan if not fitted),
+    `n_levels` (number of intensity levels used), `n_records` (records per level,
+    or the largest count).
+    """
+
+    theta: float
+    beta: float
+    loglik: float = float("nan")
+    n_levels: int = 0
+    n_records: int = 0
+
+    def __post_init__(self):
+        for name in ("theta", "beta"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ParameterError(
+                    f"Fragility.{name} = {v!r} is out of range: it must be > 0 and "
+                    "finite."
+                )
+
+    def __call__(self, im):
+        """P(LS | IM = im) for im > 0 (0 at im <= 0).
+
+        **Arguments:** `im`: intensity values (array-like).
+
+        **Returns:** probabilities, shape of `im`.
+        """
+        im = np.asarray(im, float)
+        with np.errstate(divide="ignore"):
+            z = (np.log(np.where(im > 0, im, 0.0)) - math.log(self.theta)) / self.beta
+        return _Phi(z)
+
+
+@dataclasses.dataclass(frozen=True)
+class FragilityCI:
+    """Bootstrap confidence intervals of a fragility fit.
+
+    **Fields:** `fit` (the `Fragility` of the original data), `level` (e.g. 0.9),
+    `theta_ci` and `beta_ci` ((lo, hi) percentile intervals), `thetas` and
+    `betas` (the bootstrap refits), `n_failed` (resamples that had no finite MLE
+    (all or none exceeding, or perfectly separated) and were skipped), `seed`.
+    """
+
+    fit: Fragility
+    level: float
+    theta_ci: tuple[float, float]
+    beta_ci: tuple[float, float]
+    thetas: np.ndarray
+    betas: np.ndarray
+    n_failed: int
+    seed: int
+
+
+def _counts(im, exceed, n):
+    im = np.asarray(im, dtype=float)
+    if im.ndim != 1 or im.size < 2:
+        raise ParameterError(
+            f"im must be 1-D with at least 2 intensity levels, got shape {im.shape}."
+        )
+    bad = ~(np.isfinite(im) & (im > 0))
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ParameterError(
+            f"im[{i}] = {float(im[i])!r} is out of range: intensity levels must be > 0 and "
+            "finite."
+        )
+    e = np.asarray(exceed)
+    if e.ndim == 2:
+        if n is not None:
+            raise ParameterError(
+                "n is taken from the boolean array (records x levels); leave it out."
+            )
+        if e.dtype != bool:
+            raise ParameterError(
+                f"a 2-D exceed must be boolean (records x levels), got dtype {e.dtype}."
+            )
+        if e.shape[1] != im.size:
+            raise ParameterError(
+                f"exceed has {e.shape[1]} levels (columns) but im has {im.size}."
+            )
+        z = e.sum(axis=0).astype(float)
+        nn = np.full(im.size, float(e.shape[0]))
+    elif e.ndim == 1:
+        if n is None:
+            raise ParameterError(
+                "n (records per level) is required with exceedance counts."
+            )
+        z = e.astype(float)
+        nn = np.broadcast_to(np.asarray(n, dtype=float), im.shape).astype(float)
+        if z.shape != im.shape:
+            raise ParameterError(
+                f"exceed has {z.size} counts but im has {im.size} levels."
+            )
+        badn = ~(np.isfinite(nn) & (nn >= 1) & (nn == np.round(nn)))
+        if badn.any():
+            i = int(np.flatnonzero(badn)[0])
+            raise ParameterError(
+                f"n[{i}] = {float(nn[i])!r} is out of range: it must be an integer >= 1."
+            )
+        badz = ~((z >= 0) & (z <= nn) & (z == np.round(z)))
+        if badz.any():
+            i = int(np.flatnonzero(badz)[0])
+            raise ParameterError(
+                f"exceed[{i}] = {float(z[i])!r} is out of range: counts must be integers in "
+                f"[0, n] = [0, {nn[i]:g}]."
+            )
+    else:
+        raise ParameterError(
+            "exceed must be counts per level (1-D) or a boolean array records x "
+            f"levels (2-D), got shape {e.shape}."
+        )
+    return im, z, nn
+
+
+def _loglik(a, b, x, z, n):
+    eta = a + b * x
+    with np.errstate(divide="ignore"):
+        lp = np.log(_Phi(eta))
+        lq = np.log(_Phi(-eta))
+    return float(
+        np.sum(np.where(z > 0, z * lp, 0.0) + np.where(n > z, (n - z) * lq, 0.0))
+    )
+
+
+def _mle(x, z, n, max_iter=200):
+    """Probit MLE (a, b) by Fisher scoring; None if no finite MLE exists."""
+    if z.sum() == 0 or z.sum() == n.sum():
+        return None
+    p = z / n
+    # separation: all levels below some x have p = 0 and all above p = 1
+    order = np.argsort(x)
+    ps = p[order]
+    if np.all((ps == 0) | (ps == 1)) and np.all(np.diff(ps) >= 0):
+        return None
+    # start: least squares of probit(p) on x, with p clipped
+    pc = np.clip((z + 0.5) / (n + 1.0), 1e-3, 1 - 1e-3)
+    from statistics import NormalDist
+
+    q = np.array([NormalDist().inv_cdf(v) for v in pc])
+    A = np.stack([np.ones_like(x), x], axis=1)
+    w0 = n
+    a, b = np.linalg.lstsq(A * np.sqrt(w0)[:, None], q * np.sqrt(w0), rcond=None)[0]
+    if not b > 0:
+        b = 1.0 / max(np.std(x), 0.1)
+        a = -b * np.average(x, weights=w0)
+    ll = _loglik(a, b, x, z, n)
+    for _ in range(max_iter):
+        eta = a + b * x
+        mu = np.clip(_Phi(eta), 1e-300, 1 - 1e-16)
+        d = _phi(eta)
+        w = n * d * d / (mu * (1 - mu))
+        work = eta + (p - mu) / np.maximum(d, 1e-300)
+        sw = np.sqrt(w)
+        new = np.linalg.lstsq(A * sw[:, None], work * sw, rcond=None)[0]
+        step = new - np.array([a, b])
+        t = 1.0
+        while True:
+            a1, b1 = a + t * step[0], b + t * step[1]
+            ll1 = _loglik(a1, b1, x, z, n)
+            if ll1 >= ll - 1e-12 * abs(ll) or t < 1e-8:
+                break
+            t /= 2
+        converged = abs(ll1 - ll) < 1e-13 * max(1.0, abs(ll)) and np.all(
+            np.abs(t * step) < 1e-10 * (1 + np.abs([a, b]))
+        )
+        a, b, ll = a1, b1, ll1
+        if not (np.isfinite(a) and np.isfinite(b)) or b > 1e8:
+            return None
+        if converged:
+            break
+    if not b > 0:
+        return None
+    return a, b, ll
+
+
+def fit_fragility(im, exceed, n=None) -> Fragility:
+    """Maximum-likelihood lognormal fragility from a multiple-stripe analysis.
+
+    Baker (2015), Earthquake Spectra 31(1), Eq. 11: the number of exceedances
+    z_j out of n_j records at intensity im_j is binomial with
+    p_j = Phi(ln(im_j / theta) / beta); theta and beta maximise the likelihood.
+
+    **Arguments:**
+
+    - `im`: intensity levels (> 0), shape (m,), m >= 2.
+    - `exceed`: either exceedance counts per level, shape (m,) (then `n` is
+      required), or a boolean array records x levels, shape (r, m).
+    - `n`: records per level (int or shape (m,)) for counts.
+
+    **Returns:** a `Fragility` (theta in the units of `im`, beta).
+
+    **Raises:** `ParameterError` for bad input, or where no finite MLE exists:
+    no or every record exceeding at all levels, or a perfect separation (all
+    levels below some im have no exceedance and all above only exceedances).
+    """
+    im, z, nn = _counts(im, exceed, n)
+    res = _mle(np.log(im), z, nn)
+    if res is None:
+        raise ParameterError(
+            "no finite maximum-likelihood fragility: the exceedance fractions "
+            f"{np.round(z / nn, 3).tolist()} at im = {im.tolist()} are all 0, all 1 "
+            "or perfectly separated (beta -> 0); add intensity levels where some "
+            "but not all records exceed."
+        )
+    a, b, ll = res
+    return Fragility(
+        theta=float(math.exp(-a / b)),
+        beta=float(1.0 / b),
+        loglik=ll,
+        n_levels=int(im.size),
+        n_records=int(nn.max()),
+    )
+
+
+def bootstrap_fragility(
+    im, exceed, *, n_boot: int = 1000, level: float = 0.90, seed: int = 0
+) -> FragilityCI:
+    """Bootstrap over records of the fragility fit: CIs of theta and beta.
+
+    Each resample draws r records (rows of `exceed`) with replacement and refits
+    by `fit_fragility`; the CI is the central `level` percentile interval of the
+    refits. Resamples without a finite MLE are skipped and counted.
+
+    **Arguments:**
+
+    - `im`: intensity levels (> 0), shape (m,).
+    - `exceed`: boolean array records x levels, shape (r, m).
+    - `n_boot`: number of resamples, >= 10.
+    - `level`: confidence level, in (0, 1).
+    - `seed`: seed of `numpy.random.default_rng`.
+
+    **Returns:** a `FragilityCI`.
+    """
+    e = np.asarray(exceed)
+    if e.ndim != 2 or e.dtype != bool:
+        raise ParameterError(
+            "bootstrap_fragility needs a boolean array records x levels, got shape "
+            f"{e.shape} and dtype {e.dtype}."
+        )
+    if isinstance(n_boot, bool) or not isinstance(n_boot, int) or n_boot < 10:
+        raise ParameterError(f"n_boot = {n_boot!r} is out of range: it must be >= 10.")
+    if not (0 < float(level) < 1):
+        raise ParameterError(
+            f"level = {level!r} is out of range: it must be in (0, 1)."
+        )
+    fit = fit_fragility(im, e)
+    x = np.log(np.asarray(im, float))
+    rng = np.random.default_rng(seed)
+    r = e.shape[0]
+    nn = np.full(x.size, float(r))
+    thetas, betas = [], []
+    failed = 0
+    for _ in range(n_boot):
+        rows = rng.integers(0, r, size=r)
+        res = _mle(x, e[rows].sum(axis=0).astype(float), nn)
+        if res is None:
+            failed += 1
+            continue
+        a, b, _ = res
+        thetas.append(math.exp(-a / b))
+        betas.append(1.0 / b)
+    if len(thetas) < max(10, n_boot // 2):
+        raise ParameterError(
+            f"{failed} of {n_boot} bootstrap resamples had no finite fit; the data "
+            "are too sparse for a bootstrap interval."
+        )
+    thetas, betas = np.array(thetas), np.array(betas)
+    q = [(1 - level) / 2 * 100, (1 + level) / 2 * 100]
+    return FragilityCI(
+        fit=fit,
+        level=float(level),
+        theta_ci=tuple(float(v) for v in np.percentile(thetas, q)),
+        beta_ci=tuple(float(v) for v in np.percentile(betas, q)),
+        thetas=thetas,
+        betas=betas,
+        n_failed=failed,
+        seed=int(seed),
+    )
+
+
+# ---------------------------------------------------------------------------------
+# Hazard and risk
+# ---------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class HazardCurve:
+    """A hazard curve: annual rate of exceedance lambda(im), log-log interpolated.
+
+    **Fields:** `im` (strictly increasing, > 0), `rate` (annual rates, > 0,
+    strictly decreasing), `source` (a label).
+    """
+
+    im: np.ndarray
+    rate: np.ndarray
+    source: str = "hazard"
+
+    def __post_init__(self):
+        im = np.asarray(self.im, float)
+        rate = np.asarray(self.rate, float)
+        object.__setattr__(self, "im", im)
+        object.__setattr__(self, "rate", rate)
+        if im.ndim != 1 or im.shape != rate.shape or im.size < 2:
+            raise ParameterError(
+                f"HazardCurve ({self.source}): im and rate must be 1-D of the same "
+                f"length >= 2, got shapes {im.shape} and {rate.shape}."
+            )
+        for name, arr in (("im", im), ("rate", rate)):
+            bad = ~(np.isfinite(arr) & (arr > 0))
+            if bad.any():
+                i = int(np.flatnonzero(bad)[0])
+                raise ParameterError(
+                    f"HazardCurve ({self.source}): {name}[{i}] = {float(arr[i])!r} is out of "
+                    "range: it must be > 0 and finite."
+                )
+        i = np.flatnonzero(np.diff(im) <= 0)
+        if i.size:
+            raise ParameterError(
+                f"HazardCurve ({self.source}): im[{i[0] + 1}] = {float(im[i[0] + 1])!r} does "
+                "not exceed the previous level; im must be strictly increasing."
+            )
+        i = np.flatnonzero(np.diff(rate) >= 0)
+        if i.size:
+            raise ParameterError(
+                f"HazardCurve ({self.source}): rate[{i[0] + 1}] = {float(rate[i[0] + 1])!r} "
+                f"is not below the previous rate {float(rate[i[0]])!r}; annual rates of "
+                "exceedance must decrease strictly with im."
+            )
+
+    def __call__(self, im, *, extrapolate: bool = False):
+        """lambda(im), log-log interpolation (end slopes beyond the table if
+        `extrapolate`, else refused outside it)."""
+        x = np.log(np.asarray(im, float))
+        xs, ls = np.log(self.im), np.log(self.rate)
+        if not extrapolate and (x.min() < xs[0] - 1e-12 or x.max() > xs[-1] + 1e-12):
+            raise ParameterError(
+                f"im outside the hazard curve's range [{self.im[0]:g}, "
+                f"{self.im[-1]:g}] ({self.source}); pass extrapolate=True."
+            )
+        return np.exp(_loglog(x, xs, ls))
+
+
+def _loglog(x, xs, ls):
+    """Piecewise-linear ln lambda in ln im, continued by the end segments."""
+    y = np.interp(x, xs, ls)
+    lo_slope = (ls[1] - ls[0]) / (xs[1] - xs[0])
+    hi_slope = (ls[-1] - ls[-2]) / (xs[-1] - xs[-2])
+    y = np.where(x < xs[0], ls[0] + lo_slope * (x - xs[0]), y)
+    return np.where(x > xs[-1], ls[-1] + hi_slope * (x - xs[-1]), y)
+
+
+def read_hazard_curve(path: str | Path) -> HazardCurve:
+    """Read a hazard curve: two columns im, annual rate of exceedance.
+
+    Blank lines and `#` comments are skipped; whitespace or commas separate the
+    columns.
+
+    **Arguments:** `path`: the text file.
+
+    **Returns:** a `HazardCurve` whose `source` is the file name.
+
+    **Raises:** `ParameterError` naming the file and line of a malformed row,
+    of a non-increasing im or of a rate that does not decrease.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ParameterError(f"hazard curve file {str(path)!r} not found.")
+    rows, lines = [], []
+    for lineno, line in enumerate(path.read_text().splitlines(), start=1):
+        text = line.split("#", 1)[0].strip()
+        if not text:
+            continue
+        parts = text.replace(",", " ").split()
+        try:
+            if len(parts) != 2:
+                raise ValueError
+            im, rate = float(parts[0]), float(parts[1])
+        except ValueError:
+            raise ParameterError(
+                f"{path}:{lineno}: expected two numbers 'im  annual_rate', got "
+                f"{line.strip()!r}."
+            ) from None
+        if not (math.isfinite(im) and im > 0 and math.isfinite(rate) and rate > 0):
+            raise ParameterError(
+                f"{path}:{lineno}: im = {im!r}, rate = {rate!r}: both must be > 0 "
+                "and finite."
+            )
+        if rows and im <= rows[-1][0]:
+            raise ParameterError(
+                f"{path}:{lineno}: im = {im!r} does not exceed the previous level "
+                f"{rows[-1][0]!r} (line {lines[-1]}); im must be strictly increasing."
+            )
+        if rows and rate >= rows[-1][1]:
+            raise ParameterError(
+                f"{path}:{lineno}: rate = {rate!r} is not below the previous rate "
+                f"{rows[-1][1]!r} (line {lines[-1]}); the hazard curve must decrease "
+                "strictly with im (non-monotone rates)."
+            )
+        rows.append((im, rate))
+        lines.append(lineno)
+    if len(rows) < 2:
+        raise ParameterError(
+            f"{path}: at least two rows 'im  annual_rate' are needed, found {len(rows)}."
+        )
+    a = np.array(rows)
+    return HazardCurve(a[:, 0], a[:, 1], source=path.name)
+
+
+def mean_annual_frequency(
+    fragility: Fragility,
+    hazard: HazardCurve,
+    *,
+    extrapolate: bool = True,
+    n_grid: int = 20001,
+) -> float:
+    """Mean annual frequency of exceedance of the limit state.
+
+        lambda_LS = int P(LS | im) |d lambda_IM / d im| d im
+
+    In x = ln im, with ln lambda piecewise linear in x (log-log interpolation,
+    slope -k_s on segment s), |d lambda| = k_s lambda dx; the integral is summed
+    by the trapezoid rule on `n_grid` points plus the table points, and the part
+    above the upper end x_b is P(x_b) lambda(x_b) (P ~ 1 there when
+    extrapolating).
+
+    **Arguments:**
+
+    - `fragility`: a `Fragility` (IM in the hazard curve's units).
+    - `hazard`: a `HazardCurve`.
+    - `extrapolate`: continue the hazard beyond the table with its end segments'
+      power laws, over theta exp(+-10 beta) at least (default). If False only the
+      tabulated range counts, plus P(im_max) lambda(im_max) above it (a lower
+      bound).
+    - `n_grid`: integration points, >= 1000.
+
+    **Returns:** lambda_LS (1/year).
+    """
+    if not isinstance(fragility, Fragility):
+        raise ParameterError(
+            f"fragility must be a Fragility, got {type(fragility).__name__}."
+        )
+    if not isinstance(hazard, HazardCurve):
+        raise ParameterError(
+            f"hazard must be a HazardCurve, got {type(hazard).__name__}."
+        )
+    if isinstance(n_grid, bool) or not isinstance(n_grid, int) or n_grid < 1000:
+        raise ParameterError(
+            f"n_grid = {n_grid!r} is out of range: it must be >= 1000."
+        )
+    xs, ls = np.log(hazard.im), np.log(hazard.rate)
+    lt, b = math.log(fragility.theta), fragility.beta
+    if extrapolate:
+        x_a, x_b = min(xs[0], lt - 10 * b), max(xs[-1], lt + 10 * b)
+    else:
+        x_a, x_b = xs[0], xs[-1]
+    x = np.union1d(np.linspace(x_a, x_b, n_grid), xs[(xs >= x_a) & (xs <= x_b)])
+    lam = np.exp(_loglog(x, xs, ls))
+    # -d ln lambda / dx on each grid interval (piecewise constant)
+    mid = 0.5 * (x[1:] + x[:-1])
+    seg = np.clip(np.searchsorted(xs, mid) - 1, 0, xs.size - 2)
+    k = -(ls[seg + 1] - ls[seg]) / (xs[seg + 1] - xs[seg])
+    P = _Phi((x - lt) / b)
+    f = P * lam
+    # trapezoid of P k lambda over each interval (k constant inside it)
+    total = np.sum(k * 0.5 * (f[1:] + f[:-1]) * np.diff(x))
+    return float(total + P[-1] * lam[-1])
+
+
+def probability_of_exceedance(rate, years: float = 50.0):
+    """P(at least one exceedance in `years`) = 1 - exp(-years rate) (Poisson).
+
+    **Arguments:** `rate`: annual frequency (>= 0); `years`: > 0 (default 50).
+
+    **Returns:** the probability (float or array).
+    """
+    r = np.asarray(rate, float)
+    if not np.all(np.isfinite(r) & (r >= 0)):
+        raise ParameterError(f"rate = {rate!r} is out of range: it must be >= 0.")
+    if not (math.isfinite(float(years)) and float(years) > 0):
+        raise ParameterError(f"years = {years!r} is out of range: it must be > 0.")
+    p = -np.expm1(-float(years) * r)
+    return float(p) if p.ndim == 0 else p

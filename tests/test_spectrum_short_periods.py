@@ -120,17 +120,14 @@ def test_batched_equals_single_and_long_periods_unchanged():
         Record(rng.normal(size=400), 0.01, name="a"),
         Record(rng.normal(size=250), 0.02, name="b"),
         Record(rng.normal(size=333), 0.005, name="c"),
+        Record(rng.normal(size=123), 0.01, name="d"),  # padded within its dt batch
     ]
     periods = np.array([0.02, 0.05, 0.3, 2.0])
     batch = np.asarray(response_spectra(recs, periods, 0.05, points_per_period=50).Sd)
-    assert batch.shape == (3, 4)
+    assert batch.shape == (4, 4)
     for i, r in enumerate(recs):
         one = np.asarray(response_spectrum(r, periods, 0.05, points_per_period=50).Sd)
-        if float(r.dt) == 0.02:  # the batch's sub-steps follow its largest dt
-            np.testing.assert_allclose(batch[i], one, rtol=1e-12)
-        else:  # finer in the batch: at least as large, within 1 - cos(pi / 50)
-            assert np.all(batch[i] >= one * (1 - 1e-12))
-            np.testing.assert_allclose(batch[i], one, rtol=2e-3)
+        np.testing.assert_allclose(batch[i], one, rtol=1e-12)
         # periods with >= 50 samples per period are not sub-stepped
         plain = np.asarray(response_spectrum(r, periods, 0.05).Sd)
         long = periods >= 50 * float(r.dt)

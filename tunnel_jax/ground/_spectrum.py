@@ -496,11 +496,10 @@ def response_spectra(
 ) -> Spectrum:
     """Spectra of several records in one call, vmapped over records x periods.
 
-    Records of different length and dt are padded with zeros to a common length;
-    the samples past each record's end are masked out of the peak. The sub-steps
-    are chosen from the largest dt of the set, so each row equals
-    `response_spectrum(record, periods, zeta, points_per_period=...)` for records
-    of that dt and is at least as fine for the others.
+    Records are batched by dt; within a batch they are padded with zeros to a
+    common length and the samples past each record's end are masked out of the
+    peak, so each row equals
+    `response_spectrum(record, periods, zeta, points_per_period=...)`.
 
     **Arguments:**
 
@@ -520,15 +519,22 @@ def response_spectra(
     _check_zeta(zeta)
     if periods.ndim != 1:
         raise ParameterError(f"periods must be 1-D, got shape {periods.shape}.")
-    n = max(r.n for r in records)
-    accel = np.zeros((len(records), n))
-    for i, r in enumerate(records):
-        accel[i, : r.n] = np.asarray(r.accel, dtype=float)
-    dt = jnp.asarray([float(r.dt) for r in records])
-    n_valid = jnp.asarray([r.n for r in records])
-    accel = jnp.asarray(accel)
-    if points_per_period is None:
-        Sd = _spectrum_sub(accel, dt, n_valid, periods, zeta, K=1)
-    else:
-        Sd = _sd_subdivided(accel, dt, n_valid, periods, zeta, points_per_period)
+    dts = np.array([float(r.dt) for r in records])
+    Sd = [None] * len(records)
+    for d in np.unique(dts):  # one batch per dt: padding only within a group
+        group = np.flatnonzero(dts == d)
+        n = max(records[i].n for i in group)
+        accel = np.zeros((group.size, n))
+        for row, i in enumerate(group):
+            accel[row, : records[i].n] = np.asarray(records[i].accel, dtype=float)
+        accel = jnp.asarray(accel)
+        dt = jnp.full(group.size, d)
+        n_valid = jnp.asarray([records[i].n for i in group])
+        if points_per_period is None:
+            part = _spectrum_sub(accel, dt, n_valid, periods, zeta, K=1)
+        else:
+            part = _sd_subdivided(accel, dt, n_valid, periods, zeta, points_per_period)
+        for row, i in enumerate(group):
+            Sd[i] = part[row]
+    Sd = jnp.stack(Sd)
     return _as_spectrum(periods, zeta, Sd)

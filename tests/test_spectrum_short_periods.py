@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import jax
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -140,6 +141,23 @@ def test_batched_equals_single_and_long_periods_unchanged():
     for i, r in enumerate(recs):
         np.testing.assert_allclose(
             batch0[i], np.asarray(response_spectrum(r, periods, 0.05).Sd), rtol=1e-12
+        )
+
+
+def test_vmap_and_jit_over_records():
+    rng = np.random.default_rng(4)
+    A = rng.normal(size=(3, 300))
+    periods = np.array([0.02, 0.05, 0.5])
+
+    def sd(a):
+        return response_spectrum(a, periods, 0.05, dt=0.01, points_per_period=50).Sd
+
+    loop = np.array([np.asarray(sd(a)) for a in A])
+    np.testing.assert_allclose(np.asarray(jax.vmap(sd)(A)), loop, rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(jax.jit(sd)(A[1])), loop[1], rtol=1e-12)
+    with pytest.raises(ParameterError, match="concrete"):
+        jax.jit(lambda T: response_spectrum(A[0], T, dt=0.01, points_per_period=50).Sd)(
+            periods
         )
 
 

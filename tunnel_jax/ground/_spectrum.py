@@ -395,10 +395,11 @@ def _substeps(periods: np.ndarray, dt_max: float, points_per_period) -> np.ndarr
     )
 
 
-def _sd_subdivided(accel, dt, n_valid, periods, zeta, points_per_period):
-    """Sd (r, m): periods needing no sub-steps in one call, the others in another."""
-    p = _concrete(periods)
-    d = _concrete(dt)
+def _sd_subdivided(accel, dt, n_valid, periods, zeta, points_per_period, p, d):
+    """Sd (r, m): periods needing no sub-steps in one call, the others in another.
+
+    `p` and `d` are the concrete values of `periods` and `dt` (None if traced).
+    """
     if p is None or d is None:
         raise ParameterError(
             "points_per_period needs concrete (not traced) periods and dt: the "
@@ -475,6 +476,7 @@ def response_spectrum(
             raise ParameterError(
                 "dt (s) is required when the record is given as bare samples."
             )
+    p, d = _concrete(periods), _concrete(dt)  # before any jnp op (jit traces those)
     accel, dt, periods, zeta = (_strong_float(x) for x in (accel, dt, periods, zeta))
     _check_accel(accel)
     _check_dt(dt)
@@ -483,7 +485,9 @@ def response_spectrum(
     if points_per_period is None:
         return _spectrum(accel, dt, periods, zeta)
     n = jnp.asarray([accel.shape[0]])
-    Sd = _sd_subdivided(accel[None], dt[None], n, periods, zeta, points_per_period)
+    Sd = _sd_subdivided(
+        accel[None], dt[None], n, periods, zeta, points_per_period, p, d
+    )
     return _as_spectrum(periods, zeta, Sd[0].reshape(periods.shape))
 
 
@@ -533,7 +537,16 @@ def response_spectra(
         if points_per_period is None:
             part = _spectrum_sub(accel, dt, n_valid, periods, zeta, K=1)
         else:
-            part = _sd_subdivided(accel, dt, n_valid, periods, zeta, points_per_period)
+            part = _sd_subdivided(
+                accel,
+                dt,
+                n_valid,
+                periods,
+                zeta,
+                points_per_period,
+                _concrete(periods),
+                np.array([d]),
+            )
         for row, i in enumerate(group):
             Sd[i] = part[row]
     Sd = jnp.stack(Sd)

@@ -55,9 +55,10 @@ _FEMA_COMPONENT = re.compile(r"^FEMA-P695-FF \d+[ab] (\S+) \(RSN")
 def code_period_range(code: str, T1: float, *, isolated: bool = True) -> tuple:
     """Default period range of the scaling rule for a fundamental period T1.
 
-    - EC8: 0.2 T1 .. 2 T1 (EN 1998-1:2004 3.2.3.1.2(4)(c)). With `isolated`, T1
-      is the isolated period T_is (the same clause; EN 1998-1 Sect. 10 gives no
-      other range).
+    - EC8: 0.2 T1 .. 2 T1 (EN 1998-1:2004 3.2.3.1.2(4)(c)), for either value of
+      `isolated`; for the isolated frame T1 is its isolation period T_is. (Whether
+      EN 1998-1 Sect. 10 sets another range for isolated structures was not
+      checked here.)
     - ASCE7, `isolated=True`: 0.75 T_M .. 1.25 T_M with T_M = T1, the isolation
       rule of ASCE 7-16/7-22 Sect. 17.3.3 as I recall it (0.75 T_M from
       upper-bound and 1.25 T_M from lower-bound isolator properties; not

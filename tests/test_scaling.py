@@ -185,3 +185,31 @@ def test_bad_records_and_target(kobe):
         scale_records([kobe], lambda T: T, 1, period_range=(0.4, 4.0))
     with pytest.raises(ParameterError, match="unique"):
         scale_records([kobe, kobe], EC8_C, 1, period_range=(0.4, 4.0))
+
+
+def test_greedy_fallback_when_best_shape_is_too_weak(kobe, parkfield):
+    # G: the record of better spectral shape, scaled down so that even at the
+    # factor limit 1.0 it reaches only 0.85 of the target somewhere; O: the other,
+    # scaled up to 1.5 x. With n = 1 the shape-best choice cannot meet the rule,
+    # and the selection must fall back to O.
+    from tunnel_jax.ground import response_spectra
+
+    periods = np.geomspace(0.4, 4.0, 200)  # the grid scale_records uses
+    tgt = np.asarray(EC8_C(periods))
+    L = np.log(np.asarray(response_spectra([kobe, parkfield], periods).PSa_g) / tgt)
+    var = L.var(axis=1)
+    g, o = (0, 1) if var[0] < var[1] else (1, 0)
+    recs = [kobe, parkfield]
+    G = tj.Record(recs[g].accel * 0.85 / np.exp(L[g].min()), recs[g].dt, name="G")
+    O = tj.Record(recs[o].accel * 1.5 / np.exp(L[o].min()), recs[o].dt, name="O")
+    s = scale_records(
+        [G, O], EC8_C, 1, period_range=(0.4, 4.0), factor_limits=(0.25, 1.0)
+    )
+    assert [r.name for r in s.records] == ["O"]
+    assert s.mean_to_target_min == pytest.approx(0.9, abs=1e-9)
+    assert s.factors[0] == pytest.approx(0.9 / 1.5, rel=1e-3)
+    # with a looser limit the shape-best record is taken again
+    s2 = scale_records(
+        [G, O], EC8_C, 1, period_range=(0.4, 4.0), factor_limits=(0.25, 2.0)
+    )
+    assert [r.name for r in s2.records] == ["G"]

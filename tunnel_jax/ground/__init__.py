@@ -1,10 +1,26 @@
 """Ground motions (layer 1): records and their readers, harmonic input, the
-synthetic record, record suites and response spectra.
+synthetic record, record suites, response spectra, code target spectra and
+record selection / scaling.
 """
 
 from . import records, suites
 from ._motion import G_RECORD, AbstractGroundMotion, Harmonic, Record, synthetic_record
-from ._spectrum import Spectrum, response_spectrum, sdof_response
+from ._scaling import (
+    ScaledRecord,
+    ScaledSuite,
+    code_period_range,
+    load_scaled_suite,
+    scale_records,
+)
+from ._spectrum import Spectrum, response_spectra, response_spectrum, sdof_response
+from ._target import (
+    EC8_GROUND_TYPES,
+    AbstractTargetSpectrum,
+    ASCE7Spectrum,
+    EC8Spectrum,
+    TabulatedSpectrum,
+    target_spectrum,
+)
 from .records import (
     RecordFormatError,
     read_at2,
@@ -17,6 +33,17 @@ from .suites import fema_p695_far_field, load_suite
 
 
 __all__ = [
+    "ScaledRecord",
+    "ScaledSuite",
+    "code_period_range",
+    "load_scaled_suite",
+    "scale_records",
+    "ASCE7Spectrum",
+    "AbstractTargetSpectrum",
+    "EC8Spectrum",
+    "EC8_GROUND_TYPES",
+    "TabulatedSpectrum",
+    "target_spectrum",
     "G_RECORD",
     "AbstractGroundMotion",
     "Harmonic",
@@ -31,6 +58,7 @@ __all__ = [
     "read_record",
     "read_v2a",
     "records",
+    "response_spectra",
     "response_spectrum",
     "sdof_response",
     "suites",

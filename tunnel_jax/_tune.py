@@ -974,6 +974,10 @@ class _Problem(eqx.Module):
                    "c": c}  # fmt: skip
 
 
+#: The per-step history `_minimise` records, in its buffer's column order.
+_HISTORY = ("lagrangian", "objective", "violation")
+
+
 def _minimise(problem, phi0, args, solver, max_steps):
     """BFGS from phi0 with the per-step history (optimistix's iteration, written
     out with the solver's public init/step/terminate so that it can record)."""
@@ -985,8 +989,11 @@ def _minimise(problem, phi0, args, solver, max_steps):
     aux_struct = jax.eval_shape(lambda: problem(phi0, args)[1])
     state = solver.init(problem, phi0, args, options, f_struct, aux_struct, tags)
     dyn_state, static_state = eqx.partition(state, eqx.is_array)
-    hist0 = {k: jnp.full((max_steps,), jnp.nan)
-             for k in ("lagrangian", "objective", "violation")}  # fmt: skip
+    # One (max_steps, 3) buffer and one write per step, not three arrays written
+    # at the same index: XLA:CPU's multi-output fusion (a default, see _config.py)
+    # fuses sibling scatters that share their indices, and its loop emitter then
+    # aborts the process (benchmarks/xla_flag_crash_repro.py).
+    hist0 = jnp.full((max_steps, len(_HISTORY)), jnp.nan)
     aux0 = jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), aux_struct)
     carry0 = (phi0, jnp.array(0), dyn_state, aux0, jnp.array(False),
               optx.RESULTS.successful, hist0)  # fmt: skip
@@ -1002,13 +1009,13 @@ def _minimise(problem, phi0, args, solver, max_steps):
         done, result = solver.terminate(problem, phi_new, args, options, st_new, tags)
         result = optx.RESULTS.where(jnp.all(jnp.isfinite(phi_new)), result,
                                     optx.RESULTS.nonfinite)  # fmt: skip
-        hist = {h: hist[h].at[k].set(aux[h]) for h in hist}
+        hist = hist.at[k].set(jnp.stack([aux[h] for h in _HISTORY]))
         dyn_new, _ = eqx.partition(st_new, eqx.is_array)
         return phi_new, k + 1, dyn_new, aux, done, result, hist
 
     phi, k, _, _, done, result, hist = jax.lax.while_loop(cond, body, carry0)
     ok = done & (result == optx.RESULTS.successful)
-    return phi, k, ok, hist
+    return phi, k, ok, {h: hist[:, i] for i, h in enumerate(_HISTORY)}
 
 
 @eqx.filter_jit

@@ -1,10 +1,19 @@
 """tunnel-jax: seismic protection of utility-tunnel contents, in JAX."""
 
-import jax as _jax
+from . import _config
+
+
+# The fast XLA:CPU flags, before jax can start a backend (README, "Performance
+# defaults"); TUNNEL_JAX_XLA_DEFAULTS=0 switches them off.
+_config.apply_xla_defaults()
+
+import jax as _jax  # noqa: E402
 
 
 # float64 is the default for accuracy (README, "Precision").
 _jax.config.update("jax_enable_x64", True)
+# Compiled programs persist across processes (TUNNEL_JAX_CACHE_DIR=off: not).
+_config.enable_compilation_cache()
 
 from ._energy import EnergyBalance, energy_balance
 from ._maps import frequency_response, performance_map, performance_map_suite

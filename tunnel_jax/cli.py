@@ -572,6 +572,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    # One host device per core for --shard, before anything starts a JAX backend.
+    from tunnel_jax._config import use_all_cores
+
+    use_all_cores()
     args = build_parser().parse_args(argv)
     import tunnel_jax as tj
 

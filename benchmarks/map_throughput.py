@@ -55,10 +55,15 @@ sys.path.insert(0, str(HERE))
 
 # ------------------------------------------------------------------ set-up
 def configure_xla(flags: str, devices: int) -> str:
-    """Put XLA flags in the environment; must run before jax starts its backend."""
+    """Put XLA flags in the environment; must run before jax starts its backend.
+
+    `import tunnel_jax` adds the tuned flags itself (tunnel_jax/_config.py);
+    `flags = "none"` switches that off (TUNNEL_JAX_XLA_DEFAULTS=0)."""
     parts = [os.environ.get("XLA_FLAGS", "")]
     if flags == "tuned":
         parts.append(TUNED_XLA_FLAGS)
+    else:
+        os.environ["TUNNEL_JAX_XLA_DEFAULTS"] = "0"
     if devices > 1:
         parts.append(f"--xla_force_host_platform_device_count={devices}")
     os.environ["XLA_FLAGS"] = " ".join(p for p in parts if p).strip()

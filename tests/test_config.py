@@ -1,0 +1,202 @@
+"""Process-level defaults (tunnel_jax/_config.py): XLA flags, host devices, cache.
+
+XLA reads XLA_FLAGS once per process and JAX's cache settings are global, so every
+test that imports tunnel_jax runs it in a fresh subprocess with a clean
+environment (no XLA_FLAGS, TUNNEL_JAX_* or JAX_* of the parent).
+"""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from tunnel_jax import _config
+
+
+ROOT = Path(__file__).resolve().parents[1]
+MOF = "xla_cpu_use_multi_output_fusion"
+
+
+def run_child(code: str, tmp_path: Path, timeout: float = 300, **env: str) -> dict:
+    """Run `code` in a fresh Python (this checkout first on the path) and return
+    the JSON it prints last; fails the test if the child does not exit 0."""
+    base = {k: v for k, v in os.environ.items()
+            if not k.startswith(("XLA_", "TUNNEL_JAX_", "JAX_", "XDG_"))}  # fmt: skip
+    base.update(PYTHONPATH=str(ROOT), JAX_PLATFORMS="cpu", HOME=str(tmp_path),
+                TUNNEL_JAX_CACHE_DIR=str(tmp_path / "jaxcache"))  # fmt: skip
+    base.update(env)
+    base = {k: v for k, v in base.items() if v is not None}
+    proc = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], env=base,
+                          cwd=tmp_path, capture_output=True, text=True,
+                          timeout=timeout)  # fmt: skip
+    assert proc.returncode == 0, (
+        f"child exited with {proc.returncode}\n{proc.stderr[-3000:]}"
+    )
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+FLAGS = """
+import json, os
+import tunnel_jax
+from tunnel_jax import _config
+again = _config.apply_xla_defaults()  # a second call adds nothing
+print(json.dumps({"flags": os.environ.get("XLA_FLAGS"), "again": again}))
+"""
+
+
+def test_flags_added_at_import(tmp_path):
+    got = run_child(FLAGS, tmp_path)
+    assert got["flags"].split() == _config.xla_cpu_flags()
+    assert got["again"] == []
+
+
+def test_flags_keep_the_users_options(tmp_path):
+    user = "--xla_cpu_prefer_vector_width=256 --xla_backend_extra_options=foo=1"
+    got = run_child(FLAGS, tmp_path, XLA_FLAGS=user)
+    tokens = got["flags"].split()
+    widths = [t for t in tokens if t.startswith("--xla_cpu_prefer_vector_width")]
+    assert widths == ["--xla_cpu_prefer_vector_width=256"]  # not overridden
+    extra = [t for t in tokens if t.startswith("--xla_backend_extra_options")]
+    assert extra == [f"--xla_backend_extra_options=foo=1,{MOF}"]  # merged, once
+    assert got["again"] == []
+
+
+def test_merge_never_repeats_an_option():
+    flags, added = _config._merge(
+        f"--xla_backend_extra_options={MOF} --xla_dump_to=/x", _config.xla_cpu_flags()
+    )
+    assert flags.split() == [f"--xla_backend_extra_options={MOF}", "--xla_dump_to=/x",
+                             "--xla_cpu_prefer_vector_width=512"]  # fmt: skip
+    assert added == ["--xla_cpu_prefer_vector_width=512"]
+
+
+@pytest.mark.parametrize("value", ["0", "off"])
+def test_opt_out_env_var(tmp_path, value):
+    got = run_child(FLAGS, tmp_path, TUNNEL_JAX_XLA_DEFAULTS=value)
+    assert got["flags"] is None
+    got = run_child(FLAGS, tmp_path, TUNNEL_JAX_XLA_DEFAULTS=value,
+                    XLA_FLAGS="--xla_cpu_prefer_vector_width=256")  # fmt: skip
+    assert got["flags"] == "--xla_cpu_prefer_vector_width=256"
+
+
+def test_nothing_once_a_backend_has_started(tmp_path):
+    code = """
+    import json, os, jax
+    jax.devices()  # starts the CPU backend: XLA has read its flags
+    import tunnel_jax
+    from tunnel_jax import _config
+    n = _config.use_all_cores()
+    print(json.dumps({"flags": os.environ.get("XLA_FLAGS"), "n": n,
+                      "devices": len(jax.devices())}))
+    """
+    got = run_child(code, tmp_path)
+    assert got["flags"] is None
+    assert got["n"] == got["devices"] == 1
+
+
+CACHE = """
+import json, os, jax, jax.numpy as jnp
+import tunnel_jax
+jax.jit(lambda x: jnp.sin(x) * 2 + 1)(jnp.arange(3.0)).block_until_ready()
+print(json.dumps({"dir": jax.config.jax_compilation_cache_dir,
+                  "min_s": jax.config.jax_persistent_cache_min_compile_time_secs}))
+"""
+
+
+def test_cache_dir_env_var(tmp_path):
+    where = tmp_path / "elsewhere"
+    # with the user's threshold of 0 s, even this tiny compile is written
+    got = run_child(CACHE, tmp_path, TUNNEL_JAX_CACHE_DIR=str(where),
+                    JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0")  # fmt: skip
+    assert got["dir"] == str(where)
+    assert got["min_s"] == 0.0
+    assert any(where.iterdir()), "nothing was written to the cache"
+
+
+def test_cache_default_location_and_threshold(tmp_path):
+    got = run_child(CACHE, tmp_path, TUNNEL_JAX_CACHE_DIR=None,
+                    XDG_CACHE_HOME=str(tmp_path / "xdg"))  # fmt: skip
+    assert got["dir"] == str(tmp_path / "xdg" / "tunnel-jax" / "jax")
+    assert got["min_s"] <= 0.5  # our 1-4 s compiles are cached
+    got = run_child(CACHE, tmp_path, TUNNEL_JAX_CACHE_DIR=None)  # no XDG: ~/.cache
+    assert got["dir"] == str(tmp_path / ".cache" / "tunnel-jax" / "jax")
+
+
+@pytest.mark.parametrize("value", ["off", "0"])
+def test_cache_off(tmp_path, value):
+    got = run_child(CACHE, tmp_path, TUNNEL_JAX_CACHE_DIR=value,
+                    XDG_CACHE_HOME=str(tmp_path / "xdg"))  # fmt: skip
+    assert got["dir"] is None
+    assert not (tmp_path / "xdg").exists()
+
+
+def test_cache_folder_that_cannot_be_made(tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    code = """
+    import json, warnings
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        import jax, jax.numpy as jnp
+        import tunnel_jax
+    jnp.ones(2).block_until_ready()
+    print(json.dumps({"dir": jax.config.jax_compilation_cache_dir,
+                      "warned": any("compilation cache" in str(x.message) for x in w)}))
+    """
+    got = run_child(code, tmp_path, TUNNEL_JAX_CACHE_DIR=str(blocker / "jax"))
+    assert got == {"dir": None, "warned": True}
+
+
+def test_default_flags_compile_the_tune_graph(tmp_path):
+    """The graph that made XLA:CPU abort with multi-output fusion (`tune`'s
+    vmapped BFGS loop, whose history was three scatters at one index) compiles
+    and runs with the default flags."""
+    code = """
+    import json, os
+    import tunnel_jax as tj
+    rec = tj.synthetic_record(duration=4.0)
+    r = tj.tune(tj.Structure.content("c2"), tj.Design(T_h=1.5), rec, "single",
+                vary=("T_h",), bounds={"T_h": (1.0, 2.5)}, starts=2, smooth=64.0,
+                max_steps=20)
+    print(json.dumps({"flags": os.environ["XLA_FLAGS"],
+                      "T_h": float(r.design.T_h)}))
+    """
+    got = run_child(code, tmp_path, timeout=600)
+    assert MOF in got["flags"]
+    assert 1.0 <= got["T_h"] <= 2.5
+
+
+def test_use_all_cores_gives_one_device_per_core(tmp_path):
+    code = """
+    import json, os
+    from tunnel_jax._config import use_all_cores
+    n = use_all_cores()
+    import jax
+    print(json.dumps({"n": n, "devices": len(jax.devices()),
+                      "cpus": os.cpu_count()}))
+    """
+    got = run_child(code, tmp_path)
+    assert got["n"] == got["devices"] == got["cpus"]
+    got = run_child(
+        code, tmp_path, XLA_FLAGS="--xla_force_host_platform_device_count=3"
+    )
+    assert got["n"] == got["devices"] == 3  # the user's count wins
+
+
+def test_cli_asks_for_all_cores_first(tmp_path):
+    code = """
+    import json, os
+    from tunnel_jax.cli import main
+    try:
+        main(["no-such-command"])
+    except SystemExit:
+        pass
+    import jax
+    print(json.dumps({"devices": len(jax.devices()), "cpus": os.cpu_count()}))
+    """
+    got = run_child(code, tmp_path)
+    assert got["devices"] == got["cpus"]

@@ -83,6 +83,23 @@ def test_opt_out_env_var(tmp_path, value):
     assert got["flags"] == "--xla_cpu_prefer_vector_width=256"
 
 
+def test_flags_only_on_a_checked_jaxlib(tmp_path):
+    assert _config._checked_jaxlib("0.10.2")
+    assert not _config._checked_jaxlib("0.11.0")
+    assert not _config._checked_jaxlib("0.1.0")
+    code = """
+    import json, os
+    import importlib.metadata as md
+    real = md.version
+    md.version = lambda name: "9.0.0" if name == "jaxlib" else real(name)
+    import tunnel_jax
+    print(json.dumps({"flags": os.environ.get("XLA_FLAGS")}))
+    """
+    assert run_child(code, tmp_path)["flags"] is None  # unknown jaxlib: no flags
+    forced = run_child(code, tmp_path, TUNNEL_JAX_XLA_DEFAULTS="1")
+    assert forced["flags"].split() == _config.xla_cpu_flags()
+
+
 def test_nothing_once_a_backend_has_started(tmp_path):
     code = """
     import json, os, jax

@@ -5,7 +5,10 @@
 Each one leaves alone what the user has already set, and each can be switched off
 by an environment variable:
 
-- `TUNNEL_JAX_XLA_DEFAULTS=0`: no XLA flags are added.
+- `TUNNEL_JAX_XLA_DEFAULTS=0`: no XLA flags are added; `=1` adds them even on a
+  jaxlib they were not checked on (by default they are added only on jaxlib
+  0.10.x: XLA aborts the process on a flag it does not know, and the crash study
+  below is version-specific).
 - `TUNNEL_JAX_CACHE_DIR=/path`: the persistent compilation cache lives there
   (default `$XDG_CACHE_HOME/tunnel-jax/jax`, else `~/.cache/tunnel-jax/jax`);
   `TUNNEL_JAX_CACHE_DIR=0` or `off` switches it off.
@@ -34,9 +37,13 @@ _SAFE_FLAGS = (
     f"--xla_backend_extra_options={_MULTI_OUTPUT_FUSION}",
     "--xla_cpu_prefer_vector_width=512",
 )
+#: jaxlib versions (prefixes) on which every graph of the package was compiled with
+#: the flags.
+_CHECKED_JAXLIB = ("0.10.",)
 _EXTRA_OPTIONS = "xla_backend_extra_options"
 _DEVICE_COUNT = "xla_force_host_platform_device_count"
 _OFF = ("0", "off", "false", "no", "none")
+_ON = ("1", "on", "true", "yes")
 
 
 def xla_cpu_flags() -> list[str]:
@@ -45,6 +52,18 @@ def xla_cpu_flags() -> list[str]:
     **Returns:** a list of `--flag=value` strings, in the form of `XLA_FLAGS`.
     """
     return list(_SAFE_FLAGS)
+
+
+def _checked_jaxlib(version: str | None = None) -> bool:
+    """Whether the flags were checked on this jaxlib (the installed one if None)."""
+    if version is None:
+        from importlib.metadata import PackageNotFoundError, version as dist_version
+
+        try:
+            version = dist_version("jaxlib")
+        except PackageNotFoundError:
+            return False
+    return version.startswith(_CHECKED_JAXLIB)
 
 
 def _backends_initialised() -> bool:
@@ -98,13 +117,18 @@ def apply_xla_defaults() -> list[str]:
 
     Options the user has already set in XLA_FLAGS are kept as they are (an
     option is never given twice). Does nothing if `TUNNEL_JAX_XLA_DEFAULTS` is
-    `0` (or `off`), or if a JAX backend has already started (XLA has then read
-    its flags). Called by `import tunnel_jax`.
+    `0` (or `off`), if a JAX backend has already started (XLA has then read
+    its flags), or if the installed jaxlib is not one the flags were checked on
+    (0.10.x) unless `TUNNEL_JAX_XLA_DEFAULTS` is `1`. Called by
+    `import tunnel_jax`.
 
     **Returns:** the flags (or `xla_backend_extra_options` keys) it added; empty
     when it did nothing.
     """
-    if os.environ.get("TUNNEL_JAX_XLA_DEFAULTS", "").strip().lower() in _OFF:
+    choice = os.environ.get("TUNNEL_JAX_XLA_DEFAULTS", "").strip().lower()
+    if choice in _OFF:
+        return []
+    if choice not in _ON and not _checked_jaxlib():
         return []
     if _backends_initialised():
         return []

@@ -8,7 +8,7 @@ by an environment variable:
 - `TUNNEL_JAX_XLA_DEFAULTS=0`: no XLA flags are added; `=1` adds them even on a
   jaxlib they were not checked on (by default they are added only on jaxlib
   0.10.x: XLA aborts the process on a flag it does not know, and the crash study
-  below is version-specific).
+  in benchmarks/README.md is version-specific).
 - `TUNNEL_JAX_CACHE_DIR=/path`: the persistent compilation cache lives there
   (default `$XDG_CACHE_HOME/tunnel-jax/jax`, else `~/.cache/tunnel-jax/jax`);
   `TUNNEL_JAX_CACHE_DIR=0` or `off` switches it off.
@@ -26,12 +26,13 @@ import warnings
 from pathlib import Path
 
 
-#: XLA:CPU options that speed up the map path and compile every graph of the
-#: package. Multi-output fusion (off by default on CPU) lets one RK4 step share its
-#: intermediates across a few kernels; 512-bit vectors use all of AVX-512 (XLA
-#: falls back to narrower vectors on CPUs without it). Multi-output fusion aborts
-#: XLA:CPU (jaxlib 0.10.2) on sibling scatters that share their indices; the
-#: package has none (benchmarks/xla_flag_crash_repro.py, benchmarks/README.md).
+#: XLA:CPU options that speed up the map path (3-5x per chunk) and compiled every
+#: graph of the package's solve, spectrum, maps, tune and CLI tests (jaxlib 0.10.2).
+#: Multi-output fusion (off by default on CPU) lets one RK4 step share its
+#: intermediates across a few kernels; 512-bit vectors use all of AVX-512.
+#: Multi-output fusion aborts XLA:CPU (jaxlib 0.10.2) on sibling scatters that share
+#: their indices, which the package's graphs avoid (benchmarks/xla_flag_crash_repro.py,
+#: benchmarks/README.md).
 _MULTI_OUTPUT_FUSION = "xla_cpu_use_multi_output_fusion"
 _SAFE_FLAGS = (
     f"--xla_backend_extra_options={_MULTI_OUTPUT_FUSION}",

@@ -56,16 +56,32 @@ def test_bad_input_exit_code(argv, message, capsys):
 
 
 def test_demo_console_script(tmp_path):
-    png = tmp_path / "demo.png"
-    cmd = [sys.executable, "-m", "tunnel_jax.cli", "demo", "--plot", str(png)]
+    cmd = [sys.executable, "-m", "tunnel_jax.cli", "demo", "--out-dir", str(tmp_path),
+           "--resolution", "5"]  # fmt: skip
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     assert "isolated" in out.stdout and "hmdi" in out.stdout and "a_c/g" in out.stdout
-    assert png.stat().st_size > 10_000
+    assert "min a_c/g" in out.stdout and "isolated frame without HMDI" in out.stdout
+    assert "against isolation alone" in out.stdout
+    assert "Design(T_is=2 s," in out.stdout
+    for name in ("tunnel-jax-demo-map.png", "tunnel-jax-demo-time-histories.png"):
+        png = tmp_path / name
+        assert png.stat().st_size > 10_000
+        assert f"wrote {'performance map' if 'map' in name else 'time histories'} {png}" in out.stdout
+    assert out.stderr == ""  # not a terminal: no progress
+
+
+def _has_opensees() -> bool:
+    try:
+        import openseespy.opensees  # noqa: F401
+    except (ImportError, RuntimeError, OSError):  # RuntimeError: no BLAS/LAPACK
+        return False
+    return True
 
 
 def test_validate_json(capsys, tmp_path):
-    pytest.importorskip("openseespy.opensees", reason="openseespy not installed")
+    if not _has_opensees():
+        pytest.skip("openseespy not installed or its library does not load")
     if not KOBE.exists():
         pytest.skip("shared Kobe record missing")
     path = tmp_path / "kobe6.txt"

@@ -22,7 +22,15 @@ from .model._devices import hysteresis_loop
 from .model._params import Design, ParameterError, Structure
 
 
-__all__ = ["FIGURES", "RECORDS", "RecordNotFound", "find_record", "make_figure"]
+__all__ = [
+    "EXTRA_FILES",
+    "FIGURES",
+    "RECORDS",
+    "RecordNotFound",
+    "figure_files",
+    "find_record",
+    "make_figure",
+]
 
 
 class RecordNotFound(FileNotFoundError):
@@ -105,6 +113,16 @@ def find_record(name: str, folder: str | os.PathLike | None = None) -> Record:
     )
 
 
+# ----------------------------------------------------------------- progress
+# Set by `make_figure` for the time of one figure: called with a stage line.
+_progress: Callable[[str], None] | None = None
+
+
+def _stage(text: str) -> None:
+    if _progress is not None:
+        _progress(text)
+
+
 # ----------------------------------------------------------------- helpers
 def _axis(lo: float, hi: float, n: int) -> np.ndarray:
     return np.linspace(lo, hi, max(int(n), 2))
@@ -121,7 +139,8 @@ def _map_pair(record, structure, design, x, y, title, path, **kw):
         len(rows), 2, figsize=(10.5, 4.2 * len(rows)), squeeze=False
     )
     datasets = []
-    for ax_row, (label, d) in zip(axes, rows, strict=True):
+    for k, (ax_row, (label, d)) in enumerate(zip(axes, rows, strict=True)):
+        _stage(f"map {k + 1}/{len(rows)} ({label}, {len(x[1])} x {len(y[1])} points)")
         ds = performance_map(structure, d, record, x, y, progress=False, **kw)
         plot.performance_map(ds, axes=ax_row)
         ax_row[0].set_title(label, fontsize=9, loc="left")
@@ -186,6 +205,7 @@ def _frf_panels(out, title, T_is, T_hs, beta, n, structure=None):
     base = Design(T_is=T_is, eta_h=0.2, eta_I=0.3, beta=beta, u_y=0.3, **_fixed())
     fig, axes = plt.subplots(2, len(T_hs), figsize=(4.2 * len(T_hs), 6), squeeze=False)
     for col, T_h in enumerate(T_hs):
+        _stage(f"{title}: frequency response {col + 1}/{len(T_hs)} (T_h = {T_h:g} s)")
         d = base.replace(T_h=T_h)
         hmdi = frequency_response(structure, d, omegas, systems=("isolated", "hmdi"))
         hmd = frequency_response(
@@ -281,6 +301,7 @@ def fig10(out, n, records):
     fig, axes = plt.subplots(2, 3, figsize=(13, 6))
     t_end = 60.0
     for row, (name, omega, beta, T_h) in zip(axes, points, strict=True):
+        _stage(f"time histories at point {name}")
         d = Design(T_is=2.0, T_h=T_h, eta_h=0.2, eta_I=0.3, beta=beta, u_y=0.3)
         ground = Harmonic(omega)
         runs = {
@@ -359,6 +380,7 @@ def fig14(out, n, records):
             points.append((nm, label, d.replace(T_h=T_h, eta_I=eta_I)))
     fig, axes = plt.subplots(4, 3, figsize=(13, 11))
     for row, (nm, label, d) in zip(axes, points, strict=True):
+        _stage(f"time history at point {nm}")
         th = simulate(s, d, rec)
         row[0].plot(
             th.t, np.asarray(th.outputs["a_c"]) / 9.81, "k", lw=1.4, label="a_c"
@@ -393,6 +415,7 @@ def fig15(out, n, records):
         axes, ((2.0, 0.5, 3.0), (3.0, 1.0, 4.0)), strict=True
     ):
         d = Design(T_is=T_is, eta_I=0.2, **MAP_DESIGN)
+        _stage(f"map T_is = {T_is:g} s ({n} x {n} points)")
         ds = performance_map(s, d, rec, ("T_h", _axis(lo, hi, n)),
                              ("beta", _axis(-0.75, 0.75, n)), progress=False)  # fmt: skip
         plot.performance_map(ds, axes=row)
@@ -431,8 +454,24 @@ FIGURES: dict[str, Callable] = {
 }
 
 
+#: files a recipe writes besides `<name>.png`, in the same folder
+EXTRA_FILES: dict[str, tuple[str, ...]] = {
+    "fig8": ("fig8a.png",),
+    "fig9": ("fig9a.png",),
+    "fig14": ("fig14_maps.png",),
+}
+
+
+def figure_files(name: str, out_dir: str | os.PathLike = ".") -> list[Path]:
+    """Every file `make_figure(name, out_dir)` writes: `<name>.png` and the
+    extra panels (`EXTRA_FILES`, e.g. fig8a.png for fig8)."""
+    folder = Path(out_dir)
+    return [folder / f for f in (*EXTRA_FILES.get(name, ()), f"{name}.png")]
+
+
 def make_figure(name: str, out_dir: str | os.PathLike = ".", *, resolution: int = 41,
-                records_dir_: str | os.PathLike | None = None) -> Path:  # fmt: skip
+                records_dir_: str | os.PathLike | None = None,
+                progress: Callable[[str], None] | None = None) -> Path:  # fmt: skip
     """Draw one figure of the paper to `<out_dir>/<name>.png`.
 
     **Arguments:**
@@ -442,9 +481,12 @@ def make_figure(name: str, out_dir: str | os.PathLike = ".", *, resolution: int 
     - `resolution`: grid points per map axis, or frequencies per curve.
     - `records_dir_`: the records folder (default `$TUNNEL_JAX_RECORDS` or
       `../shared/records`).
+    - `progress`: called with a line of text at each stage (each map, each set of
+      curves), e.g. `print`.
 
-    **Returns:** the PNG path.
+    **Returns:** the PNG path (`figure_files` lists every file written).
     """
+    global _progress
     if name not in FIGURES:
         raise ParameterError(
             f"figure {name!r} is unknown: use one of {', '.join(FIGURES)}."
@@ -453,5 +495,9 @@ def make_figure(name: str, out_dir: str | os.PathLike = ".", *, resolution: int 
         raise ParameterError(f"resolution = {resolution!r} must be an integer >= 2.")
     out = Path(out_dir) / f"{name}.png"
     out.parent.mkdir(parents=True, exist_ok=True)
-    FIGURES[name](out, int(resolution), records_dir_)
+    _progress = progress
+    try:
+        FIGURES[name](out, int(resolution), records_dir_)
+    finally:
+        _progress = None
     return out

@@ -117,6 +117,18 @@ class _Replaceable(eqx.Module):
     def field_names(cls) -> tuple[str, ...]:
         return tuple(f.name for f in dataclasses.fields(cls))
 
+    def __repr__(self) -> str:
+        """One line with the values and their units, e.g. `Design(T_is=2 s, ...)`."""
+        from .._format import format_fields
+
+        return format_fields(self, _UNITS)
+
+    def __str__(self) -> str:
+        """One field per line: name, value with its unit, meaning."""
+        from .._format import _field_docs, format_module
+
+        return format_module(self, _UNITS, _field_docs(self))
+
 
 class Structure(_Replaceable):
     """The fixed system per tunnel interval l_z: tunnel, internal frame, content, soil.

@@ -774,8 +774,12 @@ class Case(NamedTuple):
     record: str
 
 
-def standard_cases() -> list[Case]:
+def standard_cases(labels: Mapping[str, str] | None = None) -> list[Case]:
     """The cases of issue 6.
+
+    `labels` maps a record key ("kobe", "parkfield") to the name used in the case
+    names (default "Kobe", "Parkfield"), e.g. `{"kobe": "my_record.AT2"}` when the
+    Kobe-keyed cases run on another record.
 
     1. The TMD benchmark of Sect. 3 (Table 2, psi = 1, content c1) under Kobe,
        uncontrolled (`"isolated"`) and controlled (`"hmdi"`).
@@ -784,13 +788,16 @@ def standard_cases() -> list[Case]:
        zeta_h = 0, psi = 0, A = 1, gamma = 0.25, n = 1), hardening (beta = -0.5)
        and softening (beta = +0.5), content c2, under Kobe and Parkfield.
     """
+    names = {"kobe": "Kobe", "parkfield": "Parkfield", **(labels or {})}
     c1, c2 = Structure.content("c1"), Structure.content("c2")
     tmd = Design.tmd_benchmark()
+    kobe = names["kobe"]
     cases = [
-        Case("TMD benchmark c1, uncontrolled, Kobe", c1, tmd, "isolated", "kobe"),
-        Case("TMD benchmark c1, controlled, Kobe", c1, tmd, "hmdi", "kobe"),
+        Case(f"TMD benchmark c1, uncontrolled, {kobe}", c1, tmd, "isolated", "kobe"),
+        Case(f"TMD benchmark c1, controlled, {kobe}", c1, tmd, "hmdi", "kobe"),
     ]
-    for rec, label in (("kobe", "Kobe"), ("parkfield", "Parkfield")):
+    for rec in ("kobe", "parkfield"):
+        label = names[rec]
         for device, eta_I in (("HMD", 0.0), ("HMDI", 0.2)):
             for kind, beta in (("hardening", -0.5), ("softening", 0.5)):
                 d = Design(eta_h=0.1, eta_I=eta_I, T_h=1.5, u_y=0.2, beta=beta)

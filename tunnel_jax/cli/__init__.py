@@ -1,0 +1,231 @@
+"""The `tunnel-jax` command line: argument parsing, messages and exit codes only.
+
+One module per command group: `_run` (simulate, demo), `_maps` (map, frf,
+spectrum), `_paper` (figure, validate), `_tune` (tune); `_common` holds the shared
+option types, checks and messages.
+
+Exit codes: 0 success; 2 bad input (parameters, files, output paths, an
+implausible record, a missing optional package); 3 a solver failure or no
+feasible design; 4 a validation outside its limits.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ._common import (
+    EXIT_DISAGREE,
+    EXIT_INPUT,
+    EXIT_OK,
+    EXIT_SOLVER,
+    InputError,
+    MissingExtra,
+    add_progress,
+    common,
+    finite_float,
+    positive_float,
+    positive_int,
+    record_args,
+)
+
+
+__all__ = [
+    "EXIT_DISAGREE",
+    "EXIT_INPUT",
+    "EXIT_OK",
+    "EXIT_SOLVER",
+    "InputError",
+    "MissingExtra",
+    "build_parser",
+    "main",
+]
+
+_SYSTEMS = ["fixed", "isolated", "hmdi"]
+
+
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Appends `(default: X)` to every option's help, except where there is no
+    default (None: the help says what happens without it) or it is a flag."""
+
+    def _get_help_string(self, action):
+        if action.default is None or action.default is False:
+            return action.help
+        return super()._get_help_string(action)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    import tunnel_jax as tj
+
+    from . import _maps, _paper, _run, _tune
+
+    p = argparse.ArgumentParser(
+        prog="tunnel-jax",
+        description="Seismic protection of utility-tunnel contents: isolated frame "
+        "+ HMDI. Start with `tunnel-jax demo`.",
+        epilog="Exit codes: 0 success, 2 bad input, 3 solver failure or no "
+        "feasible design, 4 validation outside its limits.",
+        formatter_class=_Formatter,
+    )
+    p.add_argument("--version", action="version",
+                   version=f"tunnel-jax {tj.__version__}",
+                   help="print the version and exit")  # fmt: skip
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def parser(name, help):
+        return sub.add_parser(name, help=help, description=help, formatter_class=_Formatter)  # fmt: skip
+
+    d = parser("demo", "a performance map and the three systems' time histories "
+                       "under the built-in synthetic record (a few seconds)")  # fmt: skip
+    d.add_argument("--seed", type=int, default=0, help="seed of the synthetic record")
+    d.add_argument("--resolution", type=positive_int, default=21,
+                   help="points per map axis (T_h and eta_I)")  # fmt: skip
+    d.add_argument("--out-dir", default=".", metavar="DIR",
+                   help="folder for tunnel-jax-demo-map.png and "
+                        "tunnel-jax-demo-time-histories.png")  # fmt: skip
+    d.add_argument("--no-plots", action="store_true", help="write no figure")
+    add_progress(d)
+    d.set_defaults(func=_run.cmd_demo)
+
+    s = parser("simulate", "one simulation: peaks and time histories")
+    record_args(s)
+    s.add_argument("--harmonic", type=positive_float, metavar="OMEGA",
+                   help="harmonic ground motion of this circular frequency (rad/s) "
+                        "instead of --record")  # fmt: skip
+    s.add_argument("--amplitude", type=finite_float, default=0.981,
+                   help="harmonic amplitude (m/s2; 0.981 = 0.1 g)")  # fmt: skip
+    s.add_argument("--t-end", type=positive_float, metavar="SECONDS",
+                   help="length of the harmonic time histories written with --out "
+                        "(without it: 20 periods, at least 60 s)")  # fmt: skip
+    s.add_argument("--system", choices=_SYSTEMS, default="hmdi", help="the system")
+    common(s)
+    s.add_argument("--json", action="store_true", help="print the peaks as JSON")
+    s.add_argument("--out", metavar="FILE.csv", help="write the time histories (CSV)")
+    s.set_defaults(func=_run.cmd_simulate)
+
+    m = parser("map", "a performance map over two design parameters")
+    record_args(m)
+    m.add_argument("--suite", help="a named record suite instead of --record: "
+                   "fema-p695-far-field or fema-p695-far-field-normalized "
+                   "(needs the extra tunnel-jax[records])")  # fmt: skip
+    m.add_argument("--x", required=True, metavar="NAME=START:STOP:COUNT",
+                   help="first axis, e.g. T_h=0.5:3.0:41")  # fmt: skip
+    m.add_argument("--y", required=True, metavar="NAME=START:STOP:COUNT",
+                   help="second axis, e.g. eta_I=0:0.5:41")  # fmt: skip
+    m.add_argument("--system", choices=_SYSTEMS, default="hmdi", help="the system")
+    m.add_argument("--substeps", type=positive_int, default=1,
+                   help="RK4 steps per record sample")  # fmt: skip
+    m.add_argument("--chunk-size", type=positive_int,
+                   help="points per compiled call (without it: chunks of at most "
+                        "1024)")  # fmt: skip
+    m.add_argument("--shard", action="store_true", help="split over all JAX devices")
+    add_progress(m)
+    m.add_argument("--out", metavar="MAP.nc", help="write the map (netCDF, resumable)")
+    m.add_argument("--plot", metavar="MAP.png", help="draw the map to this PNG")
+    m.add_argument("--json", action="store_true", help="print the summary as JSON")
+    common(m)
+    m.set_defaults(func=_maps.cmd_map)
+
+    fr = parser("frf", "steady-state frequency-response curves")
+    fr.add_argument("--omega", default="0.5:8:200", metavar="START:STOP:COUNT",
+                    help="frequencies (rad/s)")  # fmt: skip
+    fr.add_argument("--system", action="append", choices=_SYSTEMS,
+                    help="repeatable (without it: isolated and hmdi)")  # fmt: skip
+    fr.add_argument("--amplitude", type=finite_float, default=0.981,
+                    help="ground acceleration amplitude (m/s2; 0.981 = 0.1 g)")  # fmt: skip
+    fr.add_argument("--sweep", choices=["none", "up", "down"], default="none",
+                    help="continue each run from the previous frequency's state")  # fmt: skip
+    fr.add_argument("--out", metavar="FRF.nc", help="write the curves (netCDF)")
+    fr.add_argument("--plot", metavar="FRF.png", help="draw the curves to this PNG")
+    fr.add_argument("--json", action="store_true", help="print the curves as JSON")
+    add_progress(fr)
+    common(fr)
+    fr.set_defaults(func=_maps.cmd_frf)
+
+    sp = parser("spectrum", "a record's elastic response spectrum")
+    record_args(sp, required=True)
+    sp.add_argument("--zeta", type=finite_float, default=0.05, help="damping ratio")
+    sp.add_argument("--periods", default="0.05:5.0:100", metavar="START:STOP:COUNT",
+                    help="spectral periods (s)")  # fmt: skip
+    sp.add_argument("--plot", metavar="FILE.png",
+                    help="draw the record and its spectrum to this PNG")  # fmt: skip
+    sp.add_argument("--json", action="store_true", help="print the spectrum as JSON")
+    sp.set_defaults(func=_maps.cmd_spectrum)
+
+    f = parser("figure", "draw a figure of the paper (fig2 ... fig18, all)")
+    f.add_argument("name", help="fig2, fig7, fig8, ..., fig18, or all")
+    f.add_argument("--records-dir", metavar="DIR",
+                   help="folder of the records (without it: $TUNNEL_JAX_RECORDS, "
+                        "else the nearest shared/records)")  # fmt: skip
+    f.add_argument("--resolution", type=positive_int, default=41,
+                   help="points per map axis, or frequencies per curve")  # fmt: skip
+    f.add_argument("--out-dir", default=".", metavar="DIR",
+                   help="existing folder for the PNG files")  # fmt: skip
+    add_progress(f)
+    f.set_defaults(func=_paper.cmd_figure)
+
+    v = parser("validate", "compare with the same model in OpenSees (needs the "
+                           "extra tunnel-jax[validate])")  # fmt: skip
+    record_args(v)
+    v.add_argument("--records-dir", metavar="DIR",
+                   help="folder with the Kobe and Parkfield records (without it: "
+                        "$TUNNEL_JAX_RECORDS, else the nearest shared/records)")  # fmt: skip
+    v.add_argument("--substeps", type=positive_int, default=10,
+                   help="OpenSees steps per record sample")  # fmt: skip
+    v.add_argument("--plots-dir", metavar="DIR",
+                   help="write the overlay plot validate_tmd.png into this existing "
+                        "folder (without it: no plot)")  # fmt: skip
+    v.add_argument("--json", action="store_true", help="print the table as JSON")
+    add_progress(v)
+    v.set_defaults(func=_paper.cmd_validate)
+
+    t = parser("tune", "gradient-based HMDI design (minimum peak a_c/g)")
+    record_args(t, required=True, repeat=True)
+    t.add_argument("--window", type=positive_float, metavar="T_END",
+                   help="use the first T_END seconds of every record")  # fmt: skip
+    t.add_argument("--vary", default="T_h,eta_I", help="fields to tune, comma-separated")  # fmt: skip
+    t.add_argument("--bounds", action="append", metavar="NAME=LO:HI",
+                   help="box bounds, repeatable (without it: T_h=0.5:3.0, "
+                        "eta_I=0:0.5, ...)")  # fmt: skip
+    t.add_argument("--limit-u2", type=finite_float, metavar="LIMIT",
+                   help="upper limit of u2/(2 l_x) for every record (without it: "
+                        "no limit)")  # fmt: skip
+    t.add_argument("--objective", choices=["single", "mean", "worst"],
+                   help="without it: single for one record, mean for several")  # fmt: skip
+    t.add_argument("--starts", type=positive_int, default=8, help="parallel starts")
+    t.add_argument("--system", choices=["isolated", "hmdi"], default="hmdi",
+                   help="the system")  # fmt: skip
+    t.add_argument("--pareto", metavar="OUT_PREFIX",
+                   help="also sweep the u2 limit: OUT_PREFIX.json and "
+                        "OUT_PREFIX.png")  # fmt: skip
+    add_progress(t)
+    common(t)
+    t.add_argument("--json", action="store_true", help="print the result as JSON")
+    t.set_defaults(func=_tune.cmd_tune)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    import tunnel_jax as tj
+
+    try:
+        return args.func(args)
+    except MissingExtra as e:
+        print(f"tunnel-jax: {e}", file=sys.stderr)
+        return EXIT_INPUT
+    except (
+        InputError,
+        tj.ParameterError,
+        tj.RecordFormatError,
+        FileNotFoundError,
+    ) as e:
+        print(f"tunnel-jax: error: {e}", file=sys.stderr)
+        return EXIT_INPUT
+    except tj.SolverError as e:
+        print(f"tunnel-jax: solver failed: {e}", file=sys.stderr)
+        return EXIT_SOLVER
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,8 @@
+"""`python -m tunnel_jax.cli`."""
+
+import sys
+
+from . import main
+
+
+sys.exit(main())

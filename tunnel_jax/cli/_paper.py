@@ -1,0 +1,168 @@
+"""`figure` and `validate`: the paper's figures and the OpenSees comparison."""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+from ._common import (
+    EXIT_DISAGREE,
+    EXIT_INPUT,
+    InputError,
+    MissingExtra,
+    check_output_dir,
+    load_record,
+    progress_on,
+    wrote,
+)
+
+
+#: the records each figure needs (fig11 draws whichever of its three are there)
+FIGURE_RECORDS: dict[str, tuple[str, ...]] = {
+    "fig11": ("christchurch", "kobe", "parkfield"),
+    **{f"fig{k}": ("kobe",) for k in (12, 13, 14, 15, 16)},
+    "fig17": ("christchurch",),
+    "fig18": ("parkfield",),
+}
+
+
+def _missing_records(name: str, folder) -> str | None:
+    """Why figure `name` cannot be drawn from `folder`, or None if it can."""
+    from tunnel_jax import figures
+
+    needed = FIGURE_RECORDS.get(name, ())
+    problems = []
+    for rec in needed:
+        try:
+            figures.find_record(rec, folder)
+        except figures.RecordNotFound as e:
+            problems.append(str(e))
+        else:
+            if name == "fig11":  # one of the three is enough
+                return None
+    return " ".join(problems) if problems else None
+
+
+def cmd_figure(args) -> int:
+    from tunnel_jax import figures
+
+    if args.name != "all" and args.name not in figures.FIGURES:
+        raise InputError(
+            f"figure {args.name!r} is unknown: use one of "
+            f"{', '.join(figures.FIGURES)} or all"
+        )
+    check_output_dir(args.out_dir, "--out-dir")
+    names = list(figures.FIGURES) if args.name == "all" else [args.name]
+    skipped = {}
+    for name in names:
+        why = _missing_records(name, args.records_dir)
+        if why is not None:
+            skipped[name] = why
+    if args.name != "all" and skipped:
+        raise InputError(f"{args.name}: {skipped[args.name]}")
+    folder = figures.records_dir(args.records_dir)
+    if skipped:
+        print(f"figure all: records missing in {folder}; skipping "
+              f"{', '.join(skipped)} (drawing the others):", file=sys.stderr)  # fmt: skip
+        seen = set()
+        for name, why in skipped.items():
+            if why not in seen:
+                print(f"  {name}: {why}", file=sys.stderr)
+                seen.add(why)
+    todo = [n for n in names if n not in skipped]
+    show = progress_on(args)
+    for k, name in enumerate(todo):
+        if show:
+            print(f"tunnel-jax: [{k + 1}/{len(todo)}] {name} ...", file=sys.stderr,
+                  flush=True)  # fmt: skip
+        t0 = time.perf_counter()
+        progress = (lambda text, name=name: print(f"tunnel-jax:   {name}: {text}",
+                    file=sys.stderr, flush=True)) if show else None  # fmt: skip
+        figures.make_figure(name, args.out_dir, resolution=args.resolution,
+                            records_dir_=args.records_dir, progress=progress)  # fmt: skip
+        elapsed = time.perf_counter() - t0
+        for path in figures.figure_files(name, args.out_dir):
+            if path.exists():
+                wrote(path, f"{name} ({elapsed:.1f} s)")
+    if skipped:
+        print(f"skipped for missing records: {', '.join(skipped)}", file=sys.stderr)
+        return EXIT_INPUT
+    return 0
+
+
+def _need_opensees() -> None:
+    try:
+        import openseespy.opensees  # noqa: F401
+    except ImportError:
+        raise MissingExtra(
+            "validate needs OpenSeesPy, which is not installed: "
+            'pip install "tunnel-jax[validate]" (Debian/Ubuntu also: '
+            "apt-get install libblas3 liblapack3)"
+        ) from None
+    except (RuntimeError, OSError):  # openseespy raises RuntimeError
+        raise MissingExtra(
+            "validate: OpenSeesPy is installed but its library does not load "
+            "(missing BLAS/LAPACK?): apt-get install libblas3 liblapack3"
+        ) from None
+
+
+def cmd_validate(args) -> int:
+    _need_opensees()
+    import tunnel_jax as tj
+    from tunnel_jax import figures
+    from tunnel_jax.validate import opensees as vo
+
+    check_output_dir(args.plots_dir, "--plots-dir")
+    if args.record:
+        rec = load_record(args)
+        records = {"kobe": rec}  # the Kobe-keyed cases (TMD, HMD, HMDI) on this record
+        cases = [c for c in vo.standard_cases({"kobe": rec.name}) if c.record == "kobe"]
+    else:
+        records = {}
+        for key in ("kobe", "parkfield"):
+            try:
+                records[key] = figures.find_record(key, args.records_dir)
+            except figures.RecordNotFound as e:
+                print(f"validate: {e}", file=sys.stderr)
+        if not records:
+            raise InputError(
+                "no record to validate with: give --record PATH or --records-dir DIR"
+            )
+        cases = [c for c in vo.standard_cases() if c.record in records]
+    show = progress_on(args)
+    done = [0]
+
+    def progress(name: str) -> None:
+        done[0] += 1
+        if show:
+            print(f"tunnel-jax: validate [{done[0]}/{len(cases)}] {name}",
+                  file=sys.stderr, flush=True)  # fmt: skip
+
+    rows = vo.validation_table(
+        records, cases=cases, substeps=args.substeps, progress=progress
+    )
+    keys = ("case", "quantity", "tunnel_jax", "opensees", "rel_diff")
+    out = sys.stderr if args.json else sys.stdout
+    if args.json:
+        print(json.dumps([{k: r[k] for k in keys} for r in rows]))
+    else:
+        print(vo.format_table(rows))
+    if args.plots_dir:
+        key = "kobe" if "kobe" in records else next(iter(records))
+        rec = records[key]
+        if show:
+            print("tunnel-jax: validate: overlay plot (TMD benchmark)",
+                  file=sys.stderr, flush=True)  # fmt: skip
+        path = vo.overlay_plot(tj.Structure.content("c1"), tj.Design.tmd_benchmark(),
+                               rec, Path(args.plots_dir) / "validate_tmd.png",
+                               title=f"TMD benchmark (Fig. 6), {rec.name}")  # fmt: skip
+        wrote(path, "overlay plot", file=out)
+    bad = [r for r in rows if not r.get("ok", True)]
+    if bad:
+        print(f"validate: {len(bad)} comparison(s) outside the limits "
+              f"(peaks {vo.PEAK_TOL:.0%}, RMS {vo.RMS_TOL:.0%}): "
+              f"{', '.join(sorted({r['case'] for r in bad}))}", file=sys.stderr)  # fmt: skip
+        return EXIT_DISAGREE
+    return 0

@@ -1,0 +1,112 @@
+"""`tune`: gradient-based HMDI design, optionally its Pareto front."""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+import numpy as np
+
+from ._common import (
+    EXIT_SOLVER,
+    InputError,
+    build_parameters,
+    check_output_file,
+    load_record,
+    parse_sets,
+    stage,
+    wrote,
+)
+
+
+def cmd_tune(args) -> int:
+    import matplotlib.pyplot as plt
+
+    from tunnel_jax import _tune
+
+    sets = parse_sets(args.set)
+    bounds = _tune.parse_bounds(args.bounds or []) or None
+    for name, (lo, hi) in (bounds or {}).items():
+        sets.setdefault(name, 0.5 * (lo + hi))  # start mid-box unless --set says
+    structure, design = build_parameters(args.content, sets)
+    vary = tuple(v.strip() for v in args.vary.split(",") if v.strip())
+    if not vary:
+        raise InputError("--vary: give at least one field, e.g. --vary T_h,eta_I")
+    if args.limit_u2 is not None and not args.limit_u2 > 0:
+        raise InputError(f"--limit-u2 {args.limit_u2:g}: the limit must be > 0")
+    if args.pareto:
+        check_output_file(f"{args.pareto}.json", "--pareto")
+        if len(vary) > 1:
+            check_output_file(f"{args.pareto}.png", "--pareto")
+    records = []
+    for path in args.record:
+        rec = load_record(args, path)
+        records.append(rec.window(args.window) if args.window else rec)
+    objective = args.objective or ("single" if len(records) == 1 else "mean")
+    kw = dict(system=args.system, starts=args.starts)
+    t0 = time.perf_counter()
+    stage(args, f"tune: {args.starts} starts over {', '.join(vary)} "
+                f"({objective} over {len(records)} record(s)) ...")  # fmt: skip
+    result = _tune.tune(structure, design, records, objective, vary, bounds,
+                        args.limit_u2, **kw)  # fmt: skip
+    stage(args, f"tune: done in {time.perf_counter() - t0:.1f} s")
+    out = result.as_dict()
+    written = []
+    if args.pareto:
+        stage(args, "tune --pareto: sweeping the u2 limit (one tune per limit) ...")
+        front = _tune.pareto_front(structure, design, records, objective=objective,
+                                   vary=vary, bounds=bounds, **kw)  # fmt: skip
+        with open(f"{args.pareto}.json", "w") as f:
+            f.write(json.dumps(front.as_dict(), indent=1))
+        written.append((f"{args.pareto}.json", "Pareto front (JSON)"))
+        x, y = vary[0], vary[1] if len(vary) > 1 else None
+        if y is not None:
+            stage(args, f"tune --pareto: sensitivity map {x} x {y} (21 x 21) ...")
+            (xl, xh), (yl, yh) = result.bounds[x], result.bounds[y]
+            ds = _tune.sensitivity_map(
+                structure, design, records[0], (x, np.linspace(xl, xh, 21)),
+                (y, np.linspace(yl, yh, 21)), wrt=(x,),
+                output=("a_c_max_g", "u2_norm"), system=args.system,
+            )  # fmt: skip
+            fig = _tune.plot_pareto(front, ds, f"{args.pareto}.png",
+                                    title=f"{records[0].name}: Pareto front")  # fmt: skip
+            if fig is not None and hasattr(fig, "savefig"):
+                plt.close(fig)
+            written.append((f"{args.pareto}.png", "Pareto front plot"))
+        out["pareto"] = {"json": f"{args.pareto}.json",
+                         "png": f"{args.pareto}.png" if y is not None else None}  # fmt: skip
+    elapsed = time.perf_counter() - t0
+    stream = sys.stderr if args.json else sys.stdout
+    if args.json:
+        print(json.dumps(out))
+    else:
+        names = ", ".join(r.name for r in records)
+        print(
+            f"tune {', '.join(vary)} ({objective} over {names}; system {args.system})"
+        )
+        for k, v in out["design"].items():
+            lo, hi = out["bounds"][k]
+            print(f"  {k:10s} = {v:.5g}   (bounds {lo:g} .. {hi:g})")
+        lim = "" if args.limit_u2 is None else f" (limit {args.limit_u2:g})"
+        print(
+            f"  a_c/g = {out['a_c_max_g']:.4f}, u2/(2 l_x) = {out['u2_norm']:.5f}{lim}"
+        )
+        print(f"  active: {', '.join(out['active']) or 'none'}; converged: "
+              f"{out['converged']}; feasible: {out['feasible']} ({elapsed:.1f} s)")  # fmt: skip
+    for path, what in written:
+        wrote(path, what, file=stream)
+    if not result.converged:
+        print("tunnel-jax tune: the optimiser did not converge (see 'converged').",
+              file=sys.stderr)  # fmt: skip
+    if not result.feasible:
+        if args.limit_u2 is None:
+            print("tunnel-jax tune: no feasible design: every start failed (a "
+                  "non-finite response); narrow --bounds", file=sys.stderr)  # fmt: skip
+        else:
+            print(f"tunnel-jax tune: no feasible design: u2/(2 l_x) <= "
+                  f"{args.limit_u2:g} cannot be met within the bounds (best found "
+                  f"{out['u2_norm']:.5f}); loosen --limit-u2 or widen --bounds",
+                  file=sys.stderr)  # fmt: skip
+        return EXIT_SOLVER
+    return 0

@@ -192,6 +192,16 @@ def record_kind(path: str, fmt: str | None) -> str:
 def check_record_options(args, path: str) -> str:
     """The CLI's own checks of --dt/--units/--component against the format, so
     that messages name the options; returns the format."""
+    from tunnel_jax.ground.records import not_a_record
+
+    p = Path(path)
+    if not p.exists():
+        raise InputError(f"--record {path}: no such file")
+    if p.is_dir():
+        raise InputError(f"--record {path}: is a folder, not a record file")
+    what = not_a_record(p)
+    if what is not None:
+        raise InputError(f"--record {path}: is not a record: it looks like {what}")
     kind = record_kind(path, args.format)
     dt, units, comp = args.dt, args.units, args.component
     label = {"at2": "an AT2", "v2a": "a V2A", "csv": "a CSV", "column": "a one-column"}

@@ -31,6 +31,7 @@ __all__ = [
     "ImplausibleRecordError",
     "RecordFormatError",
     "check_plausible",
+    "not_a_record",
     "read_at2",
     "read_csv",
     "read_one_column",
@@ -137,6 +138,17 @@ def _binary_kind(raw: bytes) -> str | None:
                 if controls > len(head) // 100:
                     return "binary data"
     return None
+
+
+def not_a_record(path: PathLike) -> str | None:
+    """What a file is if it is clearly not a text record (`"a PNG image"`,
+    `"binary data"`, ...), else None (also for a file that cannot be read)."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(8192)
+    except OSError:
+        return None
+    return _binary_kind(head)
 
 
 def _to_float(token: str, path: Path, line: int) -> float:

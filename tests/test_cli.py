@@ -67,7 +67,10 @@ def test_demo_console_script(tmp_path):
     for name in ("tunnel-jax-demo-map.png", "tunnel-jax-demo-time-histories.png"):
         png = tmp_path / name
         assert png.stat().st_size > 10_000
-        assert f"wrote {'performance map' if 'map' in name else 'time histories'} {png}" in out.stdout
+        assert (
+            f"wrote {'performance map' if 'map' in name else 'time histories'} {png}"
+            in out.stdout
+        )
     assert out.stderr == ""  # not a terminal: no progress
 
 
@@ -167,3 +170,214 @@ def test_tune_json(capsys, tmp_path):
         other = float(tj.peaks(s, tj.Design(T_h=T), rec).a_c_max_g)
         assert got["a_c_max_g"] <= other + 1e-9
     assert main(argv[:-1] + ["--vary", "T_x"]) == 2
+
+
+# ------------------------------------------------------------ short records
+@pytest.fixture(scope="module")
+def syn3(tmp_path_factory):
+    """The first 3 s of a synthetic record as a one-column file in cm/s^2."""
+    rec = tj.synthetic_record(duration=3.0)
+    path = tmp_path_factory.mktemp("rec") / "syn3.txt"
+    np.savetxt(path, np.asarray(rec.accel) * 100.0)
+    return path
+
+
+def _rec_args(path):
+    return ["--record", str(path), "--dt", "0.01", "--units", "cm/s2"]
+
+
+def test_spectrum_text_json_and_plot(syn3, tmp_path, capsys):
+    png = tmp_path / "sp.png"
+    argv = ["spectrum", *_rec_args(syn3), "--periods", "0.1:2:4", "--plot", str(png)]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "syn3.txt: 301 samples, dt = 0.01 s, PGA = 0.3500 g; zeta = 0.05" in out
+    assert len([ln for ln in out.splitlines() if ln.startswith("   ")]) == 1 + 4
+    assert f"wrote record and spectrum plot {png}" in out
+    assert png.stat().st_size > 10_000
+    assert main(["spectrum", *_rec_args(syn3), "--periods", "0.1:2:4", "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert got["record"] == "syn3.txt" and len(got["spectrum"]) == 4
+    sp = tj.response_spectrum(tj.read_one_column(syn3, 0.01, "cm/s2"),
+                              np.linspace(0.1, 2, 4))  # fmt: skip
+    assert got["spectrum"][2]["PSa_g"] == pytest.approx(float(sp.PSa_g[2]))
+
+
+def test_map_plot_prints_its_path(syn3, tmp_path, capsys):
+    png, nc = tmp_path / "m.png", tmp_path / "m.nc"
+    argv = ["map", *_rec_args(syn3), "--x", "T_h=1:2:2", "--y", "eta_I=0:0.2:2",
+            "--plot", str(png), "--out", str(nc)]  # fmt: skip
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert f"wrote map plot {png}" in out and f"wrote map (netCDF) {nc}" in out
+    assert png.stat().st_size > 10_000 and nc.exists()
+
+
+def test_map_suite(syn3, tmp_path, capsys, monkeypatch):
+    from tunnel_jax.cli import _maps
+    from tunnel_jax.ground import suites
+
+    recs = [tj.synthetic_record(duration=2.0, seed=s, name=f"s{s}") for s in (1, 2)]
+    monkeypatch.setattr(_maps, "_need_fema", lambda: None)
+    monkeypatch.setattr(suites, "load_suite", lambda name: recs)
+    png = tmp_path / "suite.png"
+    argv = ["map", "--suite", "fema-p695-far-field", "--x", "T_h=1:2:2", "--y",
+            "eta_I=0:0.2:2", "--plot", str(png), "--json"]  # fmt: skip
+    assert main(argv) == 0
+    cap = capsys.readouterr()
+    summary = json.loads(cap.out)
+    assert summary["failed_points"] == 0
+    assert f"wrote map plot {png}" in cap.err  # stdout stays JSON
+    assert png.stat().st_size > 10_000
+
+
+def test_frf_plot_prints_its_path(tmp_path, capsys):
+    png = tmp_path / "frf.png"
+    argv = ["frf", "--omega", "2.5:3.5:2", "--system", "isolated", "--content", "c1",
+            "--plot", str(png)]  # fmt: skip
+    assert main(argv) == 0
+    assert f"wrote frequency-response plot {png}" in capsys.readouterr().out
+    assert png.stat().st_size > 10_000
+
+
+def test_frf_progress_only_on_a_terminal(capsys, monkeypatch):
+    argv = ["frf", "--omega", "2.5:3.5:2", "--system", "isolated", "--content", "c1"]
+    assert main(argv) == 0
+    assert capsys.readouterr().err == ""  # stderr is not a terminal here
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    assert main(argv) == 0
+    err = capsys.readouterr().err
+    assert "tunnel-jax: frf: 2 frequencies x 1 system(s) (isolated)" in err
+    assert "tunnel-jax: frf: done in" in err
+    assert main([*argv, "--no-progress"]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def _stub_figure(out, n, records):
+    out.write_bytes(b"png")
+
+
+def test_figure_fig8_prints_both_files(tmp_path, capsys, monkeypatch):
+    from tunnel_jax import figures
+
+    def fig8(out, n, records):
+        (out.parent / "fig8a.png").write_bytes(b"a")
+        out.write_bytes(b"b")
+
+    monkeypatch.setitem(figures.FIGURES, "fig8", fig8)
+    assert main(["figure", "fig8", "--out-dir", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert f"wrote fig8 {tmp_path / 'fig8a.png'} (" in out
+    assert f"wrote fig8 {tmp_path / 'fig8.png'} (" in out
+
+
+def test_figure_stage_lines_on_a_terminal(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    assert (
+        main(["figure", "fig2", "--out-dir", str(tmp_path), "--resolution", "2"]) == 0
+    )
+    assert "tunnel-jax: [1/1] fig2 ..." in capsys.readouterr().err
+    assert (tmp_path / "fig2.png").stat().st_size > 10_000
+
+
+def test_figure_all_with_an_empty_records_folder(tmp_path, capsys, monkeypatch):
+    from tunnel_jax import figures
+
+    records = tmp_path / "records"
+    records.mkdir()
+    for name in ("fig2", "fig7", "fig8", "fig9", "fig10"):  # no records needed
+        monkeypatch.setitem(figures.FIGURES, name, _stub_figure)
+    argv = ["figure", "all", "--records-dir", str(records), "--out-dir", str(tmp_path)]
+    assert main(argv) == 2
+    cap = capsys.readouterr()
+    skipped = "fig11, fig12, fig13, fig14, fig15, fig16, fig17, fig18"
+    assert f"records missing in {records}; skipping {skipped}" in cap.err
+    assert cap.err.count("Get it: Kobe 1995") == 1  # said once, at the start
+    assert "RSN 8123" in cap.err and "Parkfield 1966" in cap.err
+    assert f"skipped for missing records: {skipped}" in cap.err
+    for name in ("fig2", "fig7", "fig8", "fig9", "fig10"):
+        assert f"{tmp_path / name}.png" in cap.out
+    assert not (tmp_path / "fig12.png").exists()
+
+
+def test_figure_one_missing_record_refused_at_once(tmp_path, capsys):
+    assert main(["figure", "fig12", "--records-dir", str(tmp_path)]) == 2
+    assert "the kobe record is not in" in capsys.readouterr().err
+
+
+def test_simulate_prints_the_design(capsys):
+    assert main(["simulate", "--harmonic", "3", "--set", "T_h=1.5"]) == 0
+    out = capsys.readouterr().out
+    assert "design used (all fields):" in out
+    assert "T_h     = 1.5 s" in out and "u_y     = 0.2 m" in out
+    assert "f64[]" not in out
+
+
+def test_solver_failure_exit_code_3(capsys, monkeypatch):
+    def fail(*a, **k):
+        raise tj.SolverError("the step size collapsed at t = 1.2 s")
+
+    monkeypatch.setattr(tj, "steady_state", fail)
+    assert main(["simulate", "--harmonic", "3"]) == 3
+    assert (
+        "tunnel-jax: solver failed: the step size collapsed" in capsys.readouterr().err
+    )
+
+
+def test_tune_limit_u2_infeasible_exit_code_3(syn3, capsys):
+    argv = ["tune", *_rec_args(syn3), "--vary", "T_h", "--bounds", "T_h=1.0:2.5",
+            "--starts", "2", "--limit-u2", "1e-5"]  # fmt: skip
+    assert main(argv) == 3
+    cap = capsys.readouterr()
+    assert "feasible: False" in cap.out
+    assert "no feasible design: u2/(2 l_x) <= 1e-05 cannot be met" in cap.err
+
+
+def test_tune_pareto(syn3, tmp_path, capsys):
+    prefix = tmp_path / "front"
+    argv = ["tune", *_rec_args(syn3), "--vary", "T_h", "--bounds", "T_h=1.0:2.5",
+            "--starts", "1", "--pareto", str(prefix), "--pareto-points", "2"]  # fmt: skip
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert f"wrote Pareto front (JSON) {prefix}.json" in out
+    front = json.loads((tmp_path / "front.json").read_text())
+    assert front["vary"] == ["T_h"] and len(front["front"]) == 2
+    assert front["front"][1]["u2_norm"] <= front["front"][0]["u2_norm"] * (1 + 1e-3)
+    assert main([*argv[:-2], "--pareto-points", "1"]) == 2
+    assert "--pareto-points 1: need at least 2" in capsys.readouterr().err
+
+
+def _fake_validation(monkeypatch, ok=True):
+    from tunnel_jax.cli import _paper
+    from tunnel_jax.validate import opensees as vo
+
+    seen = {}
+
+    def table(records, cases, substeps, progress):
+        seen["cases"] = [c.name for c in cases]
+        for c in cases:
+            progress(c.name)
+        return [{"case": c.name, "quantity": "a_c peak", "tunnel_jax": 1.0,
+                 "opensees": 1.0 if ok else 1.1, "rel_diff": 0.0 if ok else 0.1, "limit": 0.01,
+                 "ok": ok} for c in cases]  # fmt: skip
+
+    monkeypatch.setattr(_paper, "_need_opensees", lambda: None)
+    monkeypatch.setattr(vo, "validation_table", table)
+    return seen
+
+
+def test_validate_labels_cases_with_the_record_name(syn3, tmp_path, capsys, monkeypatch):  # fmt: skip
+    seen = _fake_validation(monkeypatch)
+    monkeypatch.chdir(tmp_path)
+    assert main(["validate", *_rec_args(syn3)]) == 0
+    assert len(seen["cases"]) == 6
+    assert all(n.endswith(", syn3.txt") for n in seen["cases"]), seen["cases"]
+    assert "Kobe" not in capsys.readouterr().out
+    assert list(tmp_path.iterdir()) == []  # no plot unless --plots-dir
+
+
+def test_validate_disagreement_exit_code_4(syn3, capsys, monkeypatch):
+    _fake_validation(monkeypatch, ok=False)
+    assert main(["validate", *_rec_args(syn3)]) == 4
+    err = capsys.readouterr().err
+    assert "validate: 6 comparison(s) outside the limits (peaks 1%, RMS 2%)" in err

@@ -196,8 +196,10 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--system", choices=["isolated", "hmdi"], default="hmdi",
                    help="the system")  # fmt: skip
     t.add_argument("--pareto", metavar="OUT_PREFIX",
-                   help="also sweep the u2 limit: OUT_PREFIX.json and "
-                        "OUT_PREFIX.png")  # fmt: skip
+                   help="also sweep the u2 limit: OUT_PREFIX.json and, when "
+                        "--vary has two fields, OUT_PREFIX.png")  # fmt: skip
+    t.add_argument("--pareto-points", type=positive_int, default=6, metavar="N",
+                   help="number of u2 limits of the --pareto sweep")  # fmt: skip
     add_progress(t)
     common(t)
     t.add_argument("--json", action="store_true", help="print the result as JSON")

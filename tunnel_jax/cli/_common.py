@@ -150,10 +150,11 @@ def check_output_dir(path: str | os.PathLike | None, option: str) -> None:
         raise InputError(f"{option} {path}: the folder is not writable")
 
 
-def wrote(path, what: str = "", file=None) -> None:
+def wrote(path, what: str = "", file=None, note: str = "") -> None:
     """Print one written file with its path (stdout unless `file`)."""
     label = f"{what} " if what else ""
-    print(f"wrote {label}{Path(path)}", file=file or sys.stdout)
+    tail = f" ({note})" if note else ""
+    print(f"wrote {label}{Path(path)}{tail}", file=file or sys.stdout)
 
 
 # ------------------------------------------------------------------ progress

@@ -97,21 +97,35 @@ def cmd_map(args) -> int:
     return 0
 
 
+def _number_or_list(da):
+    v = np.asarray(da)
+    return float(v) if v.ndim == 0 else [float(a) for a in v.ravel()]
+
+
 def _map_summary(ds, xname, yname) -> dict:
+    """Minima, their coordinates and the reference levels; per record (lists) for
+    a suite, plus the minimum of the envelope (max over the records)."""
     out = {}
     for var in ("a_c_max_g", "u2_norm"):
+        env = f"{var}_max_over_records"
+        if env in ds:
+            z = np.asarray(ds[env].transpose(xname, yname))
+            if np.isfinite(z).any():
+                i, j = np.unravel_index(np.nanargmin(z), z.shape)
+                out[f"min_{env}"] = float(z[i, j])
+                out[f"argmin_{env}_{xname}"] = float(ds[xname][i])
+                out[f"argmin_{env}_{yname}"] = float(ds[yname][j])
         if f"min_{var}" in ds:
-            out[f"min_{var}"] = float(ds[f"min_{var}"])
-            out[f"argmin_{var}_{xname}"] = float(ds[f"argmin_{var}_{xname}"])
-            out[f"argmin_{var}_{yname}"] = float(ds[f"argmin_{var}_{yname}"])
+            out[f"min_{var}"] = _number_or_list(ds[f"min_{var}"])
+            out[f"argmin_{var}_{xname}"] = _number_or_list(ds[f"argmin_{var}_{xname}"])
+            out[f"argmin_{var}_{yname}"] = _number_or_list(ds[f"argmin_{var}_{yname}"])
     for ref in (
         "ref_fixed_a_c_max_g",
         "ref_isolated_a_c_max_g",
         "ref_isolated_u2_norm",
     ):
         if ref in ds:
-            v = np.asarray(ds[ref])
-            out[ref] = float(v) if v.ndim == 0 else [float(a) for a in v.ravel()]
+            out[ref] = _number_or_list(ds[ref])
     out["failed_points"] = int(np.asarray(ds["failed"]).sum()) if "failed" in ds else 0
     return out
 

@@ -28,21 +28,25 @@ FIGURE_RECORDS: dict[str, tuple[str, ...]] = {
 }
 
 
-def _missing_records(name: str, folder) -> str | None:
-    """Why figure `name` cannot be drawn from `folder`, or None if it can."""
+def _missing_records(name: str, folder, cache: dict) -> list[str]:
+    """The records figure `name` lacks in `folder` (empty: it can be drawn);
+    `cache` keeps each record's RecordNotFound message."""
     from tunnel_jax import figures
 
-    needed = FIGURE_RECORDS.get(name, ())
-    problems = []
-    for rec in needed:
-        try:
-            figures.find_record(rec, folder)
-        except figures.RecordNotFound as e:
-            problems.append(str(e))
-        else:
+    missing = []
+    for rec in FIGURE_RECORDS.get(name, ()):
+        if rec not in cache:
+            try:
+                figures.find_record(rec, folder)
+                cache[rec] = None
+            except figures.RecordNotFound as e:
+                cache[rec] = str(e)
+        if cache[rec] is None:
             if name == "fig11":  # one of the three is enough
-                return None
-    return " ".join(problems) if problems else None
+                return []
+        else:
+            missing.append(rec)
+    return missing
 
 
 def cmd_figure(args) -> int:
@@ -55,22 +59,23 @@ def cmd_figure(args) -> int:
         )
     check_output_dir(args.out_dir, "--out-dir")
     names = list(figures.FIGURES) if args.name == "all" else [args.name]
+    messages: dict[str, str | None] = {}
     skipped = {}
     for name in names:
-        why = _missing_records(name, args.records_dir)
-        if why is not None:
-            skipped[name] = why
+        missing = _missing_records(name, args.records_dir, messages)
+        if missing:
+            skipped[name] = missing
     if args.name != "all" and skipped:
-        raise InputError(f"{args.name}: {skipped[args.name]}")
+        why = " ".join(messages[r] for r in skipped[args.name])  # type: ignore[misc]
+        raise InputError(f"{args.name}: {why}")
     folder = figures.records_dir(args.records_dir)
     if skipped:
         print(f"figure all: records missing in {folder}; skipping "
               f"{', '.join(skipped)} (drawing the others):", file=sys.stderr)  # fmt: skip
-        seen = set()
-        for name, why in skipped.items():
-            if why not in seen:
-                print(f"  {name}: {why}", file=sys.stderr)
-                seen.add(why)
+        for rec, why in messages.items():
+            if why is not None:
+                users = ", ".join(n for n, m in skipped.items() if rec in m)
+                print(f"  {rec} ({users}): {why}", file=sys.stderr)
     todo = [n for n in names if n not in skipped]
     show = progress_on(args)
     for k, name in enumerate(todo):
@@ -85,7 +90,7 @@ def cmd_figure(args) -> int:
         elapsed = time.perf_counter() - t0
         for path in figures.figure_files(name, args.out_dir):
             if path.exists():
-                wrote(path, f"{name} ({elapsed:.1f} s)")
+                wrote(path, name, note=f"{elapsed:.1f} s")
     if skipped:
         print(f"skipped for missing records: {', '.join(skipped)}", file=sys.stderr)
         return EXIT_INPUT

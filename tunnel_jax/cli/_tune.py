@@ -35,6 +35,11 @@ def cmd_tune(args) -> int:
         raise InputError("--vary: give at least one field, e.g. --vary T_h,eta_I")
     if args.limit_u2 is not None and not args.limit_u2 > 0:
         raise InputError(f"--limit-u2 {args.limit_u2:g}: the limit must be > 0")
+    if args.pareto_points < 2:
+        raise InputError(
+            f"--pareto-points {args.pareto_points}: need at least 2 (the "
+            "unconstrained optimum and one limit)"
+        )
     if args.pareto:
         check_output_file(f"{args.pareto}.json", "--pareto")
         if len(vary) > 1:
@@ -54,9 +59,14 @@ def cmd_tune(args) -> int:
     out = result.as_dict()
     written = []
     if args.pareto:
-        stage(args, "tune --pareto: sweeping the u2 limit (one tune per limit) ...")
+        stage(
+            args,
+            f"tune --pareto: sweeping the u2 limit ({args.pareto_points} "
+            "limits, one tune each) ...",
+        )
         front = _tune.pareto_front(structure, design, records, objective=objective,
-                                   vary=vary, bounds=bounds, **kw)  # fmt: skip
+                                   vary=vary, bounds=bounds, n=args.pareto_points,
+                                   **kw)  # fmt: skip
         with open(f"{args.pareto}.json", "w") as f:
             f.write(json.dumps(front.as_dict(), indent=1))
         written.append((f"{args.pareto}.json", "Pareto front (JSON)"))

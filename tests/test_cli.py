@@ -333,13 +333,18 @@ def test_tune_limit_u2_infeasible_exit_code_3(syn3, capsys):
     assert "no feasible design: u2/(2 l_x) <= 1e-05 cannot be met" in cap.err
 
 
-def test_tune_pareto(syn3, tmp_path, capsys):
+def test_tune_pareto(syn3, tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)  # stage lines on
     prefix = tmp_path / "front"
     argv = ["tune", *_rec_args(syn3), "--vary", "T_h", "--bounds", "T_h=1.0:2.5",
             "--starts", "1", "--pareto", str(prefix), "--pareto-points", "2"]  # fmt: skip
     assert main(argv) == 0
-    out = capsys.readouterr().out
-    assert f"wrote Pareto front (JSON) {prefix}.json" in out
+    cap = capsys.readouterr()
+    assert f"wrote Pareto front (JSON) {prefix}.json" in cap.out
+    assert (
+        "tunnel-jax: tune: 1 starts over T_h (single over 1 record(s)) ..." in cap.err
+    )
+    assert "tunnel-jax: tune --pareto: sweeping the u2 limit (2 limits" in cap.err
     front = json.loads((tmp_path / "front.json").read_text())
     assert front["vary"] == ["T_h"] and len(front["front"]) == 2
     assert front["front"][1]["u2_norm"] <= front["front"][0]["u2_norm"] * (1 + 1e-3)
@@ -378,6 +383,8 @@ def test_validate_labels_cases_with_the_record_name(syn3, tmp_path, capsys, monk
 
 def test_validate_disagreement_exit_code_4(syn3, capsys, monkeypatch):
     _fake_validation(monkeypatch, ok=False)
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
     assert main(["validate", *_rec_args(syn3)]) == 4
     err = capsys.readouterr().err
+    assert "tunnel-jax: validate [1/6] TMD benchmark c1, uncontrolled, syn3.txt" in err
     assert "validate: 6 comparison(s) outside the limits (peaks 1%, RMS 2%)" in err

@@ -321,3 +321,12 @@ def test_help_shows_defaults(capsys):
     out = " ".join(capsys.readouterr().out.split())
     assert "the system (default: hmdi)" in out
     assert "RK4 steps per record sample (default: 1)" in out
+
+
+def test_written_paths_are_absolute(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["frf", "--omega", "2.5:3.5:2", "--system", "isolated", "--content",
+                 "c1", "--plot", "f.png"]) == 0  # fmt: skip
+    assert (
+        f"wrote frequency-response plot {tmp_path / 'f.png'}" in capsys.readouterr().out
+    )

@@ -154,7 +154,7 @@ def wrote(path, what: str = "", file=None, note: str = "") -> None:
     """Print one written file with its path (stdout unless `file`)."""
     label = f"{what} " if what else ""
     tail = f" ({note})" if note else ""
-    print(f"wrote {label}{Path(path)}{tail}", file=file or sys.stdout)
+    print(f"wrote {label}{os.path.abspath(path)}{tail}", file=file or sys.stdout)
 
 
 # ------------------------------------------------------------------ progress

@@ -76,7 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
         return sub.add_parser(name, help=help, description=help, formatter_class=_Formatter)  # fmt: skip
 
     d = parser("demo", "a performance map and the three systems' time histories "
-                       "under the built-in synthetic record (about 20 s)")  # fmt: skip
+                       "under the built-in synthetic record (20-30 s)")  # fmt: skip
     d.add_argument("--seed", type=int, default=0, help="seed of the synthetic record")
     d.add_argument("--resolution", type=positive_int, default=21,
                    help="points per map axis (T_h and eta_I)")  # fmt: skip

@@ -40,6 +40,12 @@ class Peaks(eqx.Module):
     u_h_max: Float[Array, "*b"] | None
     failed: Bool[Array, "*b"]
 
+    def __str__(self) -> str:
+        """The peaks with their units, one per line."""
+        from ..model._format import format_peaks
+
+        return format_peaks(self)
+
     def as_dict(self) -> dict[str, float | None]:
         """The peaks as plain floats (JSON-ready); None where not applicable."""
         keys = ("a_c_max", "a_c_max_g", "u2_max", "u2_norm", "stroke_max", "u_h_max")

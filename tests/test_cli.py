@@ -90,7 +90,8 @@ def test_validate_json(capsys, tmp_path):
             "--json", "--plots-dir", str(tmp_path)]  # fmt: skip
     assert main(argv) == 0
     rows = json.loads(capsys.readouterr().out)
-    assert {r["case"] for r in rows} >= {"HMDI hardening c2, Kobe"}
+    # The cases carry the user's record name, not "Kobe".
+    assert {r["case"] for r in rows} >= {"HMDI hardening c2, kobe6.txt"}
     for r in rows:
         assert set(r) == {"case", "quantity", "tunnel_jax", "opensees", "rel_diff"}
         assert r["rel_diff"] < (0.01 if r["quantity"].endswith("peak") else 0.02)

@@ -10,8 +10,11 @@ T_h from 0.5 to 3.0 s and eta_I from 0 to 0.5. The methods:
 1. tunnel-jax: `jit(vmap(tj.peaks))` over the grid, in chunks of `--chunk` points
    (`lax.map`) on each of `--devices` host devices (`shard_map`), in float64 and
    float32; and the plain `jit(vmap(tj.peaks))` on one device for comparison;
-2. numba: a compiled fixed-step RK4 loop over the grid (benchmarks/_reference_loops.py);
-3. scipy: one `solve_ivp` per point, timed on a random sample and extrapolated.
+2. what a user gets without knowing any flag, each in a new process with a clean
+   environment: `performance_map` with its defaults (the wall of a second call), and
+   the `tunnel-jax map` command (wall of the nx x ny run minus that of a 2 x 2 run);
+3. numba: a compiled fixed-step RK4 loop over the grid (benchmarks/_reference_loops.py);
+4. scipy: one `solve_ivp` per point, timed on a random sample and extrapolated.
 
 Each is checked against `tj.simulate` (adaptive Tsit5, rtol 1e-10) on a random sample
 of grid points: a comparison is fair only where every method is within 0.1 %.
@@ -23,6 +26,7 @@ set before jax starts; `--xla-flags none` runs without them.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import statistics
@@ -444,6 +448,96 @@ def print_table(rows, base):
               "is at equal accuracy.")  # fmt: skip
 
 
+# ------------------------------------------------- what a user gets by default
+_DEFAULTS_CHILD = """
+import json, sys, time
+import numpy as np
+import tunnel_jax as tj
+rec = tj.read_record(sys.argv[1], dt=float(sys.argv[2]), units=sys.argv[3])
+s = tj.Structure.content("c2")
+d = tj.Design(T_is=2.0, zeta_is=0.1, eta_h=0.1, beta=-0.5, gamma=0.25, u_y=0.2)
+x = ("T_h", np.linspace(0.5, 3.0, int(sys.argv[4])))
+y = ("eta_I", np.linspace(0.0, 0.5, int(sys.argv[5])))
+import jax
+walls = []
+for _ in range(int(sys.argv[7])):
+    t = time.perf_counter()
+    ds = tj.performance_map(s, d, rec, x, y, progress=False)
+    walls.append(time.perf_counter() - t)
+np.savez(sys.argv[6], a=ds["a_c_max_g"].values.ravel(), u=ds["u2_norm"].values.ravel())
+print(json.dumps({"walls": walls, "devices": len(jax.devices())}))
+"""
+
+
+def _clean_env(cache: str = "off") -> dict:
+    """The environment of a new user: no XLA_FLAGS or tunnel-jax settings."""
+    env = {k: v for k, v in os.environ.items()
+           if not k.startswith(("XLA_", "TUNNEL_JAX_"))}  # fmt: skip
+    env["TUNNEL_JAX_CACHE_DIR"] = cache
+    env["PYTHONPATH"] = str(HERE.parent)
+    return env
+
+
+def run_library_defaults(args, T, E, sample, ref, n_steps):
+    """`performance_map` with its defaults, in a fresh process as a notebook would
+    call it: the wall of the second call (the first compiles)."""
+    import subprocess
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "map.npz"
+        argv = [sys.executable, "-c", _DEFAULTS_CHILD, str(args.record),
+                str(args.dt), args.units, str(args.nx), str(args.ny), str(out),
+                str(max(2, args.runs))]  # fmt: skip
+        proc = subprocess.run(argv, env=_clean_env(), capture_output=True, text=True)
+        if proc.returncode:
+            raise RuntimeError(proc.stderr[-3000:])
+        got = json.loads(proc.stdout.strip().splitlines()[-1])
+        z = np.load(out)
+        a, u = z["a"], z["u"]
+    walls = got["walls"]
+    wall = statistics.median(walls[1:])
+    err = max_rel_error(np.stack([a[sample], u[sample]], axis=1), ref)
+    note = (f"fresh process, no flags set by the user; {got['devices']} device(s); "
+            f"calls {' '.join(f'{w:.3f}' for w in walls)} s (the first compiles)")  # fmt: skip
+    row = Row("performance_map, defaults (new process)", wall, walls[0] - wall,
+              len(T), n_steps, 0, err, note)  # fmt: skip
+    return row, a, u
+
+
+def run_cli_map(args, T, E, n_steps, lib) -> Row:
+    """`tunnel-jax map` as a user runs it: compute time = wall of the nx x ny run
+    minus the wall of a 2 x 2 run (import, record, compile and references are in
+    both), each a new process with the compilation cache off."""
+    import subprocess
+
+    def wall(nx, ny):
+        cmd = [sys.executable, "-m", "tunnel_jax.cli", "map", "--record",
+               str(args.record), "--dt", str(args.dt), "--units", args.units,
+               "--x", f"T_h=0.5:3.0:{nx}", "--y", f"eta_I=0:0.5:{ny}",
+               "--set", "beta=-0.5", "--set", "u_y=0.2", "--set", "eta_h=0.1",
+               "--set", "gamma=0.25", "--set", "zeta_is=0.1", "--json"]  # fmt: skip
+        t = time.perf_counter()
+        proc = subprocess.run(cmd, env=_clean_env(), capture_output=True, text=True)
+        took = time.perf_counter() - t
+        if proc.returncode:
+            raise RuntimeError(proc.stderr[-3000:])
+        return took, json.loads(proc.stdout)
+
+    small = statistics.median(wall(2, 2)[0] for _ in range(2))
+    big, summary = wall(args.nx, args.ny)
+    compute = big - small
+    # The CLI prints the grid minima: compare them with those of the library map.
+    a, u = lib
+    err = np.array([abs(summary["min_a_c_max_g"] / np.nanmin(a) - 1),
+                    abs(summary["min_u2_norm"] / np.nanmin(u) - 1)])  # fmt: skip
+    note = (f"wall {big:.2f} s ({args.nx} x {args.ny}) - {small:.2f} s (2 x 2), "
+            "new processes, no flags set by the user; err: its grid minima against "
+            "those of performance_map")  # fmt: skip
+    return Row("tunnel-jax map (CLI, defaults)", compute, 0.0, len(T), n_steps, 0,
+               err, note)  # fmt: skip
+
+
 # ------------------------------------------------------------------------ main
 def parse(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -465,7 +559,7 @@ def parse(argv=None):
     ap.add_argument("--scipy-rtol", type=float, default=1e-3)
     ap.add_argument("--scipy-atol", type=float, default=1e-6)
     ap.add_argument(
-        "--skip", nargs="*", default=(), choices=("numba", "scipy", "plain")
+        "--skip", nargs="*", default=(), choices=("numba", "scipy", "plain", "defaults")
     )
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
@@ -516,6 +610,10 @@ def main(argv=None):
         row, a, u = run_tunnel_jax(name, tjmap, T, E, sample, ref, args.runs, n_steps)
         rows.append(row)
         maps[prec] = (a, u, tjmap)
+    if "defaults" not in args.skip:
+        row, a_lib, u_lib = run_library_defaults(args, T, E, sample, ref, n_steps)
+        rows.append(row)
+        rows.append(run_cli_map(args, T, E, n_steps, (a_lib, u_lib)))
     if "plain" not in args.skip:
         tjmap = TunnelJaxMap(structure, design, record, dtype="float64")
         row, *_ = run_tunnel_jax("tunnel-jax float64 plain jit(vmap), 1 dev", tjmap,

@@ -2,10 +2,16 @@ import importlib
 import os
 from pathlib import Path
 
-import numpy as np
-import pytest
 
-import tunnel_jax as tj
+# The suite runs on XLA's one CPU device, so that chunk counts are those the tests
+# name; the sharded paths (the default with one device per core) are tested in
+# subprocesses with two devices (test_maps, test_sharding, test_config).
+os.environ.setdefault("TUNNEL_JAX_HOST_DEVICES", "off")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+import tunnel_jax as tj  # noqa: E402
 
 
 RECORDS = Path(__file__).resolve().parents[2] / "shared" / "records"

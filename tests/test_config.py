@@ -27,7 +27,8 @@ def run_child(code: str, tmp_path: Path, timeout: float = 300, **env: str) -> di
     base = {k: v for k, v in os.environ.items()
             if not k.startswith(("XLA_", "TUNNEL_JAX_", "JAX_", "XDG_"))}  # fmt: skip
     base.update(PYTHONPATH=str(ROOT), JAX_PLATFORMS="cpu", HOME=str(tmp_path),
-                TUNNEL_JAX_CACHE_DIR=str(tmp_path / "jaxcache"))  # fmt: skip
+                TUNNEL_JAX_CACHE_DIR=str(tmp_path / "jaxcache"),
+                TUNNEL_JAX_HOST_DEVICES="off")  # fmt: skip
     base.update(env)
     base = {k: v for k, v in base.items() if v is not None}
     proc = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], env=base,
@@ -217,3 +218,18 @@ def test_cli_asks_for_all_cores_first(tmp_path):
     """
     got = run_child(code, tmp_path)
     assert got["devices"] == got["cpus"]
+
+
+def test_import_gives_one_device_per_core_by_default(tmp_path):
+    code = """
+    import json, os
+    import tunnel_jax, jax
+    print(json.dumps({"devices": len(jax.devices()), "cpus": os.cpu_count()}))
+    """
+    got = run_child(code, tmp_path, TUNNEL_JAX_HOST_DEVICES=None)
+    assert got["devices"] == got["cpus"]
+    assert run_child(code, tmp_path, TUNNEL_JAX_HOST_DEVICES="3")["devices"] == 3
+    assert run_child(code, tmp_path)["devices"] == 1  # off
+    mine = run_child(code, tmp_path, TUNNEL_JAX_HOST_DEVICES=None,
+                     XLA_FLAGS="--xla_force_host_platform_device_count=3")  # fmt: skip
+    assert mine["devices"] == 3  # the user's count wins

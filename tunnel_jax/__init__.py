@@ -18,6 +18,9 @@ from . import _config
 # The fast XLA:CPU flags, before jax can start a backend (README, "Performance
 # defaults"); TUNNEL_JAX_XLA_DEFAULTS=0 switches them off.
 _config.apply_xla_defaults()
+# One host device per core, so that every batch is sharded over all cores
+# (TUNNEL_JAX_HOST_DEVICES=off: XLA's one CPU device).
+_config.apply_device_default()
 
 import jax as _jax  # noqa: E402
 

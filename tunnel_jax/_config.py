@@ -1,7 +1,8 @@
 """Process-level defaults: XLA:CPU flags, host devices and the compilation cache.
 
-`import tunnel_jax` calls `apply_xla_defaults` (before any JAX backend starts) and
-`enable_compilation_cache`; the command line also calls `use_all_cores` first thing.
+`import tunnel_jax` calls `apply_xla_defaults` and `apply_device_default` (before
+any JAX backend starts) and `enable_compilation_cache`; the command line also calls
+`use_all_cores` first thing.
 Each one leaves alone what the user has already set, and each can be switched off
 by an environment variable:
 
@@ -9,6 +10,9 @@ by an environment variable:
   jaxlib they were not checked on (by default they are added only on jaxlib
   0.10.x: XLA aborts the process on a flag it does not know, and the crash study
   in benchmarks/README.md is version-specific).
+- `TUNNEL_JAX_HOST_DEVICES=N`: N host (CPU) devices; `off` (or `1`) leaves XLA's
+  single CPU device; by default one per core, so that the batch runner shards every
+  map over all cores.
 - `TUNNEL_JAX_CACHE_DIR=/path`: the persistent compilation cache lives there
   (default `$XDG_CACHE_HOME/tunnel-jax/jax`, else `~/.cache/tunnel-jax/jax`);
   `TUNNEL_JAX_CACHE_DIR=0` or `off` switches it off.
@@ -144,8 +148,8 @@ def use_all_cores() -> int:
 
     Sets `--xla_force_host_platform_device_count=<os.cpu_count()>` in XLA_FLAGS,
     unless the user has set that option or a JAX backend has already started.
-    Called first thing by the command line, not by `import tunnel_jax`: a library
-    should not change the devices of the program that imports it.
+    Called first thing by the command line, whatever `TUNNEL_JAX_HOST_DEVICES`
+    says; `import tunnel_jax` calls it through `apply_device_default`.
 
     **Returns:** the number of host devices JAX has or will have: the user's
     value if set, the number of CPU devices if the backend has started, else
@@ -165,6 +169,41 @@ def use_all_cores() -> int:
     flags, _ = _merge(os.environ.get("XLA_FLAGS", ""), [f"--{_DEVICE_COUNT}={n}"])
     os.environ["XLA_FLAGS"] = flags
     return n
+
+
+def apply_device_default() -> int:
+    """One host (CPU) device per core by default, for the runner to shard over.
+
+    `TUNNEL_JAX_HOST_DEVICES=N` asks for N, `off` (or `0`, `1`) for XLA's single
+    device. Like `use_all_cores`, it keeps a device count the user has set in
+    XLA_FLAGS and does nothing once a JAX backend has started. Called by
+    `import tunnel_jax`: JAX programs of the importing process see the CPU as
+    several devices (`jax.devices()`); computations still run on the first one
+    unless they are sharded.
+
+    **Returns:** the number of host devices JAX has or will have.
+    """
+    choice = os.environ.get("TUNNEL_JAX_HOST_DEVICES", "").strip().lower()
+    if choice in _OFF + ("1",):
+        return 1
+    if choice and choice not in ("auto",) + _ON:
+        try:
+            n = int(choice)
+        except ValueError:
+            warnings.warn(
+                f"TUNNEL_JAX_HOST_DEVICES = {choice!r} is not a number, 'auto' or "
+                "'off'; using one device per core.",
+                stacklevel=2,
+            )
+        else:
+            if n >= 1 and not _backends_initialised():
+                if not any(_name(t) == _DEVICE_COUNT
+                           for t in os.environ.get("XLA_FLAGS", "").split()):  # fmt: skip
+                    flags, _ = _merge(os.environ.get("XLA_FLAGS", ""),
+                                      [f"--{_DEVICE_COUNT}={n}"])  # fmt: skip
+                    os.environ["XLA_FLAGS"] = flags
+                return use_all_cores()
+    return use_all_cores()
 
 
 def cache_dir() -> Path | None:

@@ -118,7 +118,9 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--chunk-size", type=positive_int,
                    help="points per compiled call (without it: chunks of at most "
                         "1024)")  # fmt: skip
-    m.add_argument("--shard", action="store_true", help="split over all JAX devices")
+    m.add_argument("--no-shard", dest="shard", action="store_false",
+                   help="run on one device (by default each chunk is split over "
+                   "all JAX devices, one per core)")  # fmt: skip
     add_progress(m)
     m.add_argument("--out", metavar="MAP.nc", help="write the map (netCDF, resumable)")
     m.add_argument("--plot", metavar="MAP.png", help="draw the map to this PNG")

@@ -45,7 +45,7 @@ def cmd_map(args) -> int:
     check_output_file(args.out, "--out")
     check_output_file(args.plot, "--plot")
     kw = dict(system=args.system, substeps=args.substeps, chunk_size=args.chunk_size,
-              progress=progress_on(args), shard=args.shard)  # fmt: skip
+              progress=progress_on(args), shard=None if args.shard else False)  # fmt: skip
     if args.suite:
         from tunnel_jax.ground import suites
 
@@ -176,7 +176,8 @@ def cmd_frf(args) -> int:
         curves = {}
         for sy in systems:
             sub = ds.sel(system=sy)
-            u2 = None if sy == "fixed" else np.asarray(sub["u2_max"])
+            has_u2 = "u2" in tj.as_system(sy).peak_outputs
+            u2 = np.asarray(sub["u2_max"]) if has_u2 else None
             curves[sy] = (omegas, np.asarray(sub["a_c_max"]), u2)
         plt.close(plot.frequency_response(curves, args.plot, resonance=res))
     if args.out:

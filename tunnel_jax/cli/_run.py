@@ -65,10 +65,13 @@ def cmd_simulate(args) -> int:
             wrote(args.out, "time histories (CSV)", file=sys.stderr)
         return 0
     print(f"system {args.system}, content {args.content}, input {label}")
-    if args.system == "fixed":
-        print("(the non-isolated tunnel: no isolation or HMDI design applies)")
+    system = tj.as_system(args.system)
+    read = [f for f in tj.Design.field_names() if f not in system.unread_fields]
+    if not read:
+        print(f"(the {system.label}: no isolation or HMDI design applies)")
     else:
-        used = "T_is, zeta_is" if args.system == "isolated" else "all fields"
+        used = "all fields" if len(read) == len(tj.Design.field_names()) else (
+            ", ".join(read))  # fmt: skip
         print(f"design used ({used}):")
         print(_indent(str(design)))
     print_peaks({args.system: peaks})

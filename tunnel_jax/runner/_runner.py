@@ -34,17 +34,34 @@ _COMPILED: dict = {}
 _COMPILED_MAX = 16
 
 
-def _compiled(point_fn, statics: tuple, config: tuple):
+def _compiled(point_fn, statics: tuple, config: tuple, n_shared: int = 0):
     """`jit(vmap(point_fn))`, reused while `statics` are the same objects and
     `config` is equal: the statics are compile-time constants of the function, so
-    XLA folds what they fix (about 3x faster per step than traced parameters)."""
-    key = (tuple(id(s) for s in statics), config)
+    XLA folds what they fix (about 3x faster per step than traced parameters).
+    The last `n_shared` arguments are not batched (traced, the same for every
+    point)."""
+    key = (tuple(id(s) for s in statics), config, n_shared)
     hit = _COMPILED.get(key)
     if hit is None or any(a is not b for a, b in zip(hit[0], statics, strict=True)):
         while len(_COMPILED) >= _COMPILED_MAX:
             _COMPILED.pop(next(iter(_COMPILED)))
-        hit = _COMPILED[key] = (statics, jax.jit(jax.vmap(point_fn)))
+        fn = point_fn
+        if n_shared:
+            fn = _vmap_shared(point_fn, n_shared)
+        else:
+            fn = jax.vmap(point_fn)
+        hit = _COMPILED[key] = (statics, jax.jit(fn))
     return hit[1]
+
+
+def _vmap_shared(point_fn, n_shared: int):
+    """vmap over the leading arguments, the last `n_shared` broadcast."""
+
+    def batched(*args):
+        k = len(args) - n_shared
+        return jax.vmap(point_fn, in_axes=(0,) * k + (None,) * n_shared)(*args)
+
+    return batched
 
 
 def _shardings():
@@ -97,6 +114,7 @@ def run_batch(
     *,
     statics: tuple = (),
     config: tuple = (),
+    shared: tuple = (),
     chunk_size: int | None = None,
     shard: bool | None = None,
     sidecar: Sidecar | None = None,
@@ -113,6 +131,9 @@ def run_batch(
     - `values`: flat arrays of equal length, one per argument of `point_fn`.
     - `statics`, `config`: the objects `point_fn` closes over and a hashable
       configuration; the compiled chunk function is reused while both match.
+    - `shared`: pytrees passed, after the point's values, to every point as traced
+      arguments: one compiled function serves every value of them (where closed-
+      over constants would compile anew), at the cost of XLA's constant folding.
     - `chunk_size`: points per call; default near-equal chunks of at most 1024 per
       device. The last chunk is padded with a repeated point, so every call has the
       same shape and compiles once.
@@ -128,7 +149,7 @@ def run_batch(
     """
     n = int(np.asarray(values[0]).shape[0])
     chunk_size, shard = chunking(n, chunk_size, shard)
-    fn = _compiled(point_fn, statics, config + (chunk_size, shard))
+    fn = _compiled(point_fn, statics, config + (chunk_size, shard), len(shared))
     sharding = _shardings() if shard else None
     buffers = None if sidecar is None else sidecar.load()
     done = np.zeros(n, dtype=bool) if buffers is None else buffers["done"]
@@ -143,7 +164,7 @@ def run_batch(
             vals = tuple(jnp.asarray(np.asarray(v)[padded]) for v in values)
             if sharding is not None:
                 vals = jax.device_put(vals, sharding)
-            res = jax.device_get(fn(*vals))
+            res = jax.device_get(fn(*vals, *shared))
             if buffers is None:
                 buffers = {"done": done}
                 for k, v in res.items():

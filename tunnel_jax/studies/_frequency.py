@@ -59,11 +59,8 @@ def _window(res: dict, i: int) -> dict:
     return {k[2:]: v for k, v in res.items() if k.startswith(f"{i}:")}
 
 
-def _point_fn(model, a, m):
-    def one(Omega, n, p):
-        return _flat(_harmonic_run(model, model.equilibrium(), Omega, a, n, p, m))
-
-    return one
+def _point(Omega, n, p, model, a, m):
+    return _flat(_harmonic_run(model, model.equilibrium(), Omega, a, n, p, m))
 
 
 @eqx.filter_jit
@@ -148,9 +145,11 @@ def frequency_response(
 
     Fixed-step RK4 with an integer number of steps per period (h <= `h_max`, at
     least `steps_per_period` steps) runs for a settle time, then the peaks are the
-    maxima over the last `measure_periods` periods. The default settle time covers
+    maxima over the next `measure_periods` periods. The default settle time covers
     the decay of the slowest mode of the linear(ised) system to `rtol` twice over
-    (at least 40 s and 20 periods). Every run is repeated twice as long; where the
+    (at least 40 s), per Omega in whole periods: the transient decays with the
+    system's own modes, whatever the forcing period, so a slow Omega needs no more
+    time than a fast one. Every run is repeated twice as long; where the
     peaks a_c_max or u2_max of the two differ by more than `rtol` the point is
     flagged `unsettled` (the longer run's peaks are reported). u_h_max is checked
     apart, in `u_h_unsettled`: with psi = 0 nothing restores the HMD's mean
@@ -159,7 +158,7 @@ def frequency_response(
     (pi / steps per period)^2 / 2.
 
     `sweep="none"` runs every Omega from rest in static equilibrium (a batch over
-    Omega on the runner, grouped by run length). `"up"` and `"down"` continue each
+    Omega on the runner, in order of run length). `"up"` and `"down"` continue each
     Omega from the previous one's final state (a `lax.scan` over increasing or
     decreasing Omega), which reveals the jumps of the nonlinear response.
 
@@ -204,14 +203,16 @@ def frequency_response(
             t_s = min(max(40.0, t_s), float(max_settle_time))
         else:
             t_s = float(settle_time)
-        least = m + 1 if settle_time is not None else 20
-        periods = np.maximum(np.ceil(t_s / period), least).astype(np.int64)
+        # The measuring window starts after the settle time.
+        periods = (np.ceil(t_s / period) + m).astype(np.int64)
         settle[i] = periods * period
         if sweep == "none":
+            # The model is traced, not a constant: the figures' many designs then
+            # share one compiled function.
             res = run_batch(
-                _point_fn(model, a, m), (w, n_per, periods), statics=(model,),
-                config=("frf", a, m), order=np.argsort(periods * n_per),
-                chunk_size=_chunk(w.size), progress=progress,
+                _point, (w, n_per, periods), shared=(model, jnp.asarray(a),
+                jnp.asarray(m)), config=("frf",), order=np.argsort(periods * n_per),
+                progress=progress,
                 desc=f"frf {system.name}",
             )  # fmt: skip
         else:
@@ -260,13 +261,6 @@ def frequency_response(
                 stacklevel=2,
             )
     return ds
-
-
-def _chunk(n: int) -> int:
-    """Omegas per call: small enough that a chunk's runs take about equally long
-    (the batch runs as long as its longest member), large enough to vectorise."""
-    n_dev = len(jax.devices())
-    return max(n_dev, min(n, 8 * n_dev))
 
 
 def _dataset(w, systems, data, failed, unsettled, u_h_unsettled, settle, rtol, w_res):

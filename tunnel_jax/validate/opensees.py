@@ -68,7 +68,7 @@ import numpy as np
 
 from ..ground._motion import Record
 from ..model._params import Design, ParameterError, Structure, calibrate
-from ..systems._model import DOFS, SYSTEMS, Model
+from ..systems._model import DOFS, SYSTEMS, Model, as_system
 
 
 __all__ = [
@@ -234,6 +234,10 @@ def build_model(
     **Returns:** an `OpenSeesModel` describing the tags.
     """
     _check_system(system)
+    # What to build follows from the system's DOFs: a frame where it has u2, the
+    # HMDI where it has u_h.
+    dofs = as_system(system).dofs
+    has_frame, has_hmdi = "u2" in dofs, "u_h" in dofs
     ops = _ops()
     v = _values(structure, design)
     N = _N
@@ -246,7 +250,7 @@ def build_model(
     ops.mass(N["tunnel"], v["m1"], v["m1"], v["J1"])
     nodes = {"ground": N["ground"], "tunnel": N["tunnel"]}
     elements = {"soil": _ELE_SOIL}
-    if system == "fixed":
+    if not has_frame:
         master = N["tunnel"]
         dofs = {"u1": (master, 1), "v1": (master, 2), "phi1": (master, 3)}
     else:
@@ -274,13 +278,13 @@ def build_model(
     )  # fmt: skip
 
     bw = None
-    if system != "fixed":
+    if has_frame:
         ops.uniaxialMaterial("Elastic", _MAT_ISO, 4 * v["k_is"], 4 * v["c_is"])
         ops.element(
             "zeroLength", _ELE_ISO, N["tunnel"], master, "-mat", _MAT_ISO, "-dir", 1
         )
         elements["isolators"] = _ELE_ISO
-    if system == "hmdi":
+    if has_hmdi:
         xs, ys = -v["l_x_star"], -v["l_y_star"]
         ops.node(N["corner"], xs, ys)
         ops.rigidLink("beam", master, N["corner"])
@@ -311,7 +315,7 @@ def build_model(
         ops.timeSeries("Constant", _TS_GRAVITY)
         ops.pattern("Plain", _PAT_GRAVITY, _TS_GRAVITY)
         ops.load(N["tunnel"], 0.0, -v["m1"] * v["g"], 0.0)
-        if system != "fixed":
+        if has_frame:
             ops.load(master, 0.0, -v["m2"] * v["g"], 0.0)
         ops.load(N["content"], 0.0, -v["m_c"] * v["g"], 0.0)
         _static_setup(ops)
@@ -449,7 +453,7 @@ def _add_excitation(
     make_series(_TS_GROUND, 1.0)
     ops.pattern("UniformExcitation", _PAT_GROUND, 1, "-accel", _TS_GROUND)
     M_I = info.values["M_I"]
-    if info.system == "hmdi" and M_I > 0:
+    if "hmdi" in info.nodes and M_I > 0:
         # The nodal mass M_h + M_I draws -(M_h + M_I) xdd_G; the inerter is
         # grounded, so +M_I xdd_G gives back the -M_h xdd_G of Eq. 16.
         make_series(_TS_INERTER, M_I)
@@ -459,8 +463,8 @@ def _add_excitation(
 
 def _sampler(ops, info: OpenSeesModel):
     nodes, dofs = info.nodes, info.dofs
-    has_frame = info.system != "fixed"
-    hmdi = info.system == "hmdi"
+    has_frame = "frame" in nodes
+    hmdi = "hmdi" in nodes
 
     def sample(ag: float) -> dict[str, float]:
         out = {

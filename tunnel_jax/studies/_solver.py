@@ -1,0 +1,330 @@
+"""The solver of `tune`: the augmented-Lagrangian objective of one problem, BFGS
+from every start at once (optimistix, vmapped, sharded over the devices, the
+problem's data compiled as constants), the p schedule with the limit correction,
+and the true peaks at the optima."""
+
+from __future__ import annotations
+
+import hashlib
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array
+
+from ..model._params import Design, Structure
+from ..solve._peaks import peaks
+from ..systems._base import AbstractSystem
+from ._bounds import _to_phi, _to_theta
+from ._objective import (
+    FrequencyBand,
+    _anonymous,
+    _pnorm,
+    apply,
+    forward_mode,
+    peak_values,
+    values,
+)
+
+
+_RHO0, _RHO_MAX = 10.0, 1e4  # augmented-Lagrangian penalty: first and largest
+
+
+def _aggregate(a, objective, p):
+    if objective == "worst":
+        return _pnorm(a, p)
+    return jnp.mean(a)
+
+
+class _Problem(eqx.Module):
+    """The smooth augmented-Lagrangian objective of one tuning problem."""
+
+    structure: Structure
+    design: Design
+    records: tuple
+    lo: Array
+    hi: Array
+    vary: tuple = eqx.field(static=True)
+    system: AbstractSystem = eqx.field(static=True)
+    substeps: int = eqx.field(static=True)
+    objective: str = eqx.field(static=True)
+
+    def responses(self, theta, p):
+        """Smooth peaks [a_c/g of each record, u2/(2 l_x) of each record]."""
+        outs = []
+        for rec in self.records:
+            v, _ = values(theta, self.structure, self.design, rec, self.vary,
+                           self.system, self.substeps, p, ("a_c_max_g", "u2_norm"))  # fmt: skip
+            outs.append(v)
+        v = jnp.stack(outs)
+        return jnp.concatenate([v[:, 0], v[:, 1]])
+
+    def __call__(self, phi, args):
+        lam, rho, limit, p = args
+        theta = _to_theta(phi, self.lo, self.hi)
+        r = forward_mode(lambda t: self.responses(t, p))(theta)
+        n = len(self.records)
+        a, u = r[:n], r[n:]
+        obj = _aggregate(a, self.objective, p)
+        c = u / limit - 1.0  # limit = inf without a limit: c = -1, no penalty
+        pen = jnp.sum(jnp.maximum(0.0, lam + rho * c) ** 2 - lam**2) / (2 * rho)
+        L = obj + pen
+        return L, {"lagrangian": L, "objective": obj, "violation": jnp.max(c),
+                   "c": c}  # fmt: skip
+
+
+#: The per-step history `_minimise` records, in its buffer's column order.
+_HISTORY = ("lagrangian", "objective", "violation")
+
+
+def _minimise(problem, phi0, args, solver, max_steps):
+    """BFGS from phi0 with the per-step history (optimistix's iteration, written
+    out with the solver's public init/step/terminate so that it can record)."""
+    import optimistix as optx
+
+    tags = frozenset()
+    options: dict = {}
+    f_struct = jax.ShapeDtypeStruct((), phi0.dtype)
+    aux_struct = jax.eval_shape(lambda: problem(phi0, args)[1])
+    state = solver.init(problem, phi0, args, options, f_struct, aux_struct, tags)
+    dyn_state, static_state = eqx.partition(state, eqx.is_array)
+    # One (max_steps, 3) buffer and one write per step, not three arrays written
+    # at the same index: XLA:CPU's multi-output fusion (a default, see _config.py)
+    # fuses sibling scatters that share their indices, and its loop emitter then
+    # aborts the process (benchmarks/xla_flag_crash_repro.py).
+    hist0 = jnp.full((max_steps, len(_HISTORY)), jnp.nan)
+    aux0 = jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), aux_struct)
+    carry0 = (phi0, jnp.array(0), dyn_state, aux0, jnp.array(False),
+              optx.RESULTS.successful, hist0)  # fmt: skip
+
+    def cond(carry):
+        _, k, _, _, done, result, _ = carry
+        return ~done & (result == optx.RESULTS.successful) & (k < max_steps)
+
+    def body(carry):
+        phi, k, dyn, _, _, _, hist = carry
+        st = eqx.combine(static_state, dyn)
+        phi_new, st_new, aux = solver.step(problem, phi, args, options, st, tags)
+        done, result = solver.terminate(problem, phi_new, args, options, st_new, tags)
+        result = optx.RESULTS.where(jnp.all(jnp.isfinite(phi_new)), result,
+                                    optx.RESULTS.nonfinite)  # fmt: skip
+        hist = hist.at[k].set(jnp.stack([aux[h] for h in _HISTORY]))
+        dyn_new, _ = eqx.partition(st_new, eqx.is_array)
+        return phi_new, k + 1, dyn_new, aux, done, result, hist
+
+    phi, k, _, _, done, result, hist = jax.lax.while_loop(cond, body, carry0)
+    ok = done & (result == optx.RESULTS.successful)
+    return phi, k, ok, {h: hist[:, i] for i, h in enumerate(_HISTORY)}
+
+
+_COMPILED: dict = {}
+_COMPILED_MAX = 8
+
+
+def _content_key(tree) -> str:
+    """A digest of a pytree's structure (static fields included) and values."""
+    leaves, treedef = jax.tree.flatten(tree)
+    h = hashlib.sha256(str(treedef).encode())
+    for x in leaves:
+        a = np.asarray(x)
+        h.update(f"{a.dtype}{a.shape}".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _constant_jit(key: tuple, make):
+    """`jax.jit(make())`, cached by `key`: the problem's parameters and records are
+    compile-time constants of the function (XLA folds what they fix), and a
+    problem with the same content (a Pareto sweep's every limit) reuses it."""
+    fn = _COMPILED.get(key)
+    if fn is None:
+        while len(_COMPILED) >= _COMPILED_MAX:
+            _COMPILED.pop(next(iter(_COMPILED)))
+        fn = _COMPILED[key] = jax.jit(make())
+    return fn
+
+
+def _batch_sharded(*arrays):
+    """The arrays split over the devices along their first axis, where it divides
+    evenly (the starts of a tuning run are independent)."""
+    n_dev = len(jax.devices())
+    if n_dev < 2 or arrays[0].shape[0] % n_dev:
+        return arrays
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+    mesh = Mesh(np.array(jax.devices()), ("batch",))
+    return jax.device_put(arrays, NamedSharding(mesh, PartitionSpec("batch")))
+
+
+def _solve_starts(problem, phis, lams, rhos, limit, p, rtol, atol, max_steps):
+    """BFGS from every start at once (vmap; sharded over the devices)."""
+
+    def make():
+        import optimistix as optx
+
+        solver = optx.BFGS(rtol=rtol, atol=atol)
+
+        def one(phi0, lam, rho, limit, p):
+            phi, k, ok, hist = _minimise(problem, phi0, (lam, rho, limit, p), solver,
+                                         max_steps)  # fmt: skip
+            _, aux = problem(phi, (lam, rho, limit, p))
+            return phi, k, ok, hist, aux
+
+        return jax.vmap(one, in_axes=(0, 0, 0, 0, None))
+
+    key = ("solve", _content_key(problem), rtol, atol, max_steps)
+    return _constant_jit(key, make)(*_batch_sharded(phis, lams, rhos, limit), p)
+
+
+def _true_peaks(thetas, structure, design, record, vary, system, substeps):
+    """The true peaks (`tunnel_jax.peaks`, or the exact band maximum) at each row
+    of `thetas`."""
+
+    def make():
+        def one(theta):
+            s, d = apply(structure, design, vary, theta)
+            if isinstance(record, FrequencyBand):  # exact transfer function
+                pk = peak_values(s, d, record, system, 1, None)
+                return pk["a_c_max_g"], pk["u2_norm"], pk["failed"]
+            pk = peaks(s, d, record, system, substeps=substeps)
+            return pk.a_c_max_g, pk.u2_norm, pk.failed
+
+        return jax.vmap(one)
+
+    statics = (structure, design, record)
+    key = ("true", _content_key(statics), vary, system, substeps)
+    return _constant_jit(key, make)(*_batch_sharded(thetas))
+
+
+class _Schedule:
+    """The augmented-Lagrangian BFGS solves of every start through the p schedule,
+    then the limit correction (see `run`)."""
+
+    def __init__(self, problem, lo, hi, limit, constrained, max_steps, max_outer,
+                 rtol, atol, feas_tol):  # fmt: skip
+        self.problem, self.lo, self.hi = problem, lo, hi
+        self.limit, self.constrained = limit, constrained
+        self.max_steps, self.max_outer = max_steps, max_outer
+        self.rtol, self.atol, self.feas_tol = rtol, atol, feas_tol
+        self.parts: list[dict[str, np.ndarray]] = []
+
+    def run(self, theta0, schedule, true):
+        """The starts' optima, whether BFGS converged, whether the multipliers
+        settled. With a limit, the last stage is repeated (at most twice) with the
+        smooth limit raised by the ratio of the smooth to the true u2 at each
+        start's optimum: the smooth peak is conservative (never below the true
+        one), and the correction makes the true limit, not the smooth one, active."""
+        n_starts, n_rec = theta0.shape[0], len(self.problem.records)
+        self.phi = jnp.asarray(_to_phi(theta0, self.lo, self.hi))
+        self.lam = jnp.zeros((n_starts, n_rec))
+        self.rho = jnp.full((n_starts,), _RHO0)
+        self.viol = np.zeros(n_starts)
+        self.settled = np.ones(n_starts, bool)
+        limits = np.full((n_starts, n_rec), self.limit)
+        for p in schedule:
+            self._stage(p, limits)
+        if self.constrained:
+            for _ in range(2):
+                if not self._correct(schedule[-1], limits, true):
+                    break
+        return self.thetas(), np.asarray(self.ok), self.settled
+
+    def _correct(self, p, limits, true) -> bool:
+        """One limit correction at the last p (see `run`). A start keeps its
+        corrected optimum only where the true u2 then meets the limit. Returns
+        whether any limit moved."""
+        _, u_true, _, _ = true(self.thetas())
+        u_smooth = (np.asarray(self.aux["c"]) + 1.0) * limits
+        ok = np.isfinite(u_true) & (u_true > 0)
+        ratio = np.where(ok, u_smooth / np.where(ok, u_true, 1.0), 1.0)
+        new = self.limit * np.maximum(ratio, 1.0) * (1 - 0.5 * self.feas_tol)
+        if np.all(np.abs(new / limits - 1) < 0.5 * self.feas_tol):
+            return False
+        before = (self.phi, self.ok, self.settled, self.lam, self.rho, self.aux)
+        old = limits.copy()
+        limits[...] = new
+        self._stage(p, limits)
+        _, u_new, _, _ = true(self.thetas())
+        keep = np.all(u_new <= self.limit * (1 + 0.5 * self.feas_tol), axis=1)
+        pick = lambda a, b: jnp.where(  # noqa: E731
+            jnp.asarray(keep).reshape((-1,) + (1,) * (jnp.ndim(a) - 1)), a, b
+        )
+        now = (self.phi, self.ok, self.settled, self.lam, self.rho, self.aux)
+        (self.phi, self.ok, self.settled, self.lam, self.rho, self.aux) = jax.tree.map(
+            pick, now, before
+        )
+        self.settled = np.asarray(self.settled)
+        limits[~keep] = old[~keep]
+        return True
+
+    def thetas(self) -> np.ndarray:
+        lo, hi = jnp.asarray(self.lo), jnp.asarray(self.hi)
+        return np.asarray(_to_theta(self.phi, lo, hi))
+
+    def _stage(self, p, limits):
+        # A start whose limit could not be met with the last (more conservative)
+        # smoothing starts this stage with fresh multipliers and penalty.
+        fresh = jnp.asarray(self.viol > self.feas_tol)
+        self.lam = jnp.where(fresh[:, None], 0.0, self.lam)
+        self.rho = jnp.where(fresh, _RHO0, self.rho)
+        prev_viol = np.full(self.viol.shape, np.inf)
+        for outer in range(self.max_outer if self.constrained else 1):
+            self.phi, k, self.ok, hist, self.aux = _solve_starts(
+                self.problem, self.phi, self.lam, self.rho, jnp.asarray(limits),
+                jnp.asarray(p), self.rtol, self.atol, self.max_steps,
+            )  # fmt: skip
+            self.parts.append({**{h: np.asarray(v) for h, v in hist.items()},
+                               "k": np.asarray(k), "smooth": p, "outer": outer})  # fmt: skip
+            if not self.constrained:
+                break
+            c = self.aux["c"]
+            lam_new = jnp.maximum(0.0, self.lam + self.rho[:, None] * c)
+            self.viol = np.asarray(jnp.max(jnp.maximum(c, 0.0), axis=1))
+            moved = jnp.abs(lam_new - self.lam) <= 1e-3 * (1.0 + self.lam)
+            self.settled = np.asarray(jnp.all(moved, axis=1)) & (
+                self.viol <= self.feas_tol
+            )
+            grow = (self.viol > 0.25 * prev_viol) & (self.viol > self.feas_tol)
+            raised = jnp.minimum(10.0 * self.rho, _RHO_MAX)
+            self.rho = jnp.where(jnp.asarray(grow), raised, self.rho)
+            prev_viol = self.viol
+            self.lam = lam_new
+            if self.settled.all():
+                break
+
+    def history(self, best: int) -> dict[str, np.ndarray]:
+        """Per BFGS step of start `best`: p, outer, lagrangian, objective,
+        violation."""
+        parts = self.parts
+        k = [h["k"][best] for h in parts]
+        history = {
+            key: np.concatenate(
+                [np.full(n, h[key]) for n, h in zip(k, parts, strict=True)]
+            )
+            for key in ("smooth", "outer")
+        }
+        for key in _HISTORY:
+            history[key] = np.concatenate(
+                [h[key][best, :n] for n, h in zip(k, parts, strict=True)]
+            )
+        return history
+
+
+def _true_objective(thetas, structure, design, records, vary, system, substeps,
+                    objective):  # fmt: skip
+    """The true peaks (`tunnel_jax.peaks`) at every start's result: a_c/g and
+    u2/(2 l_x) per start and record (inf where the run failed), the objective and
+    the worst u2 per start."""
+    n_starts, n_rec = thetas.shape[0], len(records)
+    a_true = np.empty((n_starts, n_rec))
+    u_true = np.empty((n_starts, n_rec))
+    for j, rec in enumerate(records):
+        a, u, failed = _true_peaks(jnp.asarray(thetas), structure, design,
+                                   _anonymous(rec), vary, system, substeps)  # fmt: skip
+        a, u = np.asarray(a), np.asarray(u)
+        bad = np.asarray(failed) | ~np.isfinite(a) | ~np.isfinite(u)
+        a_true[:, j] = np.where(bad, np.inf, a)
+        u_true[:, j] = np.where(bad, np.inf, u)
+    obj = a_true.max(axis=1) if objective == "worst" else a_true.mean(axis=1)
+    return a_true, u_true, obj, u_true.max(axis=1)

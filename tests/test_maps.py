@@ -111,8 +111,8 @@ def test_resume_after_interruption(base_map, rec, tmp_path, monkeypatch):
     real = _runner._compiled
     computed = []
 
-    def counting(point_fn, statics, config, n_shared=0):
-        fn = real(point_fn, statics, config, n_shared)
+    def counting(point_fn, statics, config, n_shared=0, shard=False):
+        fn = real(point_fn, statics, config, n_shared, shard)
         if not any(getattr(c, "name", None) == "hmdi" for c in config):
             return fn
 

@@ -10,6 +10,7 @@ labelled `xarray.Dataset`.
 
 from __future__ import annotations
 
+import hashlib
 import math
 import warnings
 from collections.abc import Callable, Sequence
@@ -34,15 +35,32 @@ _COMPILED: dict = {}
 _COMPILED_MAX = 16
 
 
-def _compiled(point_fn, statics: tuple, config: tuple, n_shared: int = 0):
-    """`jit(vmap(point_fn))`, reused while `statics` are the same objects and
+def content_key(tree) -> str:
+    """A digest of a pytree's structure (static fields included) and values: two
+    studies on equal parameters and records share one compiled function."""
+    leaves, treedef = jax.tree.flatten(tree)
+    h = hashlib.sha256(str(treedef).encode())
+    for x in leaves:
+        a = np.asarray(x)
+        h.update(f"{a.dtype}{a.shape}".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _compiled(point_fn, statics: tuple, config: tuple, n_shared: int = 0,
+              shard: bool = False):  # fmt: skip
+    """`jit(vmap(point_fn))`, reused while `statics` hold the same values and
     `config` is equal: the statics are compile-time constants of the function, so
     XLA folds what they fix (about 3x faster per step than traced parameters).
     The last `n_shared` arguments are not batched (traced, the same for every
-    point)."""
-    key = (tuple(id(s) for s in statics), config, n_shared)
+    point). With `shard`, a `shard_map` over all devices: each device runs its
+    share of the batch through its own time loop, with no communication until
+    the results are gathered (a jit of sharded inputs alone lets XLA's
+    partitioner synchronise the devices at every step, measured no faster than
+    one device)."""
+    key = (content_key(statics), config, n_shared, shard)
     hit = _COMPILED.get(key)
-    if hit is None or any(a is not b for a, b in zip(hit[0], statics, strict=True)):
+    if hit is None:
         while len(_COMPILED) >= _COMPILED_MAX:
             _COMPILED.pop(next(iter(_COMPILED)))
         fn = point_fn
@@ -50,6 +68,8 @@ def _compiled(point_fn, statics: tuple, config: tuple, n_shared: int = 0):
             fn = _vmap_shared(point_fn, n_shared)
         else:
             fn = jax.vmap(point_fn)
+        if shard:
+            fn = _shard_mapped(fn, n_shared)
         hit = _COMPILED[key] = (statics, jax.jit(fn))
     return hit[1]
 
@@ -62,6 +82,26 @@ def _vmap_shared(point_fn, n_shared: int):
         return jax.vmap(point_fn, in_axes=(0,) * k + (None,) * n_shared)(*args)
 
     return batched
+
+
+def _mesh():
+    from jax.sharding import Mesh
+
+    return Mesh(np.array(jax.devices()), ("batch",))
+
+
+def _shard_mapped(fn, n_shared: int):
+    """`fn` over the batch split along the devices (`shard_map`); the last
+    `n_shared` arguments replicated."""
+    from jax.sharding import PartitionSpec as P
+
+    def sharded(*args):
+        k = len(args) - n_shared
+        specs = (P("batch"),) * k + (P(),) * n_shared
+        return jax.shard_map(fn, mesh=_mesh(), in_specs=specs, out_specs=P("batch"),
+                             check_vma=False)(*args)  # fmt: skip
+
+    return sharded
 
 
 def _shardings():
@@ -149,7 +189,7 @@ def run_batch(
     """
     n = int(np.asarray(values[0]).shape[0])
     chunk_size, shard = chunking(n, chunk_size, shard)
-    fn = _compiled(point_fn, statics, config + (chunk_size, shard), len(shared))
+    fn = _compiled(point_fn, statics, config + (chunk_size,), len(shared), shard)
     sharding = _shardings() if shard else None
     buffers = None if sidecar is None else sidecar.load()
     done = np.zeros(n, dtype=bool) if buffers is None else buffers["done"]

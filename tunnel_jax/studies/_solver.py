@@ -5,8 +5,6 @@ and the true peaks at the optima."""
 
 from __future__ import annotations
 
-import hashlib
-
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -14,6 +12,7 @@ import numpy as np
 from jaxtyping import Array
 
 from ..model._params import Design, Structure
+from ..runner._runner import content_key
 from ..solve._peaks import peaks
 from ..systems._base import AbstractSystem
 from ._bounds import _to_phi, _to_theta
@@ -122,17 +121,6 @@ _COMPILED: dict = {}
 _COMPILED_MAX = 8
 
 
-def _content_key(tree) -> str:
-    """A digest of a pytree's structure (static fields included) and values."""
-    leaves, treedef = jax.tree.flatten(tree)
-    h = hashlib.sha256(str(treedef).encode())
-    for x in leaves:
-        a = np.asarray(x)
-        h.update(f"{a.dtype}{a.shape}".encode())
-        h.update(a.tobytes())
-    return h.hexdigest()
-
-
 def _constant_jit(key: tuple, make):
     """`jax.jit(make())`, cached by `key`: the problem's parameters and records are
     compile-time constants of the function (XLA folds what they fix), and a
@@ -173,7 +161,7 @@ def _solve_starts(problem, phis, lams, rhos, limit, p, rtol, atol, max_steps):
 
         return jax.vmap(one, in_axes=(0, 0, 0, 0, None))
 
-    key = ("solve", _content_key(problem), rtol, atol, max_steps)
+    key = ("solve", content_key(problem), rtol, atol, max_steps)
     return _constant_jit(key, make)(*_batch_sharded(phis, lams, rhos, limit), p)
 
 
@@ -193,7 +181,7 @@ def _true_peaks(thetas, structure, design, record, vary, system, substeps):
         return jax.vmap(one)
 
     statics = (structure, design, record)
-    key = ("true", _content_key(statics), vary, system, substeps)
+    key = ("true", content_key(statics), vary, system, substeps)
     return _constant_jit(key, make)(*_batch_sharded(thetas))
 
 

@@ -4,11 +4,12 @@ The layers, each importing only from those below it:
 
 - `model`: parameter pytrees, calibration, device laws;
 - `ground`: records, readers, suites, spectra;
+- `assess`: fragility fitting, limit states, risk;
 - `systems`: `AbstractSystem` and the three systems, `Model`, `Dynamics`;
 - `solve`: the one fixed-step kernel (forcings, accumulators), peaks, the adaptive
   solve;
 - `runner`: the one batch runner (plan, chunk, shard, store, resume, label);
-- `studies`: maps, suites, frequency response, sensitivities, tuning, Pareto;
+- `studies`: maps, suites, IDA, frequency response, sensitivities, tuning, Pareto;
 - `plot`, `figures`, `cli`, `validate`.
 """
 
@@ -84,6 +85,7 @@ from .studies import (
     TuneResult,
     energy_balance,
     frequency_response,
+    ida,
     pareto_front,
     peak_function,
     performance_map,

@@ -1,12 +1,13 @@
 """The studies (layer 5): recipes on the kernel and the runner.
 
-Performance maps and suites, frequency-response curves, exact transfer functions,
+Performance maps and suites, incremental dynamic analysis, frequency-response curves, exact transfer functions,
 energy balance, peak functions and sensitivities, sensitivity maps, tuning and
 Pareto fronts.
 """
 
 from ._energy import EnergyBalance, energy_balance
 from ._frequency import frequency_response
+from ._ida import IM_KINDS, ida, intensity_measures
 from ._linear import isolated_resonance, transfer
 from ._maps import MAP_VARIABLES, performance_map, performance_map_suite
 from ._objective import OUTPUTS, FrequencyBand, peak_function, sensitivities
@@ -17,6 +18,7 @@ from ._tune import DEFAULT_BOUNDS, TuneResult, parse_bounds, tune
 
 __all__ = [
     "DEFAULT_BOUNDS",
+    "IM_KINDS",
     "MAP_VARIABLES",
     "OUTPUTS",
     "EnergyBalance",
@@ -25,6 +27,8 @@ __all__ = [
     "TuneResult",
     "energy_balance",
     "frequency_response",
+    "ida",
+    "intensity_measures",
     "isolated_resonance",
     "parse_bounds",
     "pareto_front",

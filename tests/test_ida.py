@@ -1,0 +1,109 @@
+"""Incremental dynamic analysis: records of different lengths in one batched call,
+exact scaling of a linear system, the factors, bad input."""
+
+import numpy as np
+import pytest
+
+import tunnel_jax as tj
+from tunnel_jax.studies._ida import intensity_measures, refine
+
+
+def _records():
+    rec = tj.synthetic_record(seed=0)
+    a = np.asarray(rec.accel)
+    return [
+        tj.Record(a[:400], rec.dt, name="short"),
+        tj.Record(0.7 * a[150:750], rec.dt, name="long"),
+        tj.Record(a[100:500:2], 2 * rec.dt, name="coarse"),  # dt 0.02: refined
+    ]
+
+
+S = tj.Structure.content("c2")
+LEVELS = [0.05, 0.1, 0.2]
+
+
+@pytest.fixture(scope="module")
+def linear():
+    # psi = 1: the Bouc-Wen element is a linear spring, the whole model is linear.
+    return tj.ida(S, tj.Design(psi=1.0), _records(), LEVELS, progress=False)
+
+
+def test_linear_peaks_scale_exactly_with_the_factor(linear):
+    ds = linear
+    assert not ds["failed"].any()
+    # u_h_max is left out: it is measured from the HMD's place at rest, and the
+    # static equilibrium under gravity is not at u_h = 0 (a 4e-6 m offset).
+    for k in ("a_c_max_g", "a_c_max", "u2_norm", "u2_max", "stroke_max"):
+        per_unit = ds[k] / ds["factor"]
+        np.testing.assert_allclose(
+            per_unit.values, per_unit.values[:, :1] * np.ones((1, len(LEVELS))),
+            rtol=1e-10,
+        )  # fmt: skip
+
+
+def test_factors_bring_every_record_to_the_level(linear):
+    ds = linear
+    im = intensity_measures(_records(), "sa", period=2.0)
+    np.testing.assert_allclose(ds["im_record"].values, im)
+    np.testing.assert_allclose(
+        ds["factor"].values, np.asarray(LEVELS)[None, :] / im[:, None], rtol=1e-12
+    )
+    assert ds.attrs["im"] == "sa" and "T = 2 s" in ds.attrs["im_definition"]
+    assert list(ds["record_n"].values) == [400, 600, 200]
+
+
+def test_padded_records_give_the_peaks_of_each_record_alone():
+    """The stacked, zero-padded batch equals `peaks` record by record (the padded
+    tail of the shorter records never enters), the hysteretic system included."""
+    d = tj.Design()
+    recs = _records()
+    ds = tj.ida(S, d, recs, [0.1], progress=False)
+    for i, r in enumerate(recs):
+        r = refine(r, 0.01)
+        pk = tj.peaks(S, d, r, scale=float(ds["factor"][i, 0]))
+        for k in ("a_c_max_g", "u2_norm", "stroke_max", "u_h_max"):
+            np.testing.assert_allclose(
+                float(ds[k][i, 0]), float(getattr(pk, k)), rtol=1e-12
+            )
+
+
+def test_refine_keeps_the_ground_motion():
+    r = _records()[2]
+    f = refine(r, 0.01)
+    assert float(f.dt) == pytest.approx(0.01) and f.n == 2 * r.n - 1
+    np.testing.assert_allclose(np.asarray(f.accel)[::2], np.asarray(r.accel))
+
+
+def test_design_grid_and_pga(linear):
+    recs = _records()[:2]
+    ds = tj.ida(S, tj.Design(), recs, [0.1, 0.3], im="pga",
+                designs=[("T_h", [1.5, 2.5]), ("eta_I", [0.1, 0.3])],
+                progress=False)  # fmt: skip
+    assert ds["a_c_max_g"].dims == ("record", "level", "T_h", "eta_I")
+    assert ds["a_c_max_g"].shape == (2, 2, 2, 2)
+    pga = [float(np.max(np.abs(r.accel))) / tj.G_RECORD for r in recs]
+    np.testing.assert_allclose(ds["im_record"].values, pga)
+    d = tj.Design(T_h=2.5, eta_I=0.1)
+    pk = tj.peaks(S, d, recs[1], scale=float(ds["factor"][1, 1]))
+    np.testing.assert_allclose(
+        float(ds["a_c_max_g"].sel(T_h=2.5, eta_I=0.1)[1, 1]), float(pk.a_c_max_g),
+        rtol=1e-12,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(im="pgv"), "im = 'pgv' is unknown"),
+        (dict(levels=[0.1, 0.1, 0.2]), "strictly increasing"),
+        (dict(levels=[0.2, 0.1]), "strictly increasing"),
+        (dict(levels=[0.0, 0.1]), "levels\\[0\\]"),
+        (dict(period=-1.0), "period = -1.0"),
+        (dict(designs=[("nope", [1.0, 2.0])]), "nope"),
+        (dict(max_dt=0.0), "max_dt"),
+    ],
+)
+def test_bad_input(kwargs, match):
+    levels = kwargs.pop("levels", LEVELS)
+    with pytest.raises(tj.ParameterError, match=match):
+        tj.ida(S, tj.Design(), _records(), levels, progress=False, **kwargs)

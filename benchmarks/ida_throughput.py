@@ -1,0 +1,106 @@
+"""System steps per second of an IDA against a performance map, side by side.
+
+    python benchmarks/ida_throughput.py [--points 256] [--repeats 3]
+
+Both run on the runner in the same process on the same machine, with the same
+structure (content c2) and base design, after a warm-up call (compile time is
+left out). The map is a T_h x eta_I grid under the Kobe record (4096 samples,
+dt 0.01 s); the IDA is the Kobe 000 and 090 and Parkfield records (dt 0.01 s,
+4096, 4096 and 4166 samples: different lengths, stacked and padded) times a
+ladder of Sa(T_is) levels, with about as many points as the map. A system step
+is one interval of one point (the IDA counts each record's own intervals, not
+the padding). The ratio IDA / map is printed; the goal is >= 0.8.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+RECORDS = Path(__file__).resolve().parents[2] / "shared" / "records"
+
+
+def records():
+    import tunnel_jax as tj
+
+    kw = dict(dt=0.01, units="cm/s2")
+    return [
+        tj.read_record(RECORDS / "kobe_takarazuka_000.slammer_full_cmps2.txt", **kw),
+        tj.read_record(RECORDS / "kobe_takarazuka_090.slammer_full_cmps2.txt", **kw),
+        tj.read_record(RECORDS / "parkfield_cholame2_065.slammer_g.txt", dt=0.01,
+                       units="g"),
+    ]  # fmt: skip
+
+
+def best_of(fn, repeats: int) -> float:
+    fn()  # warm-up: compiles
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def main(argv=None) -> dict:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--points", type=int, default=256, help="points of each study")
+    p.add_argument("--repeats", type=int, default=3, help="timed runs (best of)")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    args = p.parse_args(argv)
+    import jax
+
+    import tunnel_jax as tj
+
+    s = tj.Structure.content("c2")
+    d = tj.Design(T_is=2.0, zeta_is=0.1, eta_h=0.1, beta=-0.5, gamma=0.25, u_y=0.2)
+    recs = records()
+    side = max(2, round(math.sqrt(args.points)))
+    x, y = ("T_h", np.linspace(0.5, 3.0, side)), ("eta_I", np.linspace(0.0, 0.5, side))
+    n_levels = max(2, round(args.points / len(recs)))
+    levels = np.linspace(0.05, 1.0, n_levels)
+
+    def run_ida():
+        tj.ida(s, d, recs, levels, progress=False)
+
+    # `performance_map` also runs its two reference systems; time only its HMDI
+    # grid (the same runner call) for a like-for-like count
+    from tunnel_jax.runner._axes import Axis
+    from tunnel_jax.studies._maps import grid_peaks
+
+    axes = (Axis(*x), Axis(*y))
+
+    def run_grid():
+        grid_peaks(s, d, recs[0], axes, tj.as_system("hmdi"), 1, progress=False)
+
+    t_map = best_of(run_grid, args.repeats)
+    t_ida = best_of(run_ida, args.repeats)
+    steps_map = side * side * (recs[0].n - 1)
+    steps_ida = n_levels * sum(r.n - 1 for r in recs)
+    out = {
+        "device": str(jax.devices()[0].device_kind),
+        "n_devices": len(jax.devices()),
+        "map_points": side * side,
+        "ida_points": n_levels * len(recs),
+        "map_steps_per_s": steps_map / t_map,
+        "ida_steps_per_s": steps_ida / t_ida,
+        "map_wall_s": t_map,
+        "ida_wall_s": t_ida,
+    }
+    out["ratio_ida_to_map"] = out["ida_steps_per_s"] / out["map_steps_per_s"]
+    if args.json:
+        print(json.dumps(out))
+    else:
+        for k, v in out.items():
+            print(f"{k:18s} {v:.4g}" if isinstance(v, float) else f"{k:18s} {v}")
+    return out
+
+
+if __name__ == "__main__":
+    main()

@@ -11,7 +11,11 @@ import numpy as np  # noqa: E402
 
 
 __all__ = [
+    "fragility_curves",
     "frequency_response",
+    "ida_curves",
+    "scaled_suite",
+    "target_spectrum",
     "hysteresis",
     "performance_map",
     "record_and_spectrum",
@@ -277,6 +281,133 @@ def record_and_spectrum(records, path: str | None = None, *, zeta: float = 0.05,
         row[1].set_ylabel(f"PSa/g ({zeta:.0%})")
     axes[-1][0].set_xlabel("t (s)")
     axes[-1][1].set_xlabel("T (s)")
+    fig.tight_layout()
+    if path:
+        fig.savefig(path, dpi=130)
+    return fig
+
+
+def target_spectrum(spectrum, path: str | None = None, *, periods=None):
+    """A code target spectrum Sa(T) (g).
+
+    **Arguments:** `spectrum`: an `AbstractTargetSpectrum`; `path`: PNG to write
+    (optional); `periods`: T (s), default 0.02-6 s.
+
+    **Returns:** the matplotlib Figure.
+    """
+    T = np.geomspace(0.02, 6.0, 300) if periods is None else np.asarray(periods)
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    ax.plot(T, np.asarray(spectrum(T)), "k", lw=1.4)
+    ax.set_xlabel("T (s)")
+    ax.set_ylabel("Sa/g")
+    ax.set_title(spectrum.describe(), fontsize=8, loc="left")
+    ax.grid(color="0.85", lw=0.5)
+    fig.tight_layout()
+    if path:
+        fig.savefig(path, dpi=130)
+    return fig
+
+
+def scaled_suite(suite, path: str | None = None):
+    """The scaled spectra of a `ScaledSuite`, their mean, the target and the 90 %
+    line over the period range.
+
+    **Arguments:** `suite`: a `ScaledSuite`; `path`: PNG to write (optional).
+
+    **Returns:** the matplotlib Figure.
+    """
+    T = suite.periods
+    fig, ax = plt.subplots(figsize=(6.4, 4))
+    for f, sa in zip(suite.factors, suite.spectra, strict=True):
+        ax.plot(T, f * sa, color="0.7", lw=0.6)
+    ax.plot([], [], color="0.7", lw=0.6, label="scaled records")
+    ax.plot(T, suite.mean, "k", lw=1.8, label="mean of scaled records")
+    ax.plot(T, suite.target, "k--", lw=1.2, label="target")
+    ax.plot(T, suite.fraction * suite.target, "k:", lw=1.2,
+            label=f"{suite.fraction:.0%} of target")  # fmt: skip
+    ax.set_xscale("log")
+    ax.set_xlabel("T (s)")
+    ax.set_ylabel("Sa/g (5 %)")
+    ax.set_title(suite.description, fontsize=7, loc="left")
+    ax.legend(fontsize=8, frameon=False)
+    ax.grid(color="0.85", lw=0.5)
+    fig.tight_layout()
+    if path:
+        fig.savefig(path, dpi=130)
+    return fig
+
+
+def ida_curves(ds, path: str | None = None, *, quantity: str = "a_c_max_g"):
+    """IDA curves: the intensity level against a peak, one line per record, and
+    the median over the records.
+
+    **Arguments:** `ds`: the result of `ida` for one design (record x level);
+    `path`: PNG to write (optional); `quantity`: the peak variable.
+
+    **Returns:** the matplotlib Figure.
+    """
+    lev = np.asarray(ds["level"].values)
+    v = np.asarray(ds[quantity].values)
+    fig, ax = plt.subplots(figsize=(5.6, 4))
+    for row in v:
+        ax.plot(row, lev, color="0.65", lw=0.6)
+    ax.plot(np.nanmedian(v, axis=0), lev, "k", lw=1.8, label="median of records")
+    ax.set_xlabel(_label(quantity))
+    ax.set_ylabel(ds.attrs.get("im_definition", "IM"))
+    ax.set_title(f"IDA, {v.shape[0]} records, system {ds.attrs.get('system')}",
+                 fontsize=9, loc="left")  # fmt: skip
+    ax.legend(fontsize=8, frameon=False)
+    fig.tight_layout()
+    if path:
+        fig.savefig(path, dpi=130)
+    return fig
+
+
+_DESIGN_STYLES = [
+    dict(color="k", lw=1.8, ls="-"),
+    dict(color="k", lw=1.4, ls="--"),
+    dict(color="k", lw=1.2, ls=":"),
+    dict(color="0.55", lw=1.2, ls="-"),
+    dict(color="0.55", lw=1.2, ls="--"),
+]
+
+
+def fragility_curves(curves: dict, path: str | None = None, *, im_label="IM (g)",
+                     im_max=None):  # fmt: skip
+    """Fragility curves of several designs (and limit states) on one plot, with
+    the observed exceedance fractions as markers.
+
+    **Arguments:**
+
+    - `curves`: `{label: LimitStateFragility}` (e.g. "isolated only", "map
+      optimum", "tuned optimum", "non-isolated").
+    - `path`: PNG to write (optional).
+    - `im_label`: the x-axis label; `im_max`: its upper end (default: the
+      largest level).
+
+    **Returns:** the matplotlib Figure.
+    """
+    from .assess._fragility import _Phi
+
+    fig, ax = plt.subplots(figsize=(6.4, 4))
+    top = im_max or max(float(np.max(c.im)) for c in curves.values())
+    x = np.linspace(top / 400, top, 400)
+    for (name, c), st in zip(curves.items(), _DESIGN_STYLES * 4, strict=False):
+        frac = c.exceed.mean(axis=0)
+        lab = f"{name}: {c.limit.quantity} > {c.limit.threshold:g}"
+        if c.fragility is not None:
+            f = c.fragility
+            ax.plot(x, _Phi(np.log(x / f.theta) / f.beta), **st,
+                    label=f"{lab} (median {f.theta:.3g}, beta {f.beta:.2f})")  # fmt: skip
+        else:
+            ax.plot([], [], **st, label=f"{lab} (no fit)")
+        ax.plot(c.im, frac, "o", ms=3, mfc="none", color=st["color"])
+    ax.set_xlabel(im_label)
+    ax.set_ylabel("P(limit state exceeded | IM)")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlim(0, top)
+    ax.legend(fontsize=7, frameon=False, loc="lower right")
+    ax.grid(color="0.85", lw=0.5)
     fig.tight_layout()
     if path:
         fig.savefig(path, dpi=130)

@@ -1,4 +1,5 @@
-"""Seismic assessment (layer 3): fragility fitting and limit-state risk."""
+"""Seismic assessment (layer 3): fragility fitting, limit states on IDA peaks and
+limit-state risk."""
 
 from ._fragility import (
     Fragility,
@@ -10,9 +11,23 @@ from ._fragility import (
     probability_of_exceedance,
     read_hazard_curve,
 )
+from ._limit_states import (
+    QUANTITIES,
+    LimitState,
+    LimitStateFragility,
+    exceedances,
+    fragilities,
+    parse_limit,
+)
 
 
 __all__ = [
+    "QUANTITIES",
+    "LimitState",
+    "LimitStateFragility",
+    "exceedances",
+    "fragilities",
+    "parse_limit",
     "Fragility",
     "FragilityCI",
     "HazardCurve",

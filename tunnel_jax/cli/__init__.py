@@ -1,7 +1,8 @@
 """The `tunnel-jax` command line: argument parsing, messages and exit codes only.
 
 One module per command group: `_run` (simulate, demo), `_maps` (map, frf,
-spectrum), `_paper` (figure, validate), `_tune` (tune); `_common` holds the shared
+spectrum), `_paper` (figure, validate), `_tune` (tune), `_assess`
+(target-spectrum, scale, ida, fragility); `_common` holds the shared
 option types, checks and messages.
 
 Exit codes: 0 success; 2 bad input (parameters, files, output paths, an
@@ -57,7 +58,7 @@ class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
 def build_parser() -> argparse.ArgumentParser:
     import tunnel_jax as tj
 
-    from . import _maps, _paper, _run, _tune
+    from . import _assess, _maps, _paper, _run, _tune
 
     p = argparse.ArgumentParser(
         prog="tunnel-jax",
@@ -204,6 +205,8 @@ def build_parser() -> argparse.ArgumentParser:
     common(t)
     t.add_argument("--json", action="store_true", help="print the result as JSON")
     t.set_defaults(func=_tune.cmd_tune)
+
+    _assess.register(parser, common, add_progress, _SYSTEMS)
     return p
 
 

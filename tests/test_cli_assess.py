@@ -1,0 +1,143 @@
+"""The assessment commands: target-spectrum, scale, ida, fragility (fast: short
+synthetic records in a folder, few levels), and their bad input."""
+
+import json
+
+import numpy as np
+import pytest
+
+import tunnel_jax as tj
+from tunnel_jax.cli import main
+
+
+def _json(capsys):
+    return json.loads(capsys.readouterr().out)
+
+
+@pytest.fixture(scope="module")
+def records_dir(tmp_path_factory):
+    """Eight short synthetic records (t, a in m/s^2) of different lengths."""
+    d = tmp_path_factory.mktemp("records")
+    for k in range(8):
+        r = tj.synthetic_record(seed=k)
+        n = 300 + 40 * k
+        a = np.asarray(r.accel)[:n]
+        t = np.arange(n) * float(r.dt)
+        np.savetxt(d / f"syn{k}.csv", np.c_[t, a], delimiter=",")
+    return d
+
+
+def test_target_spectrum_ec8_json(capsys):
+    rc = main(["target-spectrum", "--code", "ec8", "--spectrum-type", "1",
+               "--ground", "B", "--ag", "0.25", "--periods", "0.1,0.5,2.0",
+               "--json"])  # fmt: skip
+    assert rc == 0
+    out = _json(capsys)
+    assert out["T"] == [0.1, 0.5, 2.0]
+    # S = 1.2, T_B = 0.15, T_C = 0.5, T_D = 2 s (EN 1998-1 Table 3.2)
+    np.testing.assert_allclose(out["Sa_g"], [0.6, 0.75, 0.1875], rtol=1e-12)
+
+
+def test_target_spectrum_asce7_json_and_plot(capsys, tmp_path):
+    png = tmp_path / "t.png"
+    rc = main(["target-spectrum", "--code", "asce7", "--sds", "1.0", "--sd1", "0.6",
+               "--tl", "8", "--periods", "0.1,0.5,2.0", "--json", "--plot",
+               str(png)])  # fmt: skip
+    assert rc == 0
+    np.testing.assert_allclose(_json(capsys)["Sa_g"], [0.9, 1.0, 0.3], rtol=1e-12)
+    assert png.stat().st_size > 0
+
+
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["--code", "nz", "--ag", "0.2"], "unknown code"),
+        (["--code", "ec8", "--ground", "Z", "--ag", "0.2"], "ground"),
+        (["--code", "ec8", "--spectrum-type", "3", "--ag", "0.2"], "spectrum_type"),
+    ],
+)
+def test_target_spectrum_bad_input(capsys, argv, match):
+    assert main(["target-spectrum", *argv]) == 2
+    assert match in capsys.readouterr().err
+
+
+def test_scale_a_records_dir(capsys, tmp_path, records_dir):
+    nc, png = tmp_path / "suite.nc", tmp_path / "suite.png"
+    rc = main(["scale", "--records-dir", str(records_dir), "--code", "ec8",
+               "--ground", "C", "--ag", "0.1", "--period-range", "0.4:4.0",
+               "--records", "3", "--json", "--out", str(nc), "--plot", str(png)])  # fmt: skip
+    assert rc == 0
+    out = _json(capsys)
+    assert len(out["records"]) == 3 and out["period_range"] == [0.4, 4.0]
+    assert set(out["records"][0]) >= {"name", "rsn", "component", "factor"}
+    assert out["mean_to_target_min"] == pytest.approx(0.9, rel=1e-6)
+    suite = tj.ground.ScaledSuite.load(nc)
+    assert [r.name for r in suite.records] == [r["name"] for r in out["records"]]
+    assert png.stat().st_size > 0
+
+
+@pytest.fixture(scope="module")
+def ida_file(records_dir, tmp_path_factory):
+    nc = tmp_path_factory.mktemp("ida") / "ida.nc"
+    rc = main(["ida", "--records-dir", str(records_dir), "--window", "3",
+               "--im", "sa", "--period", "2.0", "--levels", "0.05:0.45:5",
+               "--set", "psi=1", "--out", str(nc), "--json"])  # fmt: skip
+    assert rc == 0
+    return nc
+
+
+def test_ida_writes_the_dataset(ida_file):
+    ds = tj.runner.read_netcdf(ida_file)
+    assert ds["a_c_max_g"].dims == ("record", "level")
+    assert ds.sizes["record"] == 8 and ds.sizes["level"] == 5
+    assert not ds["failed"].values.any()
+    assert "T = 2 s" in ds.attrs["im_definition"]
+    # psi = 1: linear, so the peaks scale with the factor
+    unit = ds["a_c_max_g"].values / ds["factor"].values
+    np.testing.assert_allclose(unit, unit[:, :1] * np.ones((1, 5)), rtol=1e-10)
+
+
+def test_fragility_json_with_hazard(capsys, ida_file, tmp_path):
+    ds = tj.runner.read_netcdf(ida_file)
+    thr = float(np.median(ds["a_c_max_g"].values[:, 2]))
+    hz = tmp_path / "hazard.csv"
+    hz.write_text(
+        "# Sa(2 s) g, annual rate\n0.01,0.1\n0.1,0.01\n0.5,0.0005\n1.0,1e-4\n"
+    )
+    png = tmp_path / "frag.png"
+    rc = main(["fragility", str(ida_file), "--limit", f"a_c_max_g={thr}",
+               "--hazard", str(hz), "--n-boot", "50", "--json", "--plot",
+               str(png)])  # fmt: skip
+    assert rc == 0
+    out = _json(capsys)
+    (ls,) = out["limit_states"]
+    assert ls["quantity"] == "a_c_max_g" and ls["threshold"] == thr
+    assert 0.05 < ls["median"] < 0.45 and ls["beta"] > 0
+    lo, hi = ls["median_ci"]
+    assert lo <= ls["median"] <= hi
+    assert 0 < out["annual_rate"][0] < 0.1
+    assert png.stat().st_size > 0
+
+
+def test_fragility_bad_input(capsys, ida_file, tmp_path):
+    assert main(["fragility", str(ida_file), "--limit", "nope=0.3"]) == 2
+    assert "'nope' is unknown" in capsys.readouterr().err
+    hz = tmp_path / "bad.csv"
+    hz.write_text("0.1 0.01\n0.2 0.02\n")
+    rc = main(["fragility", str(ida_file), "--limit", "a_c_max_g=0.1", "--hazard",
+               str(hz)])  # fmt: skip
+    assert rc == 2
+    assert "non-monotone" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["--im", "pgv", "--levels", "0.1,0.2"], "im = 'pgv' is unknown"),
+        (["--levels", "0.3,0.2"], "strictly increasing"),
+    ],
+)
+def test_ida_bad_input(capsys, records_dir, argv, match):
+    rc = main(["ida", "--records-dir", str(records_dir), "--window", "1", *argv])
+    assert rc == 2
+    assert match in capsys.readouterr().err

@@ -141,3 +141,36 @@ def test_ida_bad_input(capsys, records_dir, argv, match):
     rc = main(["ida", "--records-dir", str(records_dir), "--window", "1", *argv])
     assert rc == 2
     assert match in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def scaled_file(records_dir, tmp_path_factory):
+    nc = tmp_path_factory.mktemp("scaled") / "suite.nc"
+    rc = main(["scale", "--records-dir", str(records_dir), "--code", "ec8",
+               "--ground", "C", "--ag", "0.1", "--period-range", "0.4:4.0",
+               "--records", "3", "--out", str(nc)])  # fmt: skip
+    assert rc == 0
+    return nc
+
+
+def test_map_on_a_scaled_suite_uses_the_code_rule(capsys, records_dir, scaled_file):
+    rc = main(["map", "--scaled", str(scaled_file), "--records-dir", str(records_dir),
+               "--x", "T_h=1.0:2.0:2", "--y", "eta_I=0.1:0.3:2", "--json"])  # fmt: skip
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    # 3 records < 7: EN 1998-1 4.3.3.4.3 takes the most unfavourable
+    assert out["combination"] == "worst" and "4.3.3.4.3" in out["combination_rule"]
+    assert out["min_a_c_max_g_combined"] == pytest.approx(
+        out["min_a_c_max_g_max_over_records"]
+    )
+
+
+def test_tune_on_a_scaled_suite_uses_the_code_rule(capsys, records_dir, scaled_file):
+    rc = main(["tune", "--scaled", str(scaled_file), "--records-dir",
+               str(records_dir), "--window", "1.5", "--starts", "1", "--json"])  # fmt: skip
+    assert rc in (0, 3)
+    out = json.loads(capsys.readouterr().out)
+    assert out["objective"] == "worst"
+    assert "most unfavourable" in out["combination_rule"]
+    assert main(["tune", "--scaled", str(scaled_file), "--records-dir",
+                 str(records_dir), "--objective", "mean"]) == 2  # fmt: skip

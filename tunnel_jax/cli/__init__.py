@@ -109,6 +109,12 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--suite", help="a named record suite instead of --record: "
                    "fema-p695-far-field or fema-p695-far-field-normalized "
                    "(needs the extra tunnel-jax[records])")  # fmt: skip
+    m.add_argument("--scaled", metavar="SUITE.nc",
+                   help="the scaled records of `tunnel-jax scale --out` (with "
+                        "--suite or --records-dir for their source; FEMA P-695 by "
+                        "default), combined by the code's rule")  # fmt: skip
+    m.add_argument("--records-dir", metavar="DIR",
+                   help="with --scaled: the folder of the suite's records")  # fmt: skip
     m.add_argument("--x", required=True, metavar="NAME=START:STOP:COUNT",
                    help="first axis, e.g. T_h=0.5:3.0:41")  # fmt: skip
     m.add_argument("--y", required=True, metavar="NAME=START:STOP:COUNT",
@@ -181,7 +187,14 @@ def build_parser() -> argparse.ArgumentParser:
     v.set_defaults(func=_paper.cmd_validate)
 
     t = parser("tune", "gradient-based HMDI design (minimum peak a_c/g)")
-    record_args(t, required=True, repeat=True)
+    record_args(t, repeat=True)
+    t.add_argument("--scaled", metavar="SUITE.nc",
+                   help="tune on the scaled records of `tunnel-jax scale --out` "
+                        "(FEMA P-695 by default, else --suite/--records-dir), with "
+                        "the code's combination rule as the objective")  # fmt: skip
+    t.add_argument("--suite", help="with --scaled: the named suite of its records")
+    t.add_argument("--records-dir", metavar="DIR",
+                   help="with --scaled: the folder of its records")  # fmt: skip
     t.add_argument("--window", type=positive_float, metavar="T_END",
                    help="use the first T_END seconds of every record")  # fmt: skip
     t.add_argument("--vary", default="T_h,eta_I", help="fields to tune, comma-separated")  # fmt: skip

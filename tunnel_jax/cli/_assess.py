@@ -136,6 +136,43 @@ def load_records(args) -> list:
     return records
 
 
+def combination_rule(suite) -> tuple[str, str]:
+    """("mean" | "worst", the rule in words) for the records of a scaled suite:
+    EN 1998-1 4.3.3.4.3 (the mean of the responses for >= 7 records, the most
+    unfavourable for fewer); ASCE 7-22 16.2.4 / 17.6.3.3 (the mean)."""
+    n = len(suite.records)
+    if "EN 1998-1" in suite.description:
+        if n >= 7:
+            return "mean", f"EN 1998-1 4.3.3.4.3: mean over the {n} records (>= 7)"
+        return "worst", (
+            f"EN 1998-1 4.3.3.4.3: most unfavourable of the {n} records (< 7)"
+        )
+    return "mean", f"ASCE 7-22: mean over the {n} records"
+
+
+def scaled_records(args):
+    """The records of `--scaled SUITE.nc`, scaled, from `--suite`/`--records-dir`
+    (default: the FEMA P-695 suite when the names are its own), each refined to
+    dt <= 0.01 s (the same ground motion, `studies._ida.refine`); and the suite."""
+    from tunnel_jax.ground import ScaledSuite
+    from tunnel_jax.studies._ida import refine
+
+    suite = ScaledSuite.load(args.scaled)
+    if not getattr(args, "suite", None) and not getattr(args, "records_dir", None):
+        names = [r.name for r in suite.records]
+        if not all(n.startswith("FEMA-P695-FF") for n in names):
+            raise InputError(f"--scaled {args.scaled}: its records are not the FEMA "
+                             "P-695 suite's: give --records-dir DIR with them")  # fmt: skip
+        norm = all(n.endswith("normalised") for n in names)
+        args.suite = "fema-p695-far-field" + ("-normalized" if norm else "")
+    for k, v in (("records_dir", None), ("window", None), ("dt", None),
+                 ("units", None)):  # fmt: skip
+        if not hasattr(args, k):
+            setattr(args, k, v)
+    records = suite.scaled_records(load_records(args))
+    return [refine(r, 0.01) for r in records], suite
+
+
 # ------------------------------------------------------------------ commands
 def cmd_target_spectrum(args) -> int:
     target = build_target(args)

@@ -40,13 +40,26 @@ def cmd_map(args) -> int:
     x, y = parse_axis(args.x, "--x"), parse_axis(args.y, "--y")
     if args.suite and args.record:
         raise InputError("give either --record or --suite, not both")
-    if not args.suite and not args.record:
-        raise InputError("give --record PATH or --suite NAME")
+    if args.scaled and args.record:
+        raise InputError("give either --record or --scaled, not both")
+    if not args.suite and not args.record and not args.scaled:
+        raise InputError("give --record PATH, --suite NAME or --scaled SUITE.nc")
     check_output_file(args.out, "--out")
     check_output_file(args.plot, "--plot")
     kw = dict(system=args.system, substeps=args.substeps, chunk_size=args.chunk_size,
               progress=progress_on(args), shard=args.shard)  # fmt: skip
-    if args.suite:
+    rule = None
+    if args.scaled:
+        from ._assess import combination_rule, scaled_records
+
+        records, scaled = scaled_records(args)
+        rule = combination_rule(scaled)
+        stage(args, f"map: {len(records)} scaled records; {rule[1]}")
+        t0 = time.perf_counter()
+        ds = tj.performance_map_suite(
+            structure, design, records, x, y, out=args.out, **kw
+        )
+    elif args.suite:
         from tunnel_jax.ground import suites
 
         if args.suite not in suites.SUITES:
@@ -67,10 +80,18 @@ def cmd_map(args) -> int:
         ds = tj.performance_map(structure, design, rec, x, y, out=args.out, **kw)
     elapsed = time.perf_counter() - t0
     summary = _map_summary(ds, x[0], y[0])
+    if rule is not None:
+        summary.update(_combined(ds, x[0], y[0], rule))
     if args.plot:
         from tunnel_jax import plot
 
-        if args.suite:
+        if rule is not None:
+            how = "max" if rule[0] == "worst" else "mean"
+            env = ds[[f"a_c_max_g_{how}_over_records", f"u2_norm_{how}_over_records"]]
+            env = env.rename({f"a_c_max_g_{how}_over_records": "a_c_max_g",
+                              f"u2_norm_{how}_over_records": "u2_norm"})  # fmt: skip
+            fig = plot.performance_map(env, args.plot, title=rule[1])
+        elif args.suite:
             env = ds[["a_c_max_g_max_over_records", "u2_norm_max_over_records"]]
             env = env.rename(a_c_max_g_max_over_records="a_c_max_g",
                              u2_norm_max_over_records="u2_norm")  # fmt: skip
@@ -95,6 +116,19 @@ def cmd_map(args) -> int:
     if args.plot:
         wrote(args.plot, "map plot", file=out)
     return 0
+
+
+def _combined(ds, xname, yname, rule) -> dict:
+    """The minimum of a_c/g combined over the scaled records by the code's rule."""
+    how = "max" if rule[0] == "worst" else "mean"
+    z = np.asarray(ds[f"a_c_max_g_{how}_over_records"].transpose(xname, yname))
+    out = {"combination": rule[0], "combination_rule": rule[1]}
+    if np.isfinite(z).any():
+        i, j = np.unravel_index(np.nanargmin(z), z.shape)
+        out["min_a_c_max_g_combined"] = float(z[i, j])
+        out[f"argmin_a_c_max_g_combined_{xname}"] = float(ds[xname][i])
+        out[f"argmin_a_c_max_g_combined_{yname}"] = float(ds[yname][j])
+    return out
 
 
 def _number_or_list(da):

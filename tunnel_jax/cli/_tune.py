@@ -44,11 +44,30 @@ def cmd_tune(args) -> int:
         check_output_file(f"{args.pareto}.json", "--pareto")
         if len(vary) > 1:
             check_output_file(f"{args.pareto}.png", "--pareto")
-    records = []
-    for path in args.record:
-        rec = load_record(args, path)
-        records.append(rec.window(args.window) if args.window else rec)
-    objective = args.objective or ("single" if len(records) == 1 else "mean")
+    rule = None
+    if args.scaled:
+        from ._assess import combination_rule, scaled_records
+
+        if args.record:
+            raise InputError("give either --record or --scaled, not both")
+        window = args.window
+        args.window = None
+        records, scaled = scaled_records(args)
+        if window:
+            records = [r.window(window) for r in records]
+        rule = combination_rule(scaled)
+        if args.objective and args.objective != rule[0]:
+            raise InputError(f"--objective {args.objective}: the scaled suite asks "
+                             f"for {rule[0]} ({rule[1]})")  # fmt: skip
+    else:
+        if not args.record:
+            raise InputError("give --record PATH (repeatable) or --scaled SUITE.nc")
+        records = []
+        for path in args.record:
+            rec = load_record(args, path)
+            records.append(rec.window(args.window) if args.window else rec)
+    objective = rule[0] if rule else (
+        args.objective or ("single" if len(records) == 1 else "mean"))  # fmt: skip
     kw = dict(system=args.system, starts=args.starts)
     t0 = time.perf_counter()
     stage(args, f"tune: {args.starts} starts over {', '.join(vary)} "
@@ -57,6 +76,9 @@ def cmd_tune(args) -> int:
                         args.limit_u2, **kw)  # fmt: skip
     stage(args, f"tune: done in {time.perf_counter() - t0:.1f} s")
     out = result.as_dict()
+    if rule is not None:
+        out["combination_rule"] = rule[1]
+        stage(args, f"tune: {rule[1]}")
     written = []
     if args.pareto:
         stage(
@@ -95,6 +117,8 @@ def cmd_tune(args) -> int:
         print(
             f"tune {', '.join(vary)} ({objective} over {names}; system {args.system})"
         )
+        if rule is not None:
+            print(f"  combination: {rule[1]}")
         for k, v in out["design"].items():
             lo, hi = out["bounds"][k]
             print(f"  {k:10s} = {v:.5g}   (bounds {lo:g} .. {hi:g})")

@@ -107,3 +107,20 @@ def test_bad_input(kwargs, match):
     levels = kwargs.pop("levels", LEVELS)
     with pytest.raises(tj.ParameterError, match=match):
         tj.ida(S, tj.Design(), _records(), levels, progress=False, **kwargs)
+
+
+def test_scaled_map_is_one_call_over_records_and_grid():
+    recs = _records()
+    f = [1.5, 0.5, 2.0]
+    ds = tj.scaled_map(S, tj.Design(), recs, f, ("T_h", [1.5, 2.5]),
+                       ("eta_I", [0.1, 0.3]), progress=False)  # fmt: skip
+    assert ds["a_c_max_g"].dims == ("record", "T_h", "eta_I")
+    np.testing.assert_allclose(ds["factor"].values, f)
+    pk = tj.peaks(S, tj.Design(T_h=1.5, eta_I=0.3), refine(recs[2], 0.01), scale=2.0)
+    np.testing.assert_allclose(
+        float(ds["a_c_max_g"].sel(T_h=1.5, eta_I=0.3)[2]), float(pk.a_c_max_g),
+        rtol=1e-12,
+    )  # fmt: skip
+    np.testing.assert_allclose(
+        ds["a_c_max_g_mean_over_records"].values, ds["a_c_max_g"].mean("record")
+    )

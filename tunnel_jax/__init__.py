@@ -91,6 +91,7 @@ from .studies import (
     performance_map,
     performance_map_suite,
     plot_pareto,
+    scaled_map,
     sensitivities,
     sensitivity_map,
     transfer,

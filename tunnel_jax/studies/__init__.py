@@ -7,7 +7,7 @@ Pareto fronts.
 
 from ._energy import EnergyBalance, energy_balance
 from ._frequency import frequency_response
-from ._ida import IM_KINDS, ida, intensity_measures
+from ._ida import IM_KINDS, ida, intensity_measures, scaled_map
 from ._linear import isolated_resonance, transfer
 from ._maps import MAP_VARIABLES, performance_map, performance_map_suite
 from ._objective import OUTPUTS, FrequencyBand, peak_function, sensitivities
@@ -36,6 +36,7 @@ __all__ = [
     "performance_map",
     "performance_map_suite",
     "plot_pareto",
+    "scaled_map",
     "sensitivities",
     "sensitivity_map",
     "transfer",

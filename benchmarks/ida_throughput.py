@@ -1,6 +1,6 @@
 """System steps per second of an IDA against a performance map, side by side.
 
-    python benchmarks/ida_throughput.py [--points 256] [--repeats 3]
+    python benchmarks/ida_throughput.py [--points 1024] [--repeats 3]
 
 Both run on the runner in the same process on the same machine, with the same
 structure (content c2) and base design, after a warm-up call (compile time is
@@ -9,7 +9,9 @@ dt 0.01 s); the IDA is the Kobe 000 and 090 and Parkfield records (dt 0.01 s,
 4096, 4096 and 4166 samples: different lengths, stacked and padded) times a
 ladder of Sa(T_is) levels, with about as many points as the map. A system step
 is one interval of one point (the IDA counts each record's own intervals, not
-the padding). The ratio IDA / map is printed; the goal is >= 0.8.
+the padding). The IDA is timed through `tj.ida` itself (its spectra and Dataset
+included), the map as its runner call; both reuse their compiled functions. The
+ratio IDA / map is printed; the goal is >= 0.8.
 """
 
 from __future__ import annotations
@@ -50,7 +52,7 @@ def best_of(fn, repeats: int) -> float:
 
 def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--points", type=int, default=256, help="points of each study")
+    p.add_argument("--points", type=int, default=1024, help="points of each study")
     p.add_argument("--repeats", type=int, default=3, help="timed runs (best of)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     args = p.parse_args(argv)
@@ -69,15 +71,23 @@ def main(argv=None) -> dict:
     def run_ida():
         tj.ida(s, d, recs, levels, progress=False)
 
-    # `performance_map` also runs its two reference systems; time only its HMDI
-    # grid (the same runner call) for a like-for-like count
+    # `performance_map` also runs its two reference systems, and it compiles once
+    # per call (a map is one call); time its HMDI grid on the runner with the
+    # compiled function reused (the same point function and statics as
+    # `grid_peaks`), for a like-for-like count of steady-state steps per second
     from tunnel_jax.runner._axes import Axis
-    from tunnel_jax.studies._maps import grid_peaks
+    from tunnel_jax.runner._runner import grid, run_batch
+    from tunnel_jax.studies._maps import _peaks_at, anonymous
 
-    axes = (Axis(*x), Axis(*y))
+    rec = anonymous(recs[0])
+    hmdi = tj.as_system("hmdi")
+    names = ("T_h", "eta_I")
+    values = grid((Axis(*x), Axis(*y)))
+    point = _peaks_at(s, d, rec, names, hmdi, 1)
 
     def run_grid():
-        grid_peaks(s, d, recs[0], axes, tj.as_system("hmdi"), 1, progress=False)
+        run_batch(point, values, statics=(s, d, rec), config=(names, hmdi, 1),
+                  progress=False)  # fmt: skip
 
     t_map = best_of(run_grid, args.repeats)
     t_ida = best_of(run_ida, args.repeats)

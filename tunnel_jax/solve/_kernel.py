@@ -53,6 +53,24 @@ def _finite(tree) -> Bool[Array, ""]:
     return jnp.all(jnp.stack(leaves)) if leaves else jnp.asarray(True)
 
 
+def _blocked(body, carry, n_steps, block: int):
+    """`fori_loop(0, n_steps, body, carry)` as n_steps // block blocks of `block`
+    steps, then the remainder, each of its block - 1 steps masked by k < rest."""
+    n_blocks, rest = n_steps // block, n_steps % block
+
+    def one_block(b, c):
+        return jax.lax.fori_loop(0, block, lambda j, cc: body(b * block + j, cc), c)
+
+    carry = jax.lax.fori_loop(0, n_blocks, one_block, carry)
+    start = n_blocks * block
+
+    def tail(j, c):
+        new = body(start + j, c)
+        return jax.tree.map(lambda a, b: jnp.where(j < rest, a, b), new, c)
+
+    return jax.lax.fori_loop(0, block - 1, tail, carry)
+
+
 def integrate(
     model: Model,
     forcing: AbstractForcing,
@@ -62,6 +80,7 @@ def integrate(
     n_steps=None,
     first=0,
     substeps: int = 1,
+    block: int = 1,
 ) -> Integration:
     """Integrate one configuration over the forcing's intervals.
 
@@ -75,6 +94,10 @@ def integrate(
       gives a `lax.scan` (reverse-mode differentiable); a traced one a while loop.
     - `first`: the index of the first interval (to continue a run).
     - `substeps`: solver steps per interval (static), >= 1.
+    - `block`: with a traced `n_steps`, run the intervals in blocks of `block`
+      (static) and the last `n_steps % block` one by one, masked. Under `vmap`
+      with a different `n_steps` per point, a finished point is then frozen once
+      per block instead of once per interval (the same steps, the same result).
 
     **Returns:** an `Integration`.
     """
@@ -114,7 +137,12 @@ def integrate(
         )
         return y, dy, state
 
-    y, _, state = jax.lax.fori_loop(0, n_steps, body, (y0, dy0, state0))
+    carry = (y0, dy0, state0)
+    if block > 1 and not isinstance(n_steps, int):
+        carry = _blocked(body, carry, n_steps, block)
+    else:
+        carry = jax.lax.fori_loop(0, n_steps, body, carry)
+    y, _, state = carry
     result = jax.tree.map(lambda a, s: a.finish(s), accs, state, is_leaf=_is_acc)
     failed = ~(_finite(result) & _finite(y))
     return Integration(None if accumulator is None else result, y, failed)

@@ -47,6 +47,9 @@ __all__ = ["IM_KINDS", "ida", "intensity_measures", "scaled_map"]
 #: The intensity measures: Sa(T, zeta) in g, or the peak ground acceleration in g.
 IM_KINDS = ("sa", "pga")
 MAX_POINTS = 4_000_000
+#: Intervals per block of the kernel's loop (`integrate(block=...)`): a point that
+#: has finished is frozen once per block, not once per interval.
+BLOCK = 16
 
 
 def _check_im(im: str, period, zeta) -> tuple[str, float | None, float]:
@@ -182,7 +185,7 @@ def _point_fn(structure, design, accel, names, system, substeps):
         model = Model(s, d, system)
         forcing = RowForcing(jnp.asarray(accel), dt, factor, k)
         run = integrate(model, forcing, RunningMax(model.system.peak_outputs),
-                        n_steps=n, substeps=substeps)  # fmt: skip
+                        n_steps=n, substeps=substeps, block=BLOCK)  # fmt: skip
         return peak_dict(make_peaks(model, run.result, run.failed))
 
     return one

@@ -124,3 +124,21 @@ def test_scaled_map_is_one_call_over_records_and_grid():
     np.testing.assert_allclose(
         ds["a_c_max_g_mean_over_records"].values, ds["a_c_max_g"].mean("record")
     )
+
+
+@pytest.mark.parametrize("n", [0, 5, 16, 37])
+def test_blocked_loop_equals_the_plain_loop(n):
+    import jax
+    import jax.numpy as jnp
+
+    from tunnel_jax.solve._accumulators import RunningMax
+
+    rec = _records()[0]
+    model = tj.Model(S, tj.Design(), "hmdi")
+    forcing = tj.SampledForcing.from_record(rec, 1.3)
+    acc = RunningMax(model.system.peak_outputs)
+    ref = tj.integrate(model, forcing, acc, n_steps=n)
+    run = jax.jit(lambda k: tj.integrate(model, forcing, acc, n_steps=k, block=16))
+    got = run(jnp.asarray(n))
+    for a, b in zip(jax.tree.leaves(ref), jax.tree.leaves(got), strict=True):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-13, atol=0)

@@ -174,3 +174,13 @@ def test_tune_on_a_scaled_suite_uses_the_code_rule(capsys, records_dir, scaled_f
     assert "most unfavourable" in out["combination_rule"]
     assert main(["tune", "--scaled", str(scaled_file), "--records-dir",
                  str(records_dir), "--objective", "mean"]) == 2  # fmt: skip
+
+
+def test_fragility_compares_designs_on_one_plot(capsys, ida_file, tmp_path):
+    png = tmp_path / "compare.png"
+    rc = main(["fragility", str(ida_file), str(ida_file), "--limit",
+               "a_c_max_g=0.05", "--n-boot", "20", "--json", "--plot", str(png)])  # fmt: skip
+    assert rc == 0
+    out = _json(capsys)
+    assert len(out["designs"]) == 2 and out["designs"][0]["system"] == "hmdi"
+    assert png.stat().st_size > 0

@@ -297,19 +297,16 @@ def cmd_ida(args) -> int:
     return 0
 
 
-def cmd_fragility(args) -> int:
+def _fragility_of_file(args, path, limits, hazard):
     from tunnel_jax import assess
     from tunnel_jax.runner import read_netcdf
 
-    limits = [assess.parse_limit(t) for t in args.limit]
-    check_output_file(args.plot, "--plot")
-    path = Path(args.ida)
+    path = Path(path)
     if not path.is_file():
-        raise InputError(f"{args.ida}: no such IDA file")
-    hazard = None if args.hazard is None else assess.read_hazard_curve(args.hazard)
+        raise InputError(f"{path}: no such IDA file")
     ds = read_netcdf(path)
     if ds.attrs.get("study") != "ida":
-        raise InputError(f"{args.ida}: not an IDA file (written by tunnel-jax ida)")
+        raise InputError(f"{path}: not an IDA file (written by tunnel-jax ida)")
     for item in args.select or []:
         name, value = (p.strip() for p in item.split("=", 1))
         if name not in ds.dims:
@@ -318,32 +315,56 @@ def cmd_fragility(args) -> int:
     res = assess.fragilities(ds, limits, hazard=hazard, n_boot=args.n_boot)
     rows = [r.as_dict() for r in res]
     summary = {
+        "file": str(path),
+        "system": ds.attrs.get("system"),
         "im": ds.attrs.get("im_definition"),
         "limit_states": rows,
         "annual_rate": None if hazard is None else [r["annual_rate"] for r in rows],
         "p_50_years": None if hazard is None else [r["p_50_years"] for r in rows],
     }
+    return ds, res, summary
+
+
+def _print_fragility(summary) -> None:
+    print(f"{summary['file']} (system {summary['system']}, IM {summary['im']}):")
+    for r in summary["limit_states"]:
+        med = "no fit" if r["median"] is None else (
+            f"median {r['median']:.4g} g, beta {r['beta']:.3f}")  # fmt: skip
+        print(f"  {r['quantity']} > {r['threshold']:g}: {med}"
+              + ("" if r["median_ci"] is None else
+                 f", 90 % CI of the median {r['median_ci'][0]:.4g}-"
+                 f"{r['median_ci'][1]:.4g}")
+              + ("" if r["annual_rate"] is None else
+                 f"; annual rate {r['annual_rate']:.3e}, P(50 y) "
+                 f"{r['p_50_years']:.4f}"))  # fmt: skip
+
+
+def cmd_fragility(args) -> int:
+    from tunnel_jax import assess
+
+    limits = [assess.parse_limit(t) for t in args.limit]
+    check_output_file(args.plot, "--plot")
+    hazard = None if args.hazard is None else assess.read_hazard_curve(args.hazard)
+    done = [_fragility_of_file(args, p, limits, hazard) for p in args.ida]
+    summaries = [x[2] for x in done]
     if args.json:
-        print(json.dumps(summary))
+        out = dict(summaries[0]) if len(done) == 1 else {"designs": summaries}
+        print(json.dumps(out))
     else:
-        for r in rows:
-            med = "no fit" if r["median"] is None else (
-                f"median {r['median']:.4g} g, beta {r['beta']:.3f}")  # fmt: skip
-            print(f"{r['quantity']} > {r['threshold']:g}: {med}"
-                  + ("" if r["median_ci"] is None else
-                     f", 90 % CI of the median {r['median_ci'][0]:.4g}-"
-                     f"{r['median_ci'][1]:.4g}")
-                  + ("" if r["annual_rate"] is None else
-                     f"; annual rate {r['annual_rate']:.3e}, P(50 y) "
-                     f"{r['p_50_years']:.4f}"))  # fmt: skip
+        for sm in summaries:
+            _print_fragility(sm)
     if args.plot:
         import matplotlib.pyplot as plt
 
         from tunnel_jax import plot
 
-        curves = {f"{ds.attrs.get('system')} #{i + 1}": r for i, r in enumerate(res)}
-        plt.close(plot.fragility_curves(curves, args.plot,
-                                        im_label=ds.attrs.get("im_definition")))  # fmt: skip
+        curves = {}
+        for path, (ds, res, _) in zip(args.ida, done, strict=True):
+            for r in res:
+                curves[f"{Path(path).stem} ({ds.attrs.get('system')})"
+                       + ("" if len(res) == 1 else f" {r.limit.quantity}")] = r  # fmt: skip
+        im_label = done[0][0].attrs.get("im_definition")
+        plt.close(plot.fragility_curves(curves, args.plot, im_label=im_label))
         wrote(args.plot, "fragility plot", file=sys.stderr if args.json else None)
     return 0
 
@@ -394,7 +415,9 @@ def register(parser, common, add_progress, systems) -> None:
     i.set_defaults(func=cmd_ida)
 
     f = parser("fragility", "lognormal fragilities and risk from an IDA file")
-    f.add_argument("ida", metavar="IDA.nc", help="a file written by tunnel-jax ida")
+    f.add_argument("ida", nargs="+", metavar="IDA.nc",
+                   help="files written by tunnel-jax ida; several (e.g. isolated "
+                        "only, map optimum, tuned optimum) are compared on one plot")  # fmt: skip
     f.add_argument("--limit", action="append", required=True,
                    metavar="QUANTITY=THRESHOLD",
                    help="a limit state, repeatable: a_c_max_g=0.3, u2_norm=0.05, "

@@ -35,6 +35,9 @@ __all__ = [
     "parse_limit",
 ]
 
+#: A fitted beta below this fraction of the log-spacing of the levels is flagged
+#: as not resolved by them.
+BETA_RESOLVED = 0.1
 #: Peak variables a limit state may name.
 QUANTITIES = ("a_c_max_g", "a_c_max", "u2_norm", "u2_max", "stroke_max", "u_h_max")
 
@@ -180,20 +183,30 @@ def fragilities(
         e = exceedances(ds, lim)
         if im.size < 2:
             raise ParameterError("a fragility needs at least 2 intensity levels.")
-        try:
-            fit = fit_fragility(im, e)
-        except ParameterError as err:
-            out.append(LimitStateFragility(lim, None, None, None, level, e, im,
-                                           note=str(err)))  # fmt: skip
-            continue
-        try:
-            ci = bootstrap_fragility(im, e, n_boot=n_boot, level=level, seed=seed)
-            m_ci, b_ci = ci.theta_ci, ci.beta_ci
-        except ParameterError:
-            m_ci = b_ci = None
+        with np.errstate(invalid="ignore", divide="ignore"):  # 0 * log 0 terms
+            try:
+                fit = fit_fragility(im, e)
+            except ParameterError as err:
+                out.append(LimitStateFragility(lim, None, None, None, level, e, im,
+                                               note=str(err)))  # fmt: skip
+                continue
+            try:
+                ci = bootstrap_fragility(im, e, n_boot=n_boot, level=level, seed=seed)
+                m_ci, b_ci = ci.theta_ci, ci.beta_ci
+            except ParameterError:
+                m_ci = b_ci = None
+        note = ""
+        if fit.beta < BETA_RESOLVED * float(np.min(np.diff(np.log(im)), initial=1.0)):
+            note = (
+                f"beta = {fit.beta:.2g} is below what the levels resolve (all records "
+                "cross the threshold between neighbouring levels, a quasi-separation): "
+                "the dispersion is smaller than the level spacing; use finer levels"
+            )
         rate = p50 = None
         if hazard is not None:
             rate = mean_annual_frequency(fit, hazard)
             p50 = probability_of_exceedance(rate, 50.0)
-        out.append(LimitStateFragility(lim, fit, m_ci, b_ci, level, e, im, rate, p50))
+        out.append(
+            LimitStateFragility(lim, fit, m_ci, b_ci, level, e, im, rate, p50, note)
+        )
     return out

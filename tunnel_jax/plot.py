@@ -328,7 +328,10 @@ def scaled_suite(suite, path: str | None = None):
     ax.set_xscale("log")
     ax.set_xlabel("T (s)")
     ax.set_ylabel("Sa/g (5 %)")
-    ax.set_title(suite.description, fontsize=7, loc="left")
+    import textwrap
+
+    ax.set_title("\n".join(textwrap.wrap(suite.description, 90)), fontsize=7,
+                 loc="left")  # fmt: skip
     ax.legend(fontsize=8, frameon=False)
     ax.grid(color="0.85", lw=0.5)
     fig.tight_layout()
@@ -392,7 +395,9 @@ def fragility_curves(curves: dict, path: str | None = None, *, im_label="IM (g)"
     fig, ax = plt.subplots(figsize=(6.4, 4))
     top = im_max or max(float(np.max(c.im)) for c in curves.values())
     x = np.linspace(top / 400, top, 400)
-    for (name, c), st in zip(curves.items(), _DESIGN_STYLES * 4, strict=False):
+    markers = "osv^D" * 4
+    for (name, c), st, mk in zip(curves.items(), _DESIGN_STYLES * 4, markers,
+                                 strict=False):  # fmt: skip
         frac = c.exceed.mean(axis=0)
         lab = f"{name}: {c.limit.quantity} > {c.limit.threshold:g}"
         if c.fragility is not None:
@@ -401,12 +406,12 @@ def fragility_curves(curves: dict, path: str | None = None, *, im_label="IM (g)"
                     label=f"{lab} (median {f.theta:.3g}, beta {f.beta:.2f})")  # fmt: skip
         else:
             ax.plot([], [], **st, label=f"{lab} (no fit)")
-        ax.plot(c.im, frac, "o", ms=3, mfc="none", color=st["color"])
+        ax.plot(c.im, frac, mk, ms=3.5, mfc="none", color=st["color"], lw=0)
     ax.set_xlabel(im_label)
     ax.set_ylabel("P(limit state exceeded | IM)")
     ax.set_ylim(-0.02, 1.02)
     ax.set_xlim(0, top)
-    ax.legend(fontsize=7, frameon=False, loc="lower right")
+    ax.legend(fontsize=7, loc="lower right", framealpha=0.95, edgecolor="0.8")
     ax.grid(color="0.85", lw=0.5)
     fig.tight_layout()
     if path:

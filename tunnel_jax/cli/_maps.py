@@ -43,7 +43,7 @@ def cmd_map(args) -> int:
     if args.scaled and args.record:
         raise InputError("give either --record or --scaled, not both")
     if not args.suite and not args.record and not args.scaled:
-        raise InputError("give --record PATH, --suite NAME or --scaled SUITE.nc")
+        raise InputError("give --record PATH or --suite NAME (or --scaled SUITE.nc)")
     check_output_file(args.out, "--out")
     check_output_file(args.plot, "--plot")
     kw = dict(system=args.system, substeps=args.substeps, chunk_size=args.chunk_size,

@@ -1,10 +1,10 @@
 """System steps per second of an IDA against a performance map, side by side.
 
-    python benchmarks/ida_throughput.py [--points 1024] [--repeats 3]
+    python benchmarks/ida_throughput.py [--points 1024] [--repeats 10]
 
 Both run on the runner in the same process on the same machine, with the same
 structure (content c2) and base design, after a warm-up call (compile time is
-left out). The map is a T_h x eta_I grid under the Kobe record (4096 samples,
+left out), their calls interleaved, the best of `--repeats` each. The map is a T_h x eta_I grid under the Kobe record (4096 samples,
 dt 0.01 s); the IDA is the Kobe 000 and 090 and Parkfield records (dt 0.01 s,
 4096, 4096 and 4166 samples: different lengths, stacked and padded) times a
 ladder of Sa(T_is) levels, with about as many points as the map. A system step
@@ -40,20 +40,24 @@ def records():
     ]  # fmt: skip
 
 
-def best_of(fn, repeats: int) -> float:
-    fn()  # warm-up: compiles
-    times = []
+def best_of(fns, repeats: int) -> list[float]:
+    """The best wall time of each function, the calls interleaved (a, b, a, b,
+    ...) so that both see the same load on a shared machine."""
+    for fn in fns:
+        fn()  # warm-up: compiles
+    times = [[] for _ in fns]
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+        for fn, t in zip(fns, times, strict=True):
+            t0 = time.perf_counter()
+            fn()
+            t.append(time.perf_counter() - t0)
+    return [min(t) for t in times]
 
 
 def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--points", type=int, default=1024, help="points of each study")
-    p.add_argument("--repeats", type=int, default=3, help="timed runs (best of)")
+    p.add_argument("--repeats", type=int, default=10, help="timed runs (best of)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     args = p.parse_args(argv)
     import jax
@@ -89,8 +93,7 @@ def main(argv=None) -> dict:
         run_batch(point, values, statics=(s, d, rec), config=(names, hmdi, 1),
                   progress=False)  # fmt: skip
 
-    t_map = best_of(run_grid, args.repeats)
-    t_ida = best_of(run_ida, args.repeats)
+    t_map, t_ida = best_of([run_grid, run_ida], args.repeats)
     steps_map = side * side * (recs[0].n - 1)
     steps_ida = n_levels * sum(r.n - 1 for r in recs)
     out = {

@@ -142,3 +142,20 @@ def test_blocked_loop_equals_the_plain_loop(n):
     got = run(jnp.asarray(n))
     for a, b in zip(jax.tree.leaves(ref), jax.tree.leaves(got), strict=True):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-13, atol=0)
+
+
+def test_records_of_different_sample_intervals_in_one_call():
+    """dt 0.01 and 0.005 s in one batch (a traced dt), each as `peaks` alone."""
+    rec = tj.synthetic_record(seed=1)
+    a = np.asarray(rec.accel)
+    fine = refine(tj.Record(a[:300], rec.dt, name="x"), 0.005)
+    recs = [
+        tj.Record(a[:500], rec.dt, name="a"),
+        tj.Record(fine.accel, 0.005, name="b"),
+    ]
+    ds = tj.ida(S, tj.Design(), recs, [0.1, 0.2], progress=False)
+    for i, r in enumerate(recs):
+        pk = tj.peaks(S, tj.Design(), r, scale=float(ds["factor"][i, 1]))
+        np.testing.assert_allclose(
+            float(ds["a_c_max_g"][i, 1]), float(pk.a_c_max_g), rtol=1e-12
+        )

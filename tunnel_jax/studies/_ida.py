@@ -49,7 +49,7 @@ IM_KINDS = ("sa", "pga")
 MAX_POINTS = 4_000_000
 #: Intervals per block of the kernel's loop (`integrate(block=...)`): a point that
 #: has finished is frozen once per block, not once per interval.
-BLOCK = 16
+BLOCK = 64
 
 
 def _check_im(im: str, period, zeta) -> tuple[str, float | None, float]:
@@ -175,14 +175,18 @@ class RowForcing(SampledForcing):
         return self.scale * a0, self.scale * (a1 - a0) / self.sample_dt
 
 
-def _point_fn(structure, design, accel, names, system, substeps):
+def _point_fn(structure, design, accel, names, system, substeps, uniform_dt=None):
     """The point function: the peaks of record `k` times `factor` for `n` intervals
-    of length `dt`, with the design fields `names` set."""
+    of length `dt` (or `uniform_dt`, if all records share it), with the design
+    fields `names` set."""
     import jax.numpy as jnp
 
     def one(k, factor, dt, n, *vals):
         s, d = with_fields(structure, design, dict(zip(names, vals, strict=True)))
         model = Model(s, d, system)
+        # one sample interval for all records: a constant of the compiled loop
+        # (measured ~30 % faster per step than a traced one)
+        dt = dt if uniform_dt is None else uniform_dt
         forcing = RowForcing(jnp.asarray(accel), dt, factor, k)
         run = integrate(model, forcing, RunningMax(model.system.peak_outputs),
                         n_steps=n, substeps=substeps, block=BLOCK)  # fmt: skip
@@ -330,10 +334,12 @@ def _execute(plan, im_values, progress) -> xr.Dataset:
     accel, vals, order, _ = plan.values(im_values)
     names = tuple(a.name for a in plan.axes)
     s, d = plan.structure, plan.design
-    fn = _point_fn(s, d, accel, names, plan.system, plan.substeps)
+    dts = np.unique(vals[2])
+    uniform = float(dts[0]) if dts.size == 1 else None
+    fn = _point_fn(s, d, accel, names, plan.system, plan.substeps, uniform)
     t0 = time.perf_counter()
     buffers = run_batch(fn, vals, statics=(s, d, accel),
-                        config=("ida", names, plan.system, plan.substeps),
+                        config=("ida", names, plan.system, plan.substeps, uniform),
                         chunk_size=plan.chunk_size, shard=plan.shard,
                         progress=progress, desc="ida", order=order)  # fmt: skip
     return _assemble(plan, buffers, im_values, vals[1], time.perf_counter() - t0)

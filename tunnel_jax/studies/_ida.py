@@ -93,6 +93,21 @@ def intensity_measures(
     **Returns:** an array (r,) of IM values in g (g = 9.80665 m/s^2).
     """
     im, period, zeta = _check_im(im, period, zeta)
+    key = (tuple(id(r) for r in records), im, period, zeta)
+    hit = _IMS.get(key)
+    if hit is not None and all(a is b for a, b in zip(hit[0], records, strict=True)):
+        return hit[1].copy()
+    while len(_IMS) >= 8:
+        _IMS.pop(next(iter(_IMS)))
+    out = _intensity_measures(records, im, period, zeta)
+    _IMS[key] = (tuple(records), out)
+    return out.copy()
+
+
+_IMS: dict = {}
+
+
+def _intensity_measures(records, im, period, zeta) -> np.ndarray:
     if im == "pga":
         return np.array([float(np.max(np.abs(r.accel))) / G_RECORD for r in records])
     spec = response_spectra(list(records), np.array([period]), zeta)
@@ -138,7 +153,8 @@ _STACKS: dict = {}
 
 
 def stack_records(records: Sequence[Record], max_dt: float):
-    """(accel (r, n_max) zero-padded, dt (r,), intervals (r,)) of the records,
+    """(accel (r, n_max, 2): samples and slopes, zero-padded; dt (r,); intervals
+    (r,)) of the records,
     each refined to a sample interval <= max_dt (`refine`). The same records give
     the same arrays (the runner then reuses its compiled function)."""
     key = (tuple(id(r) for r in records), float(max_dt))
@@ -155,24 +171,27 @@ def stack_records(records: Sequence[Record], max_dt: float):
 def _stack(records, max_dt):
     records = [refine(r, max_dt) for r in records]
     n_max = max(int(r.n) for r in records)
-    accel = np.zeros((len(records), n_max))
+    accel = np.zeros((len(records), n_max, 2))
     for i, r in enumerate(records):
-        accel[i, : r.n] = np.asarray(r.accel, dtype=float)
+        a = np.asarray(r.accel, dtype=float)
+        accel[i, : r.n, 0] = a
+        accel[i, : r.n - 1, 1] = np.diff(a) / float(r.dt)
     dt = np.array([float(r.dt) for r in records])
     steps = np.array([int(r.n) - 1 for r in records], dtype=np.int64)
     return accel, dt, steps
 
 
 class RowForcing(SampledForcing):
-    """Row `row` of a stack of zero-padded records (shape (r, n_max)), scaled by
-    `scale`: each interval reads two samples, so a batch of points never copies a
-    whole record."""
+    """Row `row` of a stack of zero-padded records, scaled by `scale`. `accel`
+    has shape (r, n_max, 2): per interval the sample a_i and the slope
+    (a_i+1 - a_i) / dt, so each interval reads one pair and a batch of points
+    never copies a whole record."""
 
     row: Int[ArrayLike, ""] = 0
 
     def interval(self, i):
-        a0, a1 = self.accel[self.row, i], self.accel[self.row, i + 1]
-        return self.scale * a0, self.scale * (a1 - a0) / self.sample_dt
+        pair = self.accel[self.row, i]  # (a_i, (a_i+1 - a_i) / dt): one gather
+        return self.scale * pair[0], self.scale * pair[1]
 
 
 def _point_fn(structure, design, accel, names, system, substeps, uniform_dt=None):

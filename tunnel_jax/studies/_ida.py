@@ -42,7 +42,7 @@ from ..systems._model import Model, as_system
 from ._maps import MAP_VARIABLES, VAR_ATTRS, _check_records, peak_dict
 
 
-__all__ = ["IM_KINDS", "ida", "intensity_measures", "scaled_map"]
+__all__ = ["IM_KINDS", "ida", "intensity_measures"]
 
 #: The intensity measures: Sa(T, zeta) in g, or the peak ground acceleration in g.
 IM_KINDS = ("sa", "pga")
@@ -362,62 +362,6 @@ def _execute(plan, im_values, progress) -> xr.Dataset:
                         chunk_size=plan.chunk_size, shard=plan.shard,
                         progress=progress, desc="ida", order=order)  # fmt: skip
     return _assemble(plan, buffers, im_values, vals[1], time.perf_counter() - t0)
-
-
-def scaled_map(
-    structure: Structure,
-    design: Design,
-    records: Sequence[Record],
-    factors: Float[ArrayLike, " r"],
-    x: tuple[str, Float[ArrayLike, " nx"]],
-    y: tuple[str, Float[ArrayLike, " ny"]],
-    *,
-    system="hmdi",
-    substeps: int = 1,
-    max_dt: float = 0.01,
-    chunk_size: int | None = None,
-    shard: bool | None = None,
-    progress: bool | Callable[[int, int], None] = True,
-) -> xr.Dataset:
-    """A performance map on a scaled record set (e.g. a `ScaledSuite`'s records
-    as recorded and its `factors`) in one runner call, as IDA runs it (records of
-    any lengths; see the module docstring), with the mean and the maximum over the
-    records.
-
-    **Arguments:**
-
-    - `structure`, `design`, `x`, `y`, `system`, `substeps`, `chunk_size`,
-      `shard`, `progress`: as for `performance_map`.
-    - `records`: the records as recorded; `factors`: their amplitude factors (> 0).
-    - `max_dt`: as for `ida`.
-
-    **Returns:** an `xarray.Dataset` over `(record, x name, y name)` with the peak
-    variables, `failed`, `factor` (record), `<var>_mean_over_records` and
-    `<var>_max_over_records` (NaN where a record failed).
-    """
-    f = np.asarray(factors, dtype=float)
-    if f.shape != (len(records),) or not np.all(np.isfinite(f) & (f > 0)):
-        raise ParameterError(
-            f"factors must be {len(records)} numbers > 0 (one per record), got "
-            f"{np.asarray(factors).tolist()!r}."
-        )
-    plan = _IdaPlan(structure, design, records, [1.0], "pga", None, 0.05, [x, y],
-                    system, substeps, max_dt, chunk_size, shard, None)  # fmt: skip
-    ds = _execute(plan, 1.0 / f, progress).isel(level=0, drop=True)
-    ds = ds.drop_vars(["im_record"])
-    ds["factor"] = ds["factor"].assign_attrs(long_name="amplitude factor")
-    for k in MAP_VARIABLES:
-        attrs = VAR_ATTRS[k]
-        for how in ("mean", "max"):
-            v = getattr(ds[k], how)("record", skipna=False)
-            ds[f"{k}_{how}_over_records"] = v.assign_attrs(
-                long_name=f"{attrs['long_name']}, {how} over records",
-                units=attrs["units"],
-            )
-    for k in ("im", "im_definition", "im_period", "im_zeta"):
-        ds.attrs.pop(k, None)
-    ds.attrs["study"] = "scaled_map"
-    return ds
 
 
 def _assemble(plan, buffers, im_values, factor, wall_s) -> xr.Dataset:

@@ -50,6 +50,8 @@ MAX_POINTS = 4_000_000
 #: Intervals per block of the kernel's loop (`integrate(block=...)`): a point that
 #: has finished is frozen once per block, not once per interval.
 BLOCK = 64
+#: Points per runner call when the records' lengths differ (see `_execute`).
+VARIED_CHUNK = 128
 
 
 def _check_im(im: str, period, zeta) -> tuple[str, float | None, float]:
@@ -356,10 +358,16 @@ def _execute(plan, im_values, progress) -> xr.Dataset:
     dts = np.unique(vals[2])
     uniform = float(dts[0]) if dts.size == 1 else None
     fn = _point_fn(s, d, accel, names, plan.system, plan.substeps, uniform)
+    chunk = plan.chunk_size
+    if chunk is None and np.unique(vals[3]).size > 1:
+        # records of different lengths: smaller chunks (longest first) waste
+        # fewer frozen lanes (44 FEMA records x 20 levels: 1.06 s at 1024, 0.95 s
+        # at 128 on a shared 2-core CPU)
+        chunk = VARIED_CHUNK
     t0 = time.perf_counter()
     buffers = run_batch(fn, vals, statics=(s, d, accel),
                         config=("ida", names, plan.system, plan.substeps, uniform),
-                        chunk_size=plan.chunk_size, shard=plan.shard,
+                        chunk_size=chunk, shard=plan.shard,
                         progress=progress, desc="ida", order=order)  # fmt: skip
     return _assemble(plan, buffers, im_values, vals[1], time.perf_counter() - t0)
 

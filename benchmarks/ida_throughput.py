@@ -58,6 +58,10 @@ def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--points", type=int, default=1024, help="points of each study")
     p.add_argument("--repeats", type=int, default=10, help="timed runs (best of)")
+    p.add_argument("--chunk", type=int, default=None,
+                   help="points per runner call for both (default: each one's own "
+                        "default: 1024 for the map, 128 for an IDA of records of "
+                        "different lengths)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     args = p.parse_args(argv)
     import jax
@@ -73,7 +77,7 @@ def main(argv=None) -> dict:
     levels = np.linspace(0.05, 1.0, n_levels)
 
     def run_ida():
-        tj.ida(s, d, recs, levels, progress=False)
+        tj.ida(s, d, recs, levels, progress=False, chunk_size=args.chunk)
 
     # `performance_map` also runs its two reference systems, and it compiles once
     # per call (a map is one call); time its HMDI grid on the runner with the
@@ -91,7 +95,7 @@ def main(argv=None) -> dict:
 
     def run_grid():
         run_batch(point, values, statics=(s, d, rec), config=(names, hmdi, 1),
-                  progress=False)  # fmt: skip
+                  progress=False, chunk_size=args.chunk)  # fmt: skip
 
     t_map, t_ida = best_of([run_grid, run_ida], args.repeats)
     steps_map = side * side * (recs[0].n - 1)
@@ -105,6 +109,7 @@ def main(argv=None) -> dict:
         "ida_steps_per_s": steps_ida / t_ida,
         "map_wall_s": t_map,
         "ida_wall_s": t_ida,
+        "chunk": args.chunk,
     }
     out["ratio_ida_to_map"] = out["ida_steps_per_s"] / out["map_steps_per_s"]
     if args.json:

@@ -1,7 +1,8 @@
 """The `tunnel-jax` command line: argument parsing, messages and exit codes only.
 
 One module per command group: `_run` (simulate, demo), `_maps` (map, frf,
-spectrum), `_paper` (figure, validate), `_tune` (tune); `_common` holds the shared
+spectrum), `_paper` (figure, validate), `_tune` (tune), `_assess`
+(target-spectrum, scale, ida, fragility); `_common` holds the shared
 option types, checks and messages.
 
 Exit codes: 0 success; 2 bad input (parameters, files, output paths, an
@@ -57,7 +58,7 @@ class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
 def build_parser() -> argparse.ArgumentParser:
     import tunnel_jax as tj
 
-    from . import _maps, _paper, _run, _tune
+    from . import _assess, _maps, _paper, _run, _tune
 
     p = argparse.ArgumentParser(
         prog="tunnel-jax",
@@ -108,6 +109,12 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--suite", help="a named record suite instead of --record: "
                    "fema-p695-far-field or fema-p695-far-field-normalized "
                    "(needs the extra tunnel-jax[records])")  # fmt: skip
+    m.add_argument("--scaled", metavar="SUITE.nc",
+                   help="the scaled records of `tunnel-jax scale --out` (with "
+                        "--suite or --records-dir for their source; FEMA P-695 by "
+                        "default), combined by the code's rule")  # fmt: skip
+    m.add_argument("--records-dir", metavar="DIR",
+                   help="with --scaled: the folder of the suite's records")  # fmt: skip
     m.add_argument("--x", required=True, metavar="NAME=START:STOP:COUNT",
                    help="first axis, e.g. T_h=0.5:3.0:41")  # fmt: skip
     m.add_argument("--y", required=True, metavar="NAME=START:STOP:COUNT",
@@ -182,7 +189,14 @@ def build_parser() -> argparse.ArgumentParser:
     v.set_defaults(func=_paper.cmd_validate)
 
     t = parser("tune", "gradient-based HMDI design (minimum peak a_c/g)")
-    record_args(t, required=True, repeat=True)
+    record_args(t, repeat=True)
+    t.add_argument("--scaled", metavar="SUITE.nc",
+                   help="tune on the scaled records of `tunnel-jax scale --out` "
+                        "(FEMA P-695 by default, else --suite/--records-dir), with "
+                        "the code's combination rule as the objective")  # fmt: skip
+    t.add_argument("--suite", help="with --scaled: the named suite of its records")
+    t.add_argument("--records-dir", metavar="DIR",
+                   help="with --scaled: the folder of its records")  # fmt: skip
     t.add_argument("--window", type=positive_float, metavar="T_END",
                    help="use the first T_END seconds of every record")  # fmt: skip
     t.add_argument("--vary", default="T_h,eta_I", help="fields to tune, comma-separated")  # fmt: skip
@@ -206,6 +220,8 @@ def build_parser() -> argparse.ArgumentParser:
     common(t)
     t.add_argument("--json", action="store_true", help="print the result as JSON")
     t.set_defaults(func=_tune.cmd_tune)
+
+    _assess.register(parser, common, add_progress, _SYSTEMS)
     return p
 
 

@@ -197,30 +197,11 @@ def frequency_response(
     settle = np.zeros(shape)
     for i, system in enumerate(systems):
         model = Model(structure, design, system)
-        if settle_time is None:
-            sigma = slowest_decay(model)
-            t_s = 2 * math.log(1 / rtol) / sigma if sigma > 0 else math.inf
-            t_s = min(max(40.0, t_s), float(max_settle_time))
-        else:
-            t_s = float(settle_time)
+        t_s = _settle_time(model, settle_time, rtol, max_settle_time)
         # The measuring window starts after the settle time.
         periods = (np.ceil(t_s / period) + m).astype(np.int64)
         settle[i] = periods * period
-        if sweep == "none":
-            # The model is traced, not a constant: the figures' many designs then
-            # share one compiled function.
-            res = run_batch(
-                _point, (w, n_per, periods), shared=(model, jnp.asarray(a),
-                jnp.asarray(m)), config=("frf",), order=np.argsort(periods * n_per),
-                progress=progress,
-                desc=f"frf {system.name}",
-            )  # fmt: skip
-        else:
-            order = np.arange(w.size)[:: -1 if sweep == "down" else 1]
-            out = _sweep(model, jnp.asarray(w[order]), a, jnp.asarray(n_per[order]),
-                         jnp.asarray(periods[order]), m)  # fmt: skip
-            back = np.argsort(order)
-            res = {k: np.asarray(v)[back] for k, v in out.items()}
+        res = _runs(model, w, n_per, periods, a, m, sweep, progress)
         fl = np.asarray(res["failed"])
         p1 = make_peaks(model, _window(res, 1), fl)
         p2 = make_peaks(model, _window(res, 2), fl)
@@ -261,6 +242,35 @@ def frequency_response(
                 stacklevel=2,
             )
     return ds
+
+
+def _settle_time(model, settle_time, rtol, max_settle_time) -> float:
+    """The settle time (s): the decay of the slowest mode of the linear(ised)
+    system to `rtol` twice over, at least 40 s and at most `max_settle_time`, unless
+    given."""
+    if settle_time is not None:
+        return float(settle_time)
+    sigma = slowest_decay(model)
+    t_s = 2 * math.log(1 / rtol) / sigma if sigma > 0 else math.inf
+    return min(max(40.0, t_s), float(max_settle_time))
+
+
+def _runs(model, w, n_per, periods, a, m, sweep, progress) -> dict:
+    """Both windows' maxima and `failed` at every Omega: a batch from rest on the
+    runner, or a continued sweep."""
+    if sweep == "none":
+        # The model is traced, not a constant: the figures' many designs then
+        # share one compiled function.
+        return run_batch(
+            _point, (w, n_per, periods), shared=(model, jnp.asarray(a),
+            jnp.asarray(m)), config=("frf",), order=np.argsort(periods * n_per),
+            progress=progress, desc=f"frf {model.system.name}",
+        )  # fmt: skip
+    order = np.arange(w.size)[:: -1 if sweep == "down" else 1]
+    out = _sweep(model, jnp.asarray(w[order]), a, jnp.asarray(n_per[order]),
+                 jnp.asarray(periods[order]), m)  # fmt: skip
+    back = np.argsort(order)
+    return {k: np.asarray(v)[back] for k, v in out.items()}
 
 
 def _dataset(w, systems, data, failed, unsettled, u_h_unsettled, settle, rtol, w_res):

@@ -30,6 +30,7 @@ __all__ = [
     "figure_files",
     "find_record",
     "make_figure",
+    "refine_omegas",
 ]
 
 
@@ -128,34 +129,44 @@ def _axis(lo: float, hi: float, n: int) -> np.ndarray:
     return np.linspace(lo, hi, max(int(n), 2))
 
 
-def _map_pair(record, structure, design, x, y, title, path, **kw):
-    """Hardening and softening rows (or whatever `rows` gives) of map pairs."""
+def _draw_maps(datasets, labels, title, path):
+    """Rows of map pairs (a_c/g left, u2/(2 l_x) right) with one colour range per
+    column shared by all rows (`plot.colour_limits`), panel letters (a), (b), ...
+    on the rows."""
     import matplotlib.pyplot as plt
 
+    variables = ("a_c_max_g", "u2_norm")
+    limits = {v: plot.colour_limits(datasets, v) for v in variables}
+    fig, axes = plt.subplots(len(datasets), 2, figsize=(7.2, 3.15 * len(datasets)),
+                             squeeze=False)  # fmt: skip
+    for k, (ax_row, ds, label) in enumerate(zip(axes, datasets, labels, strict=True)):
+        plot.performance_map(ds, axes=ax_row, variables=variables, limits=limits)
+        ax_row[0].set_title(f"({'abcdefgh'[k]}) {label}", fontsize=9, loc="left")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=200)
+    plt.close(fig)
+
+
+def _map_pair(record, structure, design, x, y, title, path, **kw):
+    """Hardening and softening rows (or whatever `rows` gives) of map pairs."""
     from .studies._maps import performance_map
 
     rows = kw.pop("rows")
-    fig, axes = plt.subplots(
-        len(rows), 2, figsize=(10.5, 4.2 * len(rows)), squeeze=False
-    )
     datasets = []
-    for k, (ax_row, (label, d)) in enumerate(zip(axes, rows, strict=True)):
+    for k, (label, d) in enumerate(rows):
         _stage(f"map {k + 1}/{len(rows)} ({label}, {len(x[1])} x {len(y[1])} points)")
-        ds = performance_map(structure, d, record, x, y, progress=False, **kw)
-        plot.performance_map(ds, axes=ax_row)
-        ax_row[0].set_title(label, fontsize=9, loc="left")
-        datasets.append(ds)
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+        datasets.append(
+            performance_map(structure, d, record, x, y, progress=False, **kw)
+        )
+    _draw_maps(datasets, [label for label, _ in rows], title, path)
     return datasets
 
 
 def _hard_soft(design: Design) -> list[tuple[str, Design]]:
     return [
-        ("hardening, beta = -0.5", design.replace(beta=-0.5)),
-        ("softening, beta = +0.5", design.replace(beta=0.5)),
+        (r"hardening, $\beta = -0.5$", design.replace(beta=-0.5)),
+        (r"softening, $\beta = +0.5$", design.replace(beta=0.5)),
     ]
 
 
@@ -195,22 +206,112 @@ def fig2(out: Path, n: int, records: Path | None):
     plt.close(fig)
 
 
-def _frf_panels(out, title, T_is, T_hs, beta, n, structure=None):
-    import matplotlib.pyplot as plt
+def refine_omegas(omegas, curves, n_new: int, *, max_peaks: int = 4) -> np.ndarray:
+    """New frequencies around the local maxima of sampled response curves, so
+    that a second pass draws the resonance peaks instead of cutting them flat.
+
+    The true peak of a curve sampled at `omegas` lies between the neighbours of its
+    largest sample; each local maximum (the `max_peaks` highest of each curve) gets
+    such a window, overlapping windows are merged, and `n_new` points are shared
+    among the windows in proportion to their widths.
+
+    **Arguments:**
+
+    - `omegas`: the increasing frequencies the curves were sampled at (rad/s).
+    - `curves`: response arrays over `omegas` (NaN is ignored).
+    - `n_new`: how many frequencies to add.
+    - `max_peaks`: local maxima refined per curve.
+
+    **Returns:** the new frequencies, sorted, none equal to one of `omegas` (call
+    `frequency_response` with them and merge).
+    """
+    w = np.asarray(omegas, dtype=float)
+    windows = []
+    for c in curves:
+        c = np.asarray(c, dtype=float)
+        if c.shape != w.shape or w.size < 3:
+            continue
+        v = np.where(np.isfinite(c), c, -np.inf)
+        i = np.arange(1, w.size - 1)
+        peaks = i[(v[i] >= v[i - 1]) & (v[i] >= v[i + 1]) & np.isfinite(v[i])]
+        if v[0] > v[1]:  # rising towards the lower end of the range
+            peaks = np.append(peaks, 0)
+        if v[-1] > v[-2]:
+            peaks = np.append(peaks, w.size - 1)
+        for k in peaks[np.argsort(v[peaks])[::-1][:max_peaks]]:
+            windows.append((w[max(k - 1, 0)], w[min(k + 1, w.size - 1)]))
+    if not windows or n_new < 1:
+        return np.array([])
+    windows.sort()
+    merged = [list(windows[0])]
+    for lo, hi in windows[1:]:
+        if lo <= merged[-1][1]:
+            merged[-1][1] = max(merged[-1][1], hi)
+        else:
+            merged.append([lo, hi])
+    widths = np.array([hi - lo for lo, hi in merged])
+    share = np.maximum(1, np.floor(n_new * widths / widths.sum())).astype(int)
+    while share.sum() < n_new:  # the rest to the widest windows
+        share[np.argmax(widths / share)] += 1
+    while share.sum() > n_new and share.max() > 1:
+        share[np.argmax(share)] -= 1
+    new = np.concatenate([np.linspace(lo, hi, m + 2)[1:-1]
+                          for (lo, hi), m in zip(merged, share, strict=True)])  # fmt: skip
+    new = np.unique(new)
+    return new[~np.isclose(new[:, None], w[None, :], rtol=0, atol=1e-9).any(axis=1)]
+
+
+def _adaptive_frf(structure, d, n, extra=()):
+    """Frequency-response curves of the isolated system, the HMD and the HMDI over
+    0.5-8 rad/s: a coarse uniform pass (about n/2 frequencies, plus `extra`), then
+    one pass of about n/2 more around the peaks of all six curves
+    (`refine_omegas`): about n frequencies in all, as a uniform grid of n."""
+    import xarray as xr
 
     from .studies._frequency import frequency_response
 
-    structure = structure or Structure.content("c1")
-    omegas = _axis(0.5, 8.0, n)
-    base = Design(T_is=T_is, eta_h=0.2, eta_I=0.3, beta=beta, u_y=0.3, **_fixed())
-    fig, axes = plt.subplots(2, len(T_hs), figsize=(4.2 * len(T_hs), 6), squeeze=False)
-    for col, T_h in enumerate(T_hs):
-        _stage(f"{title}: frequency response {col + 1}/{len(T_hs)} (T_h = {T_h:g} s)")
-        d = base.replace(T_h=T_h)
+    def run(omegas):
         hmdi = frequency_response(structure, d, omegas, systems=("isolated", "hmdi"))
         hmd = frequency_response(
             structure, d.replace(eta_I=0.0), omegas, systems=("hmdi",)
         )
+        return hmdi, hmd
+
+    omegas = np.union1d(_axis(0.5, 8.0, max(n // 2, 3)), np.asarray(extra, float))
+    hmdi, hmd = run(omegas)
+    # One refinement pass: each call compiles its own solve (a few seconds), so a
+    # second pass would cost more than it adds at the figures' resolution.
+    n_new = max(8, n // 2)
+    for _ in range(1):
+        curves = [np.asarray(ds.sel(system=sys)[k]) for ds, sys in
+                  ((hmdi, "isolated"), (hmdi, "hmdi"), (hmd, "hmdi"))
+                  for k in ("a_c_max", "u2_max")]  # fmt: skip
+        new = refine_omegas(np.asarray(hmdi["Omega"]), curves, n_new)
+        if new.size == 0:
+            break
+        more = run(new)
+        hmdi, hmd = (
+            xr.concat([a, b], dim="Omega", data_vars="minimal", coords="minimal",
+                      compat="override").sortby("Omega")
+            for a, b in zip((hmdi, hmd), more, strict=True)
+        )  # fmt: skip
+    return hmdi, hmd
+
+
+def _frf_panels(out, title, T_is, T_hs, beta, n, structure=None, point=None):
+    """One column per T_h; `point = (name, Omega, T_h)` marks a point of the paper
+    (A of Fig. 8, B of Fig. 9) on the curves of that column."""
+    import matplotlib.pyplot as plt
+
+    structure = structure or Structure.content("c1")
+    base = Design(T_is=T_is, eta_h=0.2, eta_I=0.3, beta=beta, u_y=0.3, **_fixed())
+    fig, axes = plt.subplots(2, len(T_hs), figsize=(7.2, 4.6), squeeze=False,
+                             sharex=True, sharey="row")  # fmt: skip
+    for col, T_h in enumerate(T_hs):
+        _stage(f"{title}: frequency response {col + 1}/{len(T_hs)} (T_h = {T_h:g} s)")
+        d = base.replace(T_h=T_h)
+        here = point is not None and np.isclose(point[2], T_h)
+        hmdi, hmd = _adaptive_frf(structure, d, n, extra=[point[1]] if here else [])
         curves = {
             "isolated": _curve(hmdi, "isolated"),
             "hmd": _curve(hmd, "hmdi"),
@@ -218,10 +319,15 @@ def _frf_panels(out, title, T_is, T_hs, beta, n, structure=None):
         }
         res = float(np.asarray(hmdi["isolated_resonance"]))
         plot.frequency_response(curves, axes=axes[:, col], resonance=res,
-                                title=f"T_is = {T_is:g} s, T_h = {T_h:g} s")  # fmt: skip
+                                title=rf"$T_h$ = {T_h:g} s",
+                                points={point[0]: point[1]} if here else None,
+                                legend=col == 0)  # fmt: skip
+        if col:
+            for ax in axes[:, col]:
+                ax.set_ylabel("")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(out, dpi=130)
+    fig.savefig(out, dpi=200)
     plt.close(fig)
 
 
@@ -276,18 +382,27 @@ def fig7(out: Path, n: int, records: Path | None):
     plt.close(fig)
 
 
+#: the points of Fig. 10 on the curves of Figs. 8a and 9a: (name, Omega, T_h)
+#: (NOTES.md: hardening, T_is = 2 s, T_h = 1.5 s for A; softening, T_h = 1.0 s for B)
+POINTS = {"A": ("A", 3.1, 1.5), "B": ("B", 3.0, 1.0)}
+
+
 def fig8(out, n, records):
     """FRCs, hardening (beta = -0.5): (a) T_is = 2 s, (b) T_is = 3 s in one PNG each."""
-    _frf_panels(out.with_name(out.stem + "a.png"), "Fig. 8a, hardening", 2.0,
-                (1.5, 2.0, 2.5), -0.5, n)  # fmt: skip
-    _frf_panels(out, "Fig. 8b, hardening", 3.0, (2.5, 3.0, 3.5), -0.5, n)
+    _frf_panels(out.with_name(out.stem + "a.png"),
+                r"Fig. 8 (a): hardening ($\beta = -0.5$), $T_{is}$ = 2 s", 2.0,
+                (1.5, 2.0, 2.5), -0.5, n, point=POINTS["A"])  # fmt: skip
+    _frf_panels(out, r"Fig. 8 (b): hardening ($\beta = -0.5$), $T_{is}$ = 3 s", 3.0,
+                (2.5, 3.0, 3.5), -0.5, n)  # fmt: skip
 
 
 def fig9(out, n, records):
     """FRCs, softening (beta = +0.5, NOTES.md): (a) T_is = 2 s, (b) T_is = 3 s."""
-    _frf_panels(out.with_name(out.stem + "a.png"), "Fig. 9a, softening", 2.0,
-                (1.0, 1.5, 2.0), 0.5, n)  # fmt: skip
-    _frf_panels(out, "Fig. 9b, softening", 3.0, (2.0, 2.5, 3.0), 0.5, n)
+    _frf_panels(out.with_name(out.stem + "a.png"),
+                r"Fig. 9 (a): softening ($\beta = +0.5$), $T_{is}$ = 2 s", 2.0,
+                (1.0, 1.5, 2.0), 0.5, n, point=POINTS["B"])  # fmt: skip
+    _frf_panels(out, r"Fig. 9 (b): softening ($\beta = +0.5$), $T_{is}$ = 3 s", 3.0,
+                (2.0, 2.5, 3.0), 0.5, n)  # fmt: skip
 
 
 def fig10(out, n, records):
@@ -296,7 +411,8 @@ def fig10(out, n, records):
     import matplotlib.pyplot as plt
 
     s = Structure.content("c1")
-    points = [("A", 3.1, -0.5, 1.5), ("B", 3.0, 0.5, 1.0)]
+    points = [("A", POINTS["A"][1], -0.5, POINTS["A"][2]),
+              ("B", POINTS["B"][1], 0.5, POINTS["B"][2])]  # fmt: skip
     fig, axes = plt.subplots(2, 3, figsize=(13, 6))
     t_end = 60.0
     for row, (name, omega, beta, T_h) in zip(axes, points, strict=True):
@@ -353,7 +469,7 @@ def fig12(out, n, records, T_is=2.0, title="Fig. 12"):
     d = Design(T_is=T_is, **MAP_DESIGN)
     return _map_pair(find_record("kobe", records), Structure.content("c2"), d,
                      ("T_h", _axis(lo, hi, n)), ("eta_I", _axis(0.0, 0.5, n)),
-                     f"{title}: T_h-eta_I, Kobe, T_is = {T_is:g} s", out,
+                     rf"{title}: $T_h$–$\eta_I$, Kobe, $T_{{is}}$ = {T_is:g} s", out,
                      rows=_hard_soft(d))  # fmt: skip
 
 
@@ -403,26 +519,18 @@ def fig14(out, n, records):
 
 def fig15(out, n, records):
     """T_h-beta maps under Kobe, eta_I = 0.2: T_is = 2 s (top) and 3 s (bottom)."""
-    import matplotlib.pyplot as plt
-
     from .studies._maps import performance_map
 
     rec = find_record("kobe", records)
     s = Structure.content("c2")
-    fig, axes = plt.subplots(2, 2, figsize=(10.5, 8.4))
-    for row, (T_is, lo, hi) in zip(
-        axes, ((2.0, 0.5, 3.0), (3.0, 1.0, 4.0)), strict=True
-    ):
+    datasets = []
+    for T_is, lo, hi in ((2.0, 0.5, 3.0), (3.0, 1.0, 4.0)):
         d = Design(T_is=T_is, eta_I=0.2, **MAP_DESIGN)
         _stage(f"map T_is = {T_is:g} s ({n} x {n} points)")
-        ds = performance_map(s, d, rec, ("T_h", _axis(lo, hi, n)),
-                             ("beta", _axis(-0.75, 0.75, n)), progress=False)  # fmt: skip
-        plot.performance_map(ds, axes=row)
-        row[0].set_title(f"T_is = {T_is:g} s", fontsize=9, loc="left")
-    fig.suptitle("Fig. 15: T_h-beta, Kobe, eta_I = 0.2", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(out, dpi=130)
-    plt.close(fig)
+        datasets.append(performance_map(s, d, rec, ("T_h", _axis(lo, hi, n)),
+                        ("beta", _axis(-0.75, 0.75, n)), progress=False))  # fmt: skip
+    _draw_maps(datasets, [r"$T_{is}$ = 2 s", r"$T_{is}$ = 3 s"],
+               r"Fig. 15: $T_h$–$\beta$, Kobe, $\eta_I$ = 0.2", out)  # fmt: skip
 
 
 def fig16(out, n, records):
@@ -430,7 +538,7 @@ def fig16(out, n, records):
     d = Design(T_is=2.0, eta_I=0.2, **MAP_DESIGN)
     return _map_pair(find_record("kobe", records), Structure.content("c2"), d,
                      ("T_h", _axis(0.5, 3.0, n)), ("u_y", _axis(0.05, 0.5, n)),
-                     "Fig. 16: T_h-u_y, Kobe, eta_I = 0.2", out, rows=_hard_soft(d))  # fmt: skip
+                     r"Fig. 16: $T_h$–$u_y$, Kobe, $\eta_I$ = 0.2", out, rows=_hard_soft(d))  # fmt: skip
 
 
 def _record_maps(name, title):
@@ -444,8 +552,8 @@ def _record_maps(name, title):
     return recipe
 
 
-fig17 = _record_maps("christchurch", "Fig. 17: T_h-eta_I, Christchurch")
-fig18 = _record_maps("parkfield", "Fig. 18: T_h-eta_I, Parkfield")
+fig17 = _record_maps("christchurch", r"Fig. 17: $T_h$–$\eta_I$, Christchurch")
+fig18 = _record_maps("parkfield", r"Fig. 18: $T_h$–$\eta_I$, Parkfield")
 
 FIGURES: dict[str, Callable] = {
     f"fig{k}": globals()[f"fig{k}"]

@@ -11,6 +11,7 @@ import numpy as np  # noqa: E402
 
 
 __all__ = [
+    "colour_limits",
     "frequency_response",
     "hysteresis",
     "performance_map",
@@ -95,6 +96,10 @@ _LABELS = {
     "beta": r"$\beta$",
     "gamma": r"$\gamma$",
     "u_y": r"$u_y$ (m)",
+    "zeta_h": r"$\zeta_h$",
+    "zeta_is": r"$\zeta_{is}$",
+    "psi": r"$\psi$",
+    "m_c": r"$m_c$ (kg)",
 }
 
 # reference levels drawn on each map variable: (dataset variable, line style, label)
@@ -111,6 +116,71 @@ def _label(name: str) -> str:
     return _LABELS.get(name, name)
 
 
+#: quantile of the map values used as the upper end of a colour scale
+ROBUST_QUANTILE = 0.95
+
+
+def colour_limits(datasets, var: str, *, quantile: float = ROBUST_QUANTILE):
+    """One colour range for `var` shared by the maps that compare (the rows of
+    Figs. 12-16): from the lowest value of all of them to a robust upper limit, the
+    `quantile` of all their values, so that a narrow strip of high values does not
+    wash out the region of interest.
+
+    **Arguments:**
+
+    - `datasets`: one Dataset or several (their `var` values are pooled).
+    - `var`: the data variable.
+    - `quantile`: in (0, 1]; 1 gives the plain maximum.
+
+    **Returns:** `(lo, hi, vmax)`: the range and the largest value (above `hi` the
+    maps are drawn in the darkest shade, and the colour bar says so).
+    """
+    datasets = datasets if isinstance(datasets, list | tuple) else [datasets]
+    z = np.concatenate([np.asarray(ds[var], dtype=float).ravel() for ds in datasets])
+    z = z[np.isfinite(z)]
+    if z.size == 0:
+        return 0.0, 1.0, 1.0
+    lo, vmax = float(z.min()), float(z.max())
+    hi = float(np.quantile(z, quantile)) if quantile < 1 else vmax
+    if not hi > lo:
+        hi = vmax if vmax > lo else lo + max(abs(lo), 1.0) * 1e-6
+    return lo, hi, vmax
+
+
+def _nice_levels(lo: float, hi: float, n: int) -> np.ndarray:
+    """About `n` contour levels at round values, the first <= lo, the last >= hi."""
+    from matplotlib.ticker import MaxNLocator
+
+    ticks = MaxNLocator(n, steps=[1, 2, 2.5, 5, 10]).tick_values(lo, hi)
+    ticks = ticks[
+        (ticks >= ticks[ticks <= lo].max()) & (ticks <= ticks[ticks >= hi].min())
+    ]
+    return ticks if ticks.size >= 2 else np.array([lo, hi])
+
+
+def _value(name: str, v: float) -> str:
+    """`$T_h$ = 1.75 s` from the axis label `$T_h$ (s)`."""
+    label = _label(name)
+    if label.endswith(")") and " (" in label:
+        sym, unit = label[:-1].split(" (", 1)
+        return f"{sym} = {v:.3g} {unit}"
+    return f"{label} = {v:.3g}"
+
+
+def _annotate_min(ax, x, y, text):
+    """Mark (x, y) and label it on the side that keeps the label inside the axes."""
+    ax.plot(x, y, "o", mfc="w", mec="k", ms=6, zorder=5, clip_on=False)
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    fx = (x - x0) / (x1 - x0) if x1 != x0 else 0.5
+    fy = (y - y0) / (y1 - y0) if y1 != y0 else 0.5
+    right, top = fx > 0.55, fy > 0.55
+    ax.annotate(text, (x, y), textcoords="offset points",
+                xytext=(-8 if right else 8, -8 if top else 8),
+                ha="right" if right else "left", va="top" if top else "bottom",
+                fontsize=7, annotation_clip=True, zorder=6,
+                bbox=dict(boxstyle="round,pad=0.25", fc="w", ec="0.5", alpha=0.9))  # fmt: skip
+
+
 def performance_map(
     ds,
     path: str | None = None,
@@ -119,12 +189,20 @@ def performance_map(
     levels: int = 14,
     axes=None,
     title: str | None = None,
+    limits: dict | None = None,
+    quantile: float = ROBUST_QUANTILE,
+    legend: bool = True,
 ):
     """Performance maps as grayscale filled contours, lighter for lower values.
 
     Reference levels (thick dashed: non-isolated tunnel; thick dotted: isolated
     only) are drawn where they fall inside the map's range, and the grid minimum of
-    each variable is marked and labelled, as in Figs. 12-18.
+    each variable is marked and labelled inside the axes, as in Figs. 12-18. The
+    legend of the reference contours sits below the axes, off the map.
+
+    The colour scale runs from the lowest value to a robust upper limit (the
+    `quantile` of the values, `colour_limits`); higher values take the darkest
+    shade, and the colour bar states the limit and the maximum.
 
     **Arguments:**
 
@@ -134,21 +212,38 @@ def performance_map(
     - `levels`: number of contour levels.
     - `axes`: existing axes, one per variable (optional).
     - `title`: a figure title.
+    - `limits`: `{variable: (lo, hi, vmax)}` to share a colour range between maps
+      (from `colour_limits` over all of them); default: this map's own.
+    - `quantile`: the robust upper limit where `limits` does not give one.
+    - `legend`: draw the legend of the reference contours.
 
     **Returns:** the matplotlib Figure.
     """
     xname, yname = ds[variables[0]].dims
     x, y = np.asarray(ds[xname]), np.asarray(ds[yname])
     if axes is None:
-        fig, axes = plt.subplots(1, len(variables), figsize=(5.2 * len(variables), 4.2))
+        fig, axes = plt.subplots(1, len(variables), figsize=(3.6 * len(variables), 3.4))
         axes = np.atleast_1d(axes)
     else:
         fig = np.atleast_1d(axes)[0].figure
+    limits = dict(limits or {})
     for ax, var in zip(axes, variables, strict=True):
         Z = np.asarray(ds[var]).T  # rows: y, columns: x
-        cs = ax.contourf(x, y, Z, levels=levels, cmap="Greys")
-        ax.contour(x, y, Z, levels=cs.levels, colors="0.35", linewidths=0.3)
-        fig.colorbar(cs, ax=ax, label=_label(var))
+        lo, hi, vmax = limits.get(var) or colour_limits(ds, var, quantile=quantile)
+        bounds = _nice_levels(lo, hi, levels)
+        hi = bounds[-1]
+        clipped = vmax > hi * (1 + 1e-9)
+        cs = ax.contourf(x, y, np.minimum(Z, hi), levels=bounds, cmap="Greys",
+                         vmin=lo, vmax=hi, extend="max" if clipped else "neither")  # fmt: skip
+        ax.contour(x, y, Z, levels=bounds, colors="0.35", linewidths=0.3)
+        cb = fig.colorbar(cs, ax=ax, pad=0.02)
+        text = _label(var)
+        if clipped:  # say where the scale stops and what lies above it
+            text += (
+                f"\n(darkest: ≥ {hi:.3g}, the {quantile:.0%} quantile; max {vmax:.3g})"
+            )
+        cb.set_label(text, fontsize=7)
+        cb.ax.tick_params(labelsize=7)
         zmin, zmax = np.nanmin(Z), np.nanmax(Z)
         handles = []
         for ref, ls, lab in _REFS.get(var, []):
@@ -173,16 +268,20 @@ def performance_map(
         if "failed" in ds and bool(np.asarray(ds["failed"]).any()):
             F = np.asarray(ds["failed"]).T
             yy, xx = np.nonzero(F)
-            ax.plot(x[xx], y[yy], "rx", ms=4, label="failed")
+            ax.plot(x[xx], y[yy], "x", color="k", ms=4)
+            handles.append(plt.Line2D([], [], color="k", marker="x", ls="",
+                                      label="failed run"))  # fmt: skip
+        ax.set_xlim(x[0], x[-1])
+        ax.set_ylim(y[0], y[-1])
         j, i = np.unravel_index(np.nanargmin(Z), Z.shape)
-        ax.plot(x[i], y[j], "o", mfc="w", mec="k", ms=7)
-        ax.annotate(f"min {Z[j, i]:.3g}\n({x[i]:.3g}, {y[j]:.3g})", (x[i], y[j]),
-                    textcoords="offset points", xytext=(6, 6), fontsize=8,
-                    bbox=dict(boxstyle="round", fc="w", ec="0.5", alpha=0.85))  # fmt: skip
-        ax.set_xlabel(_label(xname))
-        ax.set_ylabel(_label(yname))
-        if handles:
-            ax.legend(handles=handles, loc="upper right", fontsize=7, framealpha=0.85)
+        _annotate_min(ax, x[i], y[j], f"min {Z[j, i]:.3g} at\n"
+                      f"{_value(xname, x[i])}, {_value(yname, y[j])}")  # fmt: skip
+        ax.set_xlabel(_label(xname), fontsize=9)
+        ax.set_ylabel(_label(yname), fontsize=9)
+        ax.tick_params(labelsize=8)
+        if handles and legend:
+            ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.2),
+                      ncol=2, fontsize=7, frameon=False, handlelength=3)  # fmt: skip
     if title:
         fig.suptitle(title)
     fig.tight_layout()
@@ -205,6 +304,8 @@ def frequency_response(
     g: float = 9.81,
     axes=None,
     title: str | None = None,
+    points: dict | None = None,
+    legend: bool = True,
 ):
     """Frequency-response curves of a_c and u2 (Figs. 7-9).
 
@@ -217,11 +318,15 @@ def frequency_response(
     - `resonance`: the isolated-only primary resonance (rad/s), drawn dashed.
     - `g`: to normalise a_c.
     - `axes`: two existing axes (optional); `title`: a title.
+    - `points`: `{name: Omega}` points to mark on the `"hmdi"` curves (or the last
+      curve), as A of Fig. 8 and B of Fig. 9: a thin vertical line, a dot on the
+      curve and the name.
+    - `legend`: draw the legend (in the upper axes).
 
     **Returns:** the matplotlib Figure.
     """
     if axes is None:
-        fig, axes = plt.subplots(2, 1, figsize=(5.5, 6), sharex=True)
+        fig, axes = plt.subplots(2, 1, figsize=(3.5, 4.6), sharex=True)
     else:
         fig = axes[0].figure
     for label, (omega, a_c, u2) in curves.items():
@@ -233,10 +338,26 @@ def frequency_response(
     if resonance is not None:
         for ax in axes:
             ax.axvline(resonance, color="k", ls="--", lw=0.7)
-    axes[0].set_ylabel(r"max $a_c/g$")
-    axes[1].set_ylabel(r"max $u_2$ (m)")
-    axes[1].set_xlabel(r"$\Omega$ (rad/s)")
-    axes[0].legend(frameon=False, fontsize=8)
+    for name, w in (points or {}).items():
+        key = "hmdi" if "hmdi" in curves else list(curves)[-1]
+        omega, a_c, u2 = curves[key]
+        for ax, v, scale in ((axes[0], a_c, g), (axes[1], u2, 1.0)):
+            if v is None:
+                continue
+            yv = float(np.interp(w, np.asarray(omega), np.asarray(v) / scale))
+            ax.axvline(w, color="0.5", lw=0.6, ls=":", zorder=0)
+            ax.plot(w, yv, "o", color="k", ms=4, zorder=5)
+            ax.annotate(name, (w, yv), textcoords="offset points", xytext=(5, 5),
+                        fontsize=9, fontweight="bold", zorder=6,
+                        bbox=dict(boxstyle="square,pad=0.1", fc="w", ec="none"))  # fmt: skip
+    axes[0].set_ylabel(r"max $a_c/g$", fontsize=9)
+    axes[1].set_ylabel(r"max $u_2$ (m)", fontsize=9)
+    axes[1].set_xlabel(r"$\Omega$ (rad/s)", fontsize=9)
+    for ax in axes:
+        ax.tick_params(labelsize=8)
+        ax.set_ylim(bottom=0)
+    if legend:
+        axes[0].legend(frameon=False, fontsize=7, loc="upper right")
     if title:
         axes[0].set_title(title, fontsize=9)
     fig.tight_layout()

@@ -139,9 +139,11 @@ def pareto_front(
 
 
 def plot_pareto(front: ParetoFront, ds, path: str | None = None, *, title: str = ""):
-    """The front drawn over a map: (left) contours of a_c/g over the map's two
-    fields with the u2/(2 l_x) limits as lines and the optimal designs as points;
-    (right) the front in the (u2/(2 l_x), a_c/g) plane over the map's points.
+    """The front drawn over a map, in the grayscale style of the performance maps:
+    (a) a_c/g shaded over the map's two fields (lighter = lower, a robust upper
+    limit stated on the colour bar), the u2/(2 l_x) limits as labelled dashed
+    contours and the tuned optima as points; (b) the front in the
+    (u2/(2 l_x), a_c/g) plane over the map's points.
 
     **Arguments:**
 
@@ -169,40 +171,69 @@ def plot_pareto(front: ParetoFront, ds, path: str | None = None, *, title: str =
             f"plot_pareto: the map's fields ({xname}, {yname}) are not varied by the "
             f"front ({', '.join(front.vary)})."
         )
+    from .. import plot as _plot
+
     xv, yv = ds[xname].values, ds[yname].values
     A, U = ds["a_c_max_g"].values.T, ds["u2_norm"].values.T
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.4), constrained_layout=True)
-    cf = ax.contourf(xv, yv, A, levels=20, cmap="viridis")
-    fig.colorbar(cf, ax=ax, label="a_c,max / g")
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(7.2, 3.3), constrained_layout=True)
+    # (left) the a_c/g map in the house style of the performance maps
+    lo, hi, vmax = _plot.colour_limits(ds, "a_c_max_g")
+    bounds = _plot._nice_levels(lo, hi, 14)
+    clipped = vmax > bounds[-1] * (1 + 1e-9)
+    cf = ax.contourf(xv, yv, np.minimum(A, bounds[-1]), levels=bounds, cmap="Greys",
+                     extend="max" if clipped else "neither")  # fmt: skip
+    ax.contour(xv, yv, A, levels=bounds, colors="0.35", linewidths=0.3)
+    label = r"$a_c/g$ (shading)"
+    if clipped:
+        label += (f"\n(darkest: ≥ {bounds[-1]:.3g}, the "
+                  f"{_plot.ROBUST_QUANTILE:.0%} quantile; max {vmax:.3g})")  # fmt: skip
+    cb = fig.colorbar(cf, ax=ax, pad=0.02)
+    cb.set_label(label, fontsize=7)
+    cb.ax.tick_params(labelsize=7)
+    handles = []
     levels = np.unique(np.round(front.limits[1:], 6))
     if levels.size and np.nanmin(U) < levels.max() and np.nanmax(U) > levels.min():
-        cs = ax.contour(xv, yv, U, levels=levels, colors="w", linewidths=0.8)
-        ax.clabel(cs, fmt="%.3f", fontsize=7)
+        cs = ax.contour(xv, yv, U, levels=levels, colors="k", linewidths=1.0,
+                        linestyles="--")  # fmt: skip
+        ax.clabel(cs, fmt="%.3g", fontsize=6)
+        handles.append(plt.Line2D([], [], color="k", lw=1.0, ls="--",
+                                  label=r"$u_2/(2l_x)$ = limit (labelled)"))  # fmt: skip
     ok = front.feasible
     px, py = front.values[xname], front.values[yname]
-    ax.plot(
-        px[ok], py[ok], "o-", color="tab:red", mfc="w", label="optima (limit sweep)"
-    )
+    ax.plot(px[ok], py[ok], "o-", color="k", mfc="w", ms=4, lw=0.8, clip_on=False)
+    handles.append(plt.Line2D([], [], color="k", mfc="w", marker="o", lw=0.8,
+                              label="tuned optima, one per limit"))  # fmt: skip
     if (~ok).any():
-        ax.plot(px[~ok], py[~ok], "x", color="tab:red", label="limit not met")
-    ax.set_xlabel(xname)
-    ax.set_ylabel(yname)
-    ax.legend(loc="upper right", fontsize=8)
-    bx.scatter(U.ravel(), A.ravel(), s=6, color="0.7", label="map points")
+        ax.plot(px[~ok], py[~ok], "x", color="k", ms=5, clip_on=False)
+        handles.append(plt.Line2D([], [], color="k", marker="x", ls="",
+                                  label="limit not met"))  # fmt: skip
+    ax.set_xlim(xv[0], xv[-1])
+    ax.set_ylim(yv[0], yv[-1])
+    ax.set_xlabel(_plot._label(xname), fontsize=9)
+    ax.set_ylabel(_plot._label(yname), fontsize=9)
+    ax.tick_params(labelsize=8)
+    ax.set_title("(a) designs", fontsize=9, loc="left")
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.2),
+              ncol=2, fontsize=7, frameon=False, handlelength=2.5)  # fmt: skip
+    # (right) the trade-off plane
+    bx.scatter(U.ravel(), A.ravel(), s=4, color="0.75", lw=0, label="map points")
     nd = front.nondominated
     order = np.argsort(front.u2_norm[nd])
     uf, af = front.u2_norm[nd][order], front.a_c_max_g[nd][order]
-    bx.plot(uf, af, "o-", color="tab:red", label="Pareto front (tuned)")
+    bx.plot(uf, af, "o-", color="k", mfc="w", ms=4, lw=1.4,
+            label="Pareto front (tuned)")  # fmt: skip
     if uf.size:  # zoom on the front and the map points around it
         u0, u1 = min(uf.min(), np.nanmin(U)), max(uf.max(), np.nanquantile(U, 0.25))
         a0, a1 = min(af.min(), np.nanmin(A)), max(af.max(), np.nanquantile(A, 0.25))
         bx.set_xlim(u0 - 0.05 * (u1 - u0), u1 + 0.05 * (u1 - u0))
         bx.set_ylim(a0 - 0.05 * (a1 - a0), a1 + 0.05 * (a1 - a0))
-    bx.set_xlabel("u2,max / (2 l_x)")
-    bx.set_ylabel("a_c,max / g")
-    bx.legend(fontsize=8)
+    bx.set_xlabel(r"peak $u_2/(2l_x)$", fontsize=9)
+    bx.set_ylabel(r"peak $a_c/g$", fontsize=9)
+    bx.tick_params(labelsize=8)
+    bx.set_title("(b) trade-off", fontsize=9, loc="left")
+    bx.legend(fontsize=7, frameon=False, loc="upper right")
     if title:
-        fig.suptitle(title)
+        fig.suptitle(title, fontsize=10)
     if path is not None:
-        fig.savefig(path, dpi=130)
+        fig.savefig(path, dpi=200)
     return fig

@@ -883,8 +883,11 @@ def overlay_plot(
 ) -> Path:
     """Write a PNG of a_c and u_c against time for both engines (as Fig. 6).
 
-    One column per system (default: uncontrolled and controlled), rows a_c (in g)
-    and u_c (m); tunnel-jax solid grey, OpenSees dashed black.
+    One column per system (default: uncontrolled and controlled). Rows: a_c (in g)
+    with tunnel-jax solid grey and OpenSees dashed black, then their difference
+    (OpenSees minus tunnel-jax) on its own scale, so that curves that coincide do
+    not hide one another; then the same for u_c (m). Each difference panel states
+    its peak relative to the response's peak.
 
     **Arguments:**
 
@@ -903,28 +906,39 @@ def overlay_plot(
 
     histories = dict(histories or {})
     g = _scalar("structure.g", structure.g) or 9.81
-    fig = Figure(figsize=(5.0 * len(systems), 6.0), layout="constrained")
+    fig = Figure(figsize=(3.6 * len(systems), 5.6), layout="constrained")
     FigureCanvasAgg(fig)
-    axes = fig.subplots(2, len(systems), squeeze=False, sharex=True)
+    axes = fig.subplots(4, len(systems), squeeze=False, sharex=True,
+                        gridspec_kw=dict(height_ratios=[3, 1.3, 3, 1.3]))  # fmt: skip
     labels = {"fixed": "non-isolated", "isolated": "uncontrolled", "hmdi": "controlled"}
+    quantities = ((r"a_c", "a_c", g, "g"), (r"u_c", "u_c", 1.0, "m"))
     for j, system in enumerate(systems):
         if system not in histories:
             histories[system] = run_both(structure, design, record, system,
                                          substeps=substeps)  # fmt: skip
         a, b = histories[system]
-        for i, (q, scale, unit) in enumerate((("a_c", g, "g"), ("u_c", 1.0, "m"))):
-            ax = axes[i][j]
-            ax.plot(a["t"], np.asarray(a[q]) / scale, color="0.6", lw=1.6,
-                    label="tunnel-jax")  # fmt: skip
-            ax.plot(b["t"], np.asarray(b[q]) / scale, "k--", lw=0.9, label="OpenSees")
-            ax.set_ylabel(f"{q} ({unit})")
-            ax.grid(alpha=0.3)
-            if i == 0:
-                ax.set_title(labels.get(system, system))
-            else:
-                ax.set_xlabel("t (s)")
-        axes[0][j].legend(loc="upper right", fontsize=8)
-    fig.suptitle(title or f"tunnel-jax vs OpenSees: {record.name}")
+        for i, (sym, q, scale, unit) in enumerate(quantities):
+            ax, dx = axes[2 * i][j], axes[2 * i + 1][j]
+            ta, ya = np.asarray(a["t"]), np.asarray(a[q]) / scale
+            tb, yb = np.asarray(b["t"]), np.asarray(b[q]) / scale
+            ax.plot(ta, ya, color="0.6", lw=1.6, label="tunnel-jax")
+            ax.plot(tb, yb, "k--", lw=0.7, label="OpenSees")
+            ax.set_ylabel(f"${sym}$ ({unit})", fontsize=8)
+            diff = yb - np.interp(tb, ta, ya)
+            dx.plot(tb, diff, "k", lw=0.6)
+            dx.axhline(0.0, color="0.7", lw=0.5, zorder=0)
+            peak = float(np.max(np.abs(ya))) or 1.0
+            rel = float(np.max(np.abs(diff))) / peak
+            dx.set_ylabel(rf"$\Delta {sym}$", fontsize=8)
+            dx.text(0.99, 0.95, f"max |difference| = {rel:.2%} of peak",
+                    transform=dx.transAxes, ha="right", va="top", fontsize=6)  # fmt: skip
+            for x in (ax, dx):
+                x.tick_params(labelsize=7)
+                x.grid(alpha=0.3)
+        axes[0][j].set_title(labels.get(system, system), fontsize=9)
+        axes[-1][j].set_xlabel("t (s)", fontsize=8)
+        axes[0][j].legend(loc="upper right", fontsize=7, frameon=False)
+    fig.suptitle(title or f"tunnel-jax vs OpenSees: {record.name}", fontsize=10)
     path = Path(path)
     fig.savefig(path, dpi=dpi)
     return path

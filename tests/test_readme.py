@@ -1,0 +1,113 @@
+"""The README's examples run as written and name only what exists.
+
+- every ```python block compiles, and the names it takes from `tj.` exist;
+- the blocks that run in seconds are executed, in order and in one namespace (as the
+  README says: "With `s`, `d` and `rec` of "API in five lines""), from a scratch
+  folder, with `../shared/records` pointing at the shared records;
+- every `tunnel-jax COMMAND --option` of a ```bash block is an option of that command,
+  and every file it names under `../shared/records` exists.
+"""
+
+import argparse
+import ast
+import re
+from pathlib import Path
+
+import pytest
+from conftest import RECORDS, require_file
+
+import tunnel_jax as tj
+from tunnel_jax.cli import build_parser
+
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+TEXT = README.read_text(encoding="utf-8")
+
+
+def _blocks(lang: str) -> list[str]:
+    return re.findall(rf"^```{lang}\n(.*?)^```$", TEXT, flags=re.M | re.S)
+
+
+PYTHON = _blocks("python")
+BASH = _blocks("bash")
+# The blocks executed by test_python_blocks_run, by a line they contain. The tuning
+# block (tune and pareto_front on the whole Kobe record) takes minutes: it is only
+# compiled and its names checked.
+RUN = ("th = tj.simulate(s, d, rec)", "ds = tj.performance_map(")
+
+
+def test_readme_has_the_blocks():
+    assert len(PYTHON) >= 3 and len(BASH) >= 4
+    for key in RUN:
+        assert sum(key in b for b in PYTHON) == 1, key
+
+
+@pytest.mark.parametrize("k", range(len(PYTHON)))
+def test_python_block_compiles_and_names_exist(k):
+    tree = ast.parse(PYTHON[k])
+    used = {
+        n.attr
+        for n in ast.walk(tree)
+        if isinstance(n, ast.Attribute)
+        and isinstance(n.value, ast.Name)
+        and n.value.id == "tj"
+    }
+    missing = sorted(u for u in used if not hasattr(tj, u))
+    assert not missing, f"README block {k} uses tj.{missing}, which do not exist"
+
+
+def test_python_blocks_run(tmp_path, monkeypatch):
+    """The quick examples, top to bottom, in one namespace."""
+    require_file(RECORDS / "kobe_takarazuka_000.slammer_full_cmps2.txt")
+    monkeypatch.chdir(tmp_path)
+    ns: dict = {}
+    for block in PYTHON:
+        if not any(key in block for key in RUN):
+            continue
+        code = block.replace("../shared/records/", f"{RECORDS}/")
+        exec(compile(code, str(README), "exec"), ns)  # noqa: S102
+    assert float(ns["th"].peaks.a_c_max_g) > 0
+    assert ns["grid"].a_c_max_g.shape == (41,)
+    assert (tmp_path / "map.png").stat().st_size > 10_000
+
+
+def _commands():
+    """(command, [options], line) for each `tunnel-jax COMMAND ...` of the bash blocks,
+    continuation lines joined."""
+    out = []
+    for block in BASH:
+        for line in block.replace("\\\n", " ").splitlines():
+            for part in line.split("&&"):
+                m = re.search(r"tunnel-jax\s+([a-z]+)\b(.*)", part)
+                if m and m.group(1) != "COMMAND":
+                    opts = re.findall(r"(?<![\w-])(--[a-z][a-z0-9-]*)", m.group(2))
+                    out.append((m.group(1), opts, line.strip()))
+    return out
+
+
+def _subparsers():
+    parser = build_parser()
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return parser, action.choices
+    raise AssertionError("the CLI has no subcommands")
+
+
+def test_cli_examples_use_existing_commands_and_options():
+    parser, subs = _subparsers()
+    top = {o for a in parser._actions for o in a.option_strings}
+    commands = _commands()
+    assert len(commands) >= 10
+    for cmd, opts, line in commands:
+        assert cmd in subs, f"unknown command in README: {line}"
+        known = {o for a in subs[cmd]._actions for o in a.option_strings} | top
+        unknown = [o for o in opts if o not in known]
+        assert not unknown, f"README: `tunnel-jax {cmd}` has no {unknown} ({line})"
+    assert "--version" in top
+
+
+def test_cli_examples_name_files_a_user_has():
+    named = re.findall(r"\.\./shared/records/([\w.\-]+)", "\n".join(BASH))
+    assert named, "the CLI examples name no shared record"
+    for name in set(named):
+        require_file(RECORDS / name)

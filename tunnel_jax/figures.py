@@ -206,12 +206,15 @@ def fig2(out: Path, n: int, records: Path | None):
     plt.close(fig)
 
 
-def refine_omegas(omegas, curves, n_new: int, *, max_peaks: int = 4) -> np.ndarray:
+def refine_omegas(
+    omegas, curves, n_new: int, *, max_peaks: int = 4, min_height: float = 0.2
+) -> np.ndarray:
     """New frequencies around the local maxima of sampled response curves, so
     that a second pass draws the resonance peaks instead of cutting them flat.
 
     The true peak of a curve sampled at `omegas` lies between the neighbours of its
-    largest sample; each local maximum (the `max_peaks` highest of each curve) gets
+    largest sample; each local maximum (the `max_peaks` highest of each curve, down
+    to `min_height` of its top) gets
     such a window, overlapping windows are merged, and `n_new` points are shared
     among the windows in proportion to their widths.
 
@@ -220,7 +223,8 @@ def refine_omegas(omegas, curves, n_new: int, *, max_peaks: int = 4) -> np.ndarr
     - `omegas`: the increasing frequencies the curves were sampled at (rad/s).
     - `curves`: response arrays over `omegas` (NaN is ignored).
     - `n_new`: how many frequencies to add.
-    - `max_peaks`: local maxima refined per curve.
+    - `max_peaks`: local maxima refined per curve (the highest).
+    - `min_height`: refine only maxima at least this fraction of the curve's top.
 
     **Returns:** the new frequencies, sorted, none equal to one of `omegas` (call
     `frequency_response` with them and merge).
@@ -238,6 +242,7 @@ def refine_omegas(omegas, curves, n_new: int, *, max_peaks: int = 4) -> np.ndarr
             peaks = np.append(peaks, 0)
         if v[-1] > v[-2]:
             peaks = np.append(peaks, w.size - 1)
+        peaks = peaks[v[peaks] >= min_height * np.max(v[np.isfinite(v)])]
         for k in peaks[np.argsort(v[peaks])[::-1][:max_peaks]]:
             windows.append((w[max(k - 1, 0)], w[min(k + 1, w.size - 1)]))
     if not windows or n_new < 1:
@@ -263,9 +268,8 @@ def refine_omegas(omegas, curves, n_new: int, *, max_peaks: int = 4) -> np.ndarr
 
 def _adaptive_frf(structure, d, n, extra=()):
     """Frequency-response curves of the isolated system, the HMD and the HMDI over
-    0.5-8 rad/s: a coarse uniform pass (about n/2 frequencies, plus `extra`), then
-    one pass of about n/2 more around the peaks of all six curves
-    (`refine_omegas`): about n frequencies in all, as a uniform grid of n."""
+    0.5-8 rad/s: a uniform pass of n frequencies (plus `extra`), then one pass of
+    n more around the peaks of all six curves (`refine_omegas`)."""
     import xarray as xr
 
     from .studies._frequency import frequency_response
@@ -277,16 +281,16 @@ def _adaptive_frf(structure, d, n, extra=()):
         )
         return hmdi, hmd
 
-    omegas = np.union1d(_axis(0.5, 8.0, max(n // 2, 3)), np.asarray(extra, float))
+    omegas = np.union1d(_axis(0.5, 8.0, n), np.asarray(extra, float))
     hmdi, hmd = run(omegas)
-    # One refinement pass: each call compiles its own solve (a few seconds), so a
-    # second pass would cost more than it adds at the figures' resolution.
-    n_new = max(8, n // 2)
+    # One refinement pass with as many frequencies again: each call compiles its
+    # own solve, which costs more than the runs, so one pass is the cheap part.
+    n_new = max(8, n)
     for _ in range(1):
         curves = [np.asarray(ds.sel(system=sys)[k]) for ds, sys in
                   ((hmdi, "isolated"), (hmdi, "hmdi"), (hmd, "hmdi"))
                   for k in ("a_c_max", "u2_max")]  # fmt: skip
-        new = refine_omegas(np.asarray(hmdi["Omega"]), curves, n_new)
+        new = refine_omegas(np.asarray(hmdi["Omega"]), curves, n_new, max_peaks=2)
         if new.size == 0:
             break
         more = run(new)

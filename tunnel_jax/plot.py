@@ -116,21 +116,26 @@ def _label(name: str) -> str:
     return _LABELS.get(name, name)
 
 
-#: quantile of the map values used as the upper end of a colour scale
-ROBUST_QUANTILE = 0.95
+#: the robust upper limit of a colour scale: Q3 + WHISKER * (Q3 - Q1) of the values
+#: (Tukey's upper fence), or their maximum where that is lower
+WHISKER = 1.5
 
 
-def colour_limits(datasets, var: str, *, quantile: float = ROBUST_QUANTILE):
+def colour_limits(datasets, var: str, *, whisker: float = WHISKER):
     """One colour range for `var` shared by the maps that compare (the rows of
-    Figs. 12-16): from the lowest value of all of them to a robust upper limit, the
-    `quantile` of all their values, so that a narrow strip of high values does not
-    wash out the region of interest.
+    Figs. 12-16): from the lowest value of all of them to a robust upper limit, so
+    that a narrow strip of high values does not wash out the region of interest.
+
+    The upper limit is Tukey's upper fence of all their values, Q3 + `whisker`
+    (Q3 - Q1) with Q1, Q3 the quartiles, or the maximum where that is lower: values
+    above it are outliers of the map and take the darkest shade.
 
     **Arguments:**
 
     - `datasets`: one Dataset or several (their `var` values are pooled).
     - `var`: the data variable.
-    - `quantile`: in (0, 1]; 1 gives the plain maximum.
+    - `whisker`: the fence in interquartile ranges above Q3; `inf` gives the plain
+      maximum.
 
     **Returns:** `(lo, hi, vmax)`: the range and the largest value (above `hi` the
     maps are drawn in the darkest shade, and the colour bar says so).
@@ -141,10 +146,16 @@ def colour_limits(datasets, var: str, *, quantile: float = ROBUST_QUANTILE):
     if z.size == 0:
         return 0.0, 1.0, 1.0
     lo, vmax = float(z.min()), float(z.max())
-    hi = float(np.quantile(z, quantile)) if quantile < 1 else vmax
+    q1, q3 = np.quantile(z, [0.25, 0.75])
+    hi = min(vmax, float(q3 + whisker * (q3 - q1)))
     if not hi > lo:
         hi = vmax if vmax > lo else lo + max(abs(lo), 1.0) * 1e-6
     return lo, hi, vmax
+
+
+def _clip_note(hi: float, vmax: float) -> str:
+    """What the colour bar says when the scale stops below the maximum."""
+    return f"\n(darkest: ≥ {hi:.3g}, Q3 + {WHISKER:g} IQR; max {vmax:.3g})"
 
 
 def _nice_levels(lo: float, hi: float, n: int) -> np.ndarray:
@@ -190,7 +201,7 @@ def performance_map(
     axes=None,
     title: str | None = None,
     limits: dict | None = None,
-    quantile: float = ROBUST_QUANTILE,
+    whisker: float = WHISKER,
     legend: bool = True,
 ):
     """Performance maps as grayscale filled contours, lighter for lower values.
@@ -200,9 +211,9 @@ def performance_map(
     each variable is marked and labelled inside the axes, as in Figs. 12-18. The
     legend of the reference contours sits below the axes, off the map.
 
-    The colour scale runs from the lowest value to a robust upper limit (the
-    `quantile` of the values, `colour_limits`); higher values take the darkest
-    shade, and the colour bar states the limit and the maximum.
+    The colour scale runs from the lowest value to a robust upper limit
+    (`colour_limits`: Tukey's upper fence of the values); higher values take the
+    darkest shade, and the colour bar states the limit and the maximum.
 
     **Arguments:**
 
@@ -214,7 +225,8 @@ def performance_map(
     - `title`: a figure title.
     - `limits`: `{variable: (lo, hi, vmax)}` to share a colour range between maps
       (from `colour_limits` over all of them); default: this map's own.
-    - `quantile`: the robust upper limit where `limits` does not give one.
+    - `whisker`: the robust upper limit where `limits` does not give one
+      (`colour_limits`).
     - `legend`: draw the legend of the reference contours.
 
     **Returns:** the matplotlib Figure.
@@ -229,7 +241,7 @@ def performance_map(
     limits = dict(limits or {})
     for ax, var in zip(axes, variables, strict=True):
         Z = np.asarray(ds[var]).T  # rows: y, columns: x
-        lo, hi, vmax = limits.get(var) or colour_limits(ds, var, quantile=quantile)
+        lo, hi, vmax = limits.get(var) or colour_limits(ds, var, whisker=whisker)
         bounds = _nice_levels(lo, hi, levels)
         hi = bounds[-1]
         clipped = vmax > hi * (1 + 1e-9)
@@ -239,9 +251,7 @@ def performance_map(
         cb = fig.colorbar(cs, ax=ax, pad=0.02)
         text = _label(var)
         if clipped:  # say where the scale stops and what lies above it
-            text += (
-                f"\n(darkest: ≥ {hi:.3g}, the {quantile:.0%} quantile; max {vmax:.3g})"
-            )
+            text += _clip_note(hi, vmax)
         cb.set_label(text, fontsize=7)
         cb.ax.tick_params(labelsize=7)
         zmin, zmax = np.nanmin(Z), np.nanmax(Z)

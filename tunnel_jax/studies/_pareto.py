@@ -141,7 +141,7 @@ def pareto_front(
 def plot_pareto(front: ParetoFront, ds, path: str | None = None, *, title: str = ""):
     """The front drawn over a map, in the grayscale style of the performance maps:
     (a) a_c/g shaded over the map's two fields (lighter = lower, a robust upper
-    limit stated on the colour bar), the u2/(2 l_x) limits as labelled dashed
+    limit stated on the colour bar, `plot.colour_limits`), the u2/(2 l_x) limits as labelled dashed
     contours and the tuned optima as points; (b) the front in the
     (u2/(2 l_x), a_c/g) plane over the map's points.
 
@@ -185,8 +185,7 @@ def plot_pareto(front: ParetoFront, ds, path: str | None = None, *, title: str =
     ax.contour(xv, yv, A, levels=bounds, colors="0.35", linewidths=0.3)
     label = r"$a_c/g$ (shading)"
     if clipped:
-        label += (f"\n(darkest: ≥ {bounds[-1]:.3g}, the "
-                  f"{_plot.ROBUST_QUANTILE:.0%} quantile; max {vmax:.3g})")  # fmt: skip
+        label += _plot._clip_note(bounds[-1], vmax)
     cb = fig.colorbar(cf, ax=ax, pad=0.02)
     cb.set_label(label, fontsize=7)
     cb.ax.tick_params(labelsize=7)
@@ -231,7 +230,11 @@ def plot_pareto(front: ParetoFront, ds, path: str | None = None, *, title: str =
     bx.set_ylabel(r"peak $a_c/g$", fontsize=9)
     bx.tick_params(labelsize=8)
     bx.set_title("(b) trade-off", fontsize=9, loc="left")
-    bx.legend(fontsize=7, frameon=False, loc="upper right")
+    from matplotlib.ticker import MaxNLocator
+
+    bx.xaxis.set_major_locator(MaxNLocator(5))
+    bx.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, fontsize=7,
+              frameon=False)  # fmt: skip
     if title:
         fig.suptitle(title, fontsize=10)
     if path is not None:

@@ -925,13 +925,17 @@ def overlay_plot(
             ax.plot(tb, yb, "k--", lw=0.7, label="OpenSees")
             ax.set_ylabel(f"${sym}$ ({unit})", fontsize=8)
             diff = yb - np.interp(tb, ta, ya)
-            dx.plot(tb, diff, "k", lw=0.6)
+            big = float(np.max(np.abs(diff)))
+            e = int(np.floor(np.log10(big))) if big > 0 else 0
+            dx.plot(tb, diff / 10.0**e, "k", lw=0.6)
             dx.axhline(0.0, color="0.7", lw=0.5, zorder=0)
+            m = big / 10.0**e or 1.0
+            dx.set_ylim(-1.15 * m, 2.0 * m)  # headroom for the note, off the trace
             peak = float(np.max(np.abs(ya))) or 1.0
-            rel = float(np.max(np.abs(diff))) / peak
-            dx.set_ylabel(rf"$\Delta {sym}$", fontsize=8)
-            dx.text(0.99, 0.95, f"max |difference| = {rel:.2%} of peak",
-                    transform=dx.transAxes, ha="right", va="top", fontsize=6)  # fmt: skip
+            dx.set_ylabel(rf"$\Delta {sym}$ ($10^{{{e}}}$ {unit})", fontsize=7)
+            dx.text(0.01, 0.93, f"OpenSees − tunnel-jax; max {big / peak:.1e} of the "
+                    "peak", transform=dx.transAxes, ha="left", va="top", fontsize=6,
+                    bbox=dict(fc="w", ec="none", alpha=0.8, pad=1))  # fmt: skip
             for x in (ax, dx):
                 x.tick_params(labelsize=7)
                 x.grid(alpha=0.3)

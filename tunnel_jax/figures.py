@@ -144,6 +144,7 @@ def _draw_maps(datasets, labels, title, path):
         ax_row[0].set_title(f"({'abcdefgh'[k]}) {label}", fontsize=9, loc="left")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
+    plot.keep_inside(fig)
     fig.savefig(path, dpi=200)
     plt.close(fig)
 

@@ -12,6 +12,7 @@ import numpy as np  # noqa: E402
 
 __all__ = [
     "colour_limits",
+    "keep_inside",
     "frequency_response",
     "hysteresis",
     "performance_map",
@@ -179,17 +180,38 @@ def _value(name: str, v: float) -> str:
 
 
 def _annotate_min(ax, x, y, text):
-    """Mark (x, y) and label it on the side that keeps the label inside the axes."""
+    """Mark (x, y) and label it on the side that keeps the label inside the axes
+    (`keep_inside` moves it back in after the layout is final)."""
     ax.plot(x, y, "o", mfc="w", mec="k", ms=6, zorder=5, clip_on=False)
     (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
     fx = (x - x0) / (x1 - x0) if x1 != x0 else 0.5
     fy = (y - y0) / (y1 - y0) if y1 != y0 else 0.5
-    right, top = fx > 0.55, fy > 0.55
-    ax.annotate(text, (x, y), textcoords="offset points",
-                xytext=(-8 if right else 8, -8 if top else 8),
-                ha="right" if right else "left", va="top" if top else "bottom",
-                fontsize=7, annotation_clip=True, zorder=6,
-                bbox=dict(boxstyle="round,pad=0.25", fc="w", ec="0.5", alpha=0.9))  # fmt: skip
+    right, top = fx > 0.5, fy > 0.5
+    ann = ax.annotate(text, (x, y), textcoords="offset points",
+                      xytext=(-7 if right else 7, -7 if top else 7),
+                      ha="right" if right else "left", va="top" if top else "bottom",
+                      fontsize=7, zorder=6,
+                      bbox=dict(boxstyle="round,pad=0.25", fc="w", ec="0.5", alpha=0.9))  # fmt: skip
+    ann._tj_keep_inside = True
+    return ann
+
+
+def keep_inside(fig, pad: float = 2.0) -> None:
+    """Move the labels of the map minima back inside their axes (call after the
+    layout is final: `tight_layout` changes the axes' size)."""
+    renderer = fig.canvas.get_renderer()
+    for ax in fig.axes:
+        box = ax.get_window_extent(renderer)
+        for t in ax.texts:
+            if not getattr(t, "_tj_keep_inside", False):
+                continue
+            bb = t.get_window_extent(renderer)
+            dx = max(0.0, box.x0 + pad - bb.x0) - max(0.0, bb.x1 - box.x1 + pad)
+            dy = max(0.0, box.y0 + pad - bb.y0) - max(0.0, bb.y1 - box.y1 + pad)
+            if dx or dy:
+                k = 72.0 / fig.dpi  # pixels to points
+                ox, oy = t.xyann
+                t.xyann = (ox + dx * k, oy + dy * k)
 
 
 def performance_map(
@@ -284,8 +306,8 @@ def performance_map(
         ax.set_xlim(x[0], x[-1])
         ax.set_ylim(y[0], y[-1])
         j, i = np.unravel_index(np.nanargmin(Z), Z.shape)
-        _annotate_min(ax, x[i], y[j], f"min {Z[j, i]:.3g} at\n"
-                      f"{_value(xname, x[i])}, {_value(yname, y[j])}")  # fmt: skip
+        _annotate_min(ax, x[i], y[j], f"min {Z[j, i]:.3g}\n"
+                      f"{_value(xname, x[i])}\n{_value(yname, y[j])}")  # fmt: skip
         ax.set_xlabel(_label(xname), fontsize=9)
         ax.set_ylabel(_label(yname), fontsize=9)
         ax.tick_params(labelsize=8)
@@ -295,6 +317,7 @@ def performance_map(
     if title:
         fig.suptitle(title)
     fig.tight_layout()
+    keep_inside(fig)
     if path:
         fig.savefig(path, dpi=130)
     return fig

@@ -140,7 +140,10 @@ def _draw_maps(datasets, labels, title, path):
     fig, axes = plt.subplots(len(datasets), 2, figsize=(7.2, 3.15 * len(datasets)),
                              squeeze=False)  # fmt: skip
     for k, (ax_row, ds, label) in enumerate(zip(axes, datasets, labels, strict=True)):
-        plot.performance_map(ds, axes=ax_row, variables=variables, limits=limits)
+        # a range shared by rows that differ (Fig. 15: T_is = 2 s and 3 s) leaves
+        # one row a few shades: more levels keep its contours readable
+        plot.performance_map(ds, axes=ax_row, variables=variables, limits=limits,
+                             levels=20)  # fmt: skip
         ax_row[0].set_title(f"({'abcdefgh'[k]}) {label}", fontsize=9, loc="left")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
@@ -214,10 +217,11 @@ def refine_omegas(
     that a second pass draws the resonance peaks instead of cutting them flat.
 
     The true peak of a curve sampled at `omegas` lies between the neighbours of its
-    largest sample; each local maximum (the `max_peaks` highest of each curve, down
-    to `min_height` of its top) gets
-    such a window, overlapping windows are merged, and `n_new` points are shared
-    among the windows in proportion to their widths.
+    largest sample. Each local maximum (the `max_peaks` highest of each curve, down
+    to `min_height` of its top) gets a window one grid step wide centred on the
+    vertex of the parabola through the three samples (clipped to the neighbours);
+    overlapping windows are merged, and `n_new` points are shared among the windows
+    in proportion to their widths.
 
     **Arguments:**
 
@@ -245,7 +249,18 @@ def refine_omegas(
             peaks = np.append(peaks, w.size - 1)
         peaks = peaks[v[peaks] >= min_height * np.max(v[np.isfinite(v)])]
         for k in peaks[np.argsort(v[peaks])[::-1][:max_peaks]]:
-            windows.append((w[max(k - 1, 0)], w[min(k + 1, w.size - 1)]))
+            a, b = w[max(k - 1, 0)], w[min(k + 1, w.size - 1)]
+            if 0 < k < w.size - 1:  # around the vertex of the parabola through 3
+                x, y = w[k - 1 : k + 2], v[k - 1 : k + 2]
+                den = (x[0] - x[1]) * (x[0] - x[2]) * (x[1] - x[2])
+                c2 = (x[2] * (y[1] - y[0]) + x[1] * (y[0] - y[2])
+                      + x[0] * (y[2] - y[1])) / den  # fmt: skip
+                c1 = (x[2] ** 2 * (y[0] - y[1]) + x[1] ** 2 * (y[2] - y[0])
+                      + x[0] ** 2 * (y[1] - y[2])) / den  # fmt: skip
+                top = -c1 / (2 * c2) if c2 < 0 else w[k]
+                half = 0.5 * max(w[k] - a, b - w[k])
+                a, b = max(a, top - half), min(b, top + half)
+            windows.append((a, b))
     if not windows or n_new < 1:
         return np.array([])
     windows.sort()
@@ -269,8 +284,8 @@ def refine_omegas(
 
 def _adaptive_frf(structure, d, n, extra=()):
     """Frequency-response curves of the isolated system, the HMD and the HMDI over
-    0.5-8 rad/s: a uniform pass of n frequencies (plus `extra`), then one pass of
-    n more around the peaks of all six curves (`refine_omegas`)."""
+    0.5-8 rad/s: a uniform pass of n/2 + 1 frequencies (plus `extra`), then one
+    pass of n/2 more around the peaks of all six curves (`refine_omegas`)."""
     import xarray as xr
 
     from .studies._frequency import frequency_response
@@ -282,11 +297,11 @@ def _adaptive_frf(structure, d, n, extra=()):
         )
         return hmdi, hmd
 
-    omegas = np.union1d(_axis(0.5, 8.0, n), np.asarray(extra, float))
+    omegas = np.union1d(_axis(0.5, 8.0, max(n // 2 + 1, 3)), np.asarray(extra, float))
     hmdi, hmd = run(omegas)
-    # One refinement pass with as many frequencies again: each call compiles its
-    # own solve, which costs more than the runs, so one pass is the cheap part.
-    n_new = max(8, n)
+    # One refinement pass: the cost grows with the number of frequencies, so about
+    # n in all (as a uniform grid of n), half of them where the peaks are.
+    n_new = max(8, n // 2)
     for _ in range(1):
         curves = [np.asarray(ds.sel(system=sys)[k]) for ds, sys in
                   ((hmdi, "isolated"), (hmdi, "hmdi"), (hmd, "hmdi"))

@@ -175,8 +175,8 @@ def _value(name: str, v: float) -> str:
     label = _label(name)
     if label.endswith(")") and " (" in label:
         sym, unit = label[:-1].split(" (", 1)
-        return f"{sym} = {v:.3g} {unit}"
-    return f"{label} = {v:.3g}"
+        return f"{sym} = {v:.3g} {unit}".replace("-", "−")
+    return f"{label} = {v:.3g}".replace("-", "−")
 
 
 def _annotate_min(ax, x, y, text):

@@ -283,15 +283,22 @@ def refine_omegas(
 
 
 def _adaptive_frf(structure, d, n, extra=()):
-    """Frequency-response curves of the isolated system, the HMD and the HMDI over
-    0.5-8 rad/s: a uniform pass of n/2 + 1 frequencies (plus `extra`), then one
-    pass of n/2 more around the peaks of all six curves (`refine_omegas`)."""
+    """Frequency-response curves over 0.5-8 rad/s: `(isolated, hmdi, hmd)` curves
+    as `(Omega, a_c_max, u2_max)` and the isolated-only resonance.
+
+    The isolated system is linear: its steady-state peaks are the exact transfer
+    amplitudes (`linear_amplitudes`, equal to `frequency_response`'s to 1e-4), on a
+    dense grid at no cost. The HMD and HMDI: a uniform pass of n/2 + 1 frequencies
+    (plus `extra`), then one pass of n/2 more around the peaks of their four curves
+    (`refine_omegas`): about n each, as a uniform grid of n.
+    """
     import xarray as xr
 
     from .studies._frequency import frequency_response
+    from .systems._model import Model
 
     def run(omegas):
-        hmdi = frequency_response(structure, d, omegas, systems=("isolated", "hmdi"))
+        hmdi = frequency_response(structure, d, omegas, systems=("hmdi",))
         hmd = frequency_response(
             structure, d.replace(eta_I=0.0), omegas, systems=("hmdi",)
         )
@@ -299,23 +306,23 @@ def _adaptive_frf(structure, d, n, extra=()):
 
     omegas = np.union1d(_axis(0.5, 8.0, max(n // 2 + 1, 3)), np.asarray(extra, float))
     hmdi, hmd = run(omegas)
-    # One refinement pass: the cost grows with the number of frequencies, so about
-    # n in all (as a uniform grid of n), half of them where the peaks are.
-    n_new = max(8, n // 2)
-    for _ in range(1):
-        curves = [np.asarray(ds.sel(system=sys)[k]) for ds, sys in
-                  ((hmdi, "isolated"), (hmdi, "hmdi"), (hmd, "hmdi"))
-                  for k in ("a_c_max", "u2_max")]  # fmt: skip
-        new = refine_omegas(np.asarray(hmdi["Omega"]), curves, n_new, max_peaks=2)
-        if new.size == 0:
-            break
+    # One refinement pass: each call compiles its own solve and the cost grows with
+    # the frequencies, so about n in all, half of them where the peaks are.
+    curves = [np.asarray(ds.sel(system="hmdi")[k]) for ds in (hmdi, hmd)
+              for k in ("a_c_max", "u2_max")]  # fmt: skip
+    new = refine_omegas(np.asarray(hmdi["Omega"]), curves, max(8, n // 2),
+                        max_peaks=2)  # fmt: skip
+    if new.size:
         more = run(new)
         hmdi, hmd = (
             xr.concat([a, b], dim="Omega", data_vars="minimal", coords="minimal",
                       compat="override").sortby("Omega")
             for a, b in zip((hmdi, hmd), more, strict=True)
         )  # fmt: skip
-    return hmdi, hmd
+    dense = np.union1d(_axis(0.5, 8.0, 400), omegas)
+    a_c, u2 = linear_amplitudes(Model(structure, d, "isolated"), dense)
+    res = float(np.asarray(hmdi["isolated_resonance"]))
+    return (dense, a_c, u2), _curve(hmdi, "hmdi"), _curve(hmd, "hmdi"), res
 
 
 def _frf_panels(out, title, T_is, T_hs, beta, n, structure=None, point=None):
@@ -331,13 +338,9 @@ def _frf_panels(out, title, T_is, T_hs, beta, n, structure=None, point=None):
         _stage(f"{title}: frequency response {col + 1}/{len(T_hs)} (T_h = {T_h:g} s)")
         d = base.replace(T_h=T_h)
         here = point is not None and np.isclose(point[2], T_h)
-        hmdi, hmd = _adaptive_frf(structure, d, n, extra=[point[1]] if here else [])
-        curves = {
-            "isolated": _curve(hmdi, "isolated"),
-            "hmd": _curve(hmd, "hmdi"),
-            "hmdi": _curve(hmdi, "hmdi"),
-        }
-        res = float(np.asarray(hmdi["isolated_resonance"]))
+        iso, hmdi, hmd, res = _adaptive_frf(structure, d, n,
+                                            extra=[point[1]] if here else [])  # fmt: skip
+        curves = {"isolated": iso, "hmd": hmd, "hmdi": hmdi}
         plot.frequency_response(curves, axes=axes[:, col], resonance=res,
                                 title=rf"$T_h$ = {T_h:g} s",
                                 points={point[0]: point[1]} if here else None,

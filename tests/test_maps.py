@@ -107,7 +107,7 @@ class _Interrupt(Exception):
 
 def test_resume_after_interruption(base_map, rec, tmp_path, monkeypatch):
     out = tmp_path / "map.nc"
-    partial = tmp_path / "map.nc.partial.npz"
+    partial = tmp_path / "map.nc.partial.zarr"
     real = _runner._compiled
     computed = []
 

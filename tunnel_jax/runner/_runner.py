@@ -24,6 +24,7 @@ from ..model._params import ParameterError
 from ._axes import Axis
 from ._provenance import field_attrs
 from ._store import Sidecar
+from ._zarr import ZarrStore
 
 
 __all__ = ["grid", "label", "run_batch"]
@@ -50,7 +51,7 @@ def _compiled(point_fn, statics: tuple, config: tuple):
 def _shardings():
     from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-    mesh = Mesh(np.array(jax.devices()), ("batch",))
+    mesh = Mesh(np.array(jax.local_devices()), ("batch",))
     return NamedSharding(mesh, PartitionSpec("batch"))
 
 
@@ -75,8 +76,9 @@ def progress_bar(progress, total: int, desc: str):
 
 def chunking(n: int, chunk_size: int | None, shard: bool | None) -> tuple[int, bool]:
     """(points per call, shard) for n points: by default near-equal chunks of at
-    most 1024 points per device, sharded when there are several devices."""
-    n_dev = len(jax.devices())
+    most 1024 points per device, sharded when there are several devices (this
+    process's devices: under `jax.distributed` each process runs its own chunks)."""
+    n_dev = len(jax.local_devices())
     if shard is None:
         shard = n_dev > 1
     n_dev = n_dev if shard else 1
@@ -103,7 +105,8 @@ def run_batch(
     progress: bool | Callable[[int, int], None] = True,
     desc: str = "",
     order: np.ndarray | None = None,
-) -> dict[str, np.ndarray]:
+    store: ZarrStore | None = None,
+) -> dict[str, np.ndarray] | None:
     """Evaluate `point_fn` at every point, chunk by chunk.
 
     **Arguments:**
@@ -123,9 +126,19 @@ def run_batch(
     - `desc`: the progress bar's label.
     - `order`: a permutation of the points to run them in (e.g. grouped by run
       length, so that the points of a chunk take equally long).
+    - `store`: a `ZarrStore` instead of a sidecar: every chunk is written as its
+      own region, a resume reads the completed-chunk mask, and under
+      `jax.distributed` (`jax.process_count() > 1`) each process runs its share of
+      the chunks (chunk `c` on process `c % process_count`) on its local devices,
+      with no cross-process computation.
 
-    **Returns:** a dict of flat arrays, one per output of `point_fn`, and `done`.
+    **Returns:** a dict of flat arrays, one per output of `point_fn`, and `done`;
+    with a store on a process other than 0 of several, None (process 0 waits for
+    every chunk and returns the whole batch).
     """
+    if store is not None:
+        return _run_store(point_fn, values, statics, config, chunk_size, shard,
+                          store, progress, desc, order)  # fmt: skip
     n = int(np.asarray(values[0]).shape[0])
     chunk_size, shard = chunking(n, chunk_size, shard)
     fn = _compiled(point_fn, statics, config + (chunk_size, shard))
@@ -159,6 +172,52 @@ def run_batch(
     finally:
         close()
     return buffers
+
+
+def _layout(point_fn, values, call_size: int) -> dict:
+    """{output: (shape of one point, dtype)} of the chunk function, traced only
+    (nothing compiled or run)."""
+    structs = tuple(jax.ShapeDtypeStruct((call_size,), np.asarray(v).dtype)
+                    for v in values)  # fmt: skip
+    out = jax.eval_shape(jax.vmap(point_fn), *structs)
+    return {k: (tuple(v.shape[1:]), np.dtype(v.dtype)) for k, v in out.items()}
+
+
+def _run_store(point_fn, values, statics, config, chunk_size, shard, store,
+               progress, desc, order):  # fmt: skip
+    n = int(np.asarray(values[0]).shape[0])
+    order = np.arange(n) if order is None else np.asarray(order)
+    chunk_size, shard = chunking(n, chunk_size, shard)
+    n_proc, proc = jax.process_count(), jax.process_index()
+    n_dev = len(jax.local_devices()) if shard else 1
+    fn = _compiled(point_fn, statics, config + (chunk_size, shard))
+    layout = _layout(point_fn, values, chunk_size)
+    stored = store.prepare(n, chunk_size, layout, order, process=proc)
+    if stored != chunk_size:  # an existing store keeps its chunks
+        chunk_size = math.ceil(stored / n_dev) * n_dev
+        fn = _compiled(point_fn, statics, config + (chunk_size, shard))
+    sharding = _shardings() if shard else None
+    done = store.done_chunks()
+    mine = [c for c in range(store.n_chunks) if c % n_proc == proc and not done[c]]
+    update, close = progress_bar(progress, n, desc)
+    update(int(sum(store.chunk_points(c) for c in np.flatnonzero(done))))
+    try:
+        for c in mine:
+            idx = order[c * stored : min((c + 1) * stored, n)]
+            padded = np.concatenate([idx, np.full(chunk_size - idx.size, idx[-1])])
+            vals = tuple(jnp.asarray(np.asarray(v)[padded]) for v in values)
+            if sharding is not None:
+                vals = jax.device_put(vals, sharding)
+            res = jax.device_get(fn(*vals))
+            store.write_chunk(c, res)
+            update(idx.size)
+        if proc != 0:
+            return None
+        if n_proc > 1:
+            store.wait_all(on_new=update)
+    finally:
+        close()
+    return store.gather()
 
 
 def grid(axes: Sequence[Axis]) -> tuple[np.ndarray, ...]:

@@ -43,7 +43,7 @@ def check_out(out) -> Path | None:
     out = Path(out)
     if not out.parent.is_dir():
         raise ParameterError(f"out = {str(out)!r}: folder {out.parent} not found.")
-    if out.is_dir():
+    if out.is_dir() and out.suffix != ".zarr":
         raise ParameterError(f"out = {str(out)!r} is a folder, not a file name.")
     return out
 
@@ -54,10 +54,14 @@ def fingerprint_diff(stored: dict, wanted: dict) -> list[str]:
 
 
 def cached(out: Path | None, fingerprint: dict) -> xr.Dataset | None:
-    """A finished result at `out` with the same arguments, or None; refuses to
-    overwrite a different one."""
+    """A finished result at `out` (netCDF, or a `.zarr` store) with the same
+    arguments, or None; refuses to overwrite a different one."""
     if out is None or not out.exists():
         return None
+    if out.suffix == ".zarr":
+        from ._zarr import read_zarr, store_state
+
+        return read_zarr(out) if store_state(out, fingerprint) == "complete" else None
     try:
         ds = read_netcdf(out)
         stored = json.loads(ds.attrs["fingerprint"])

@@ -23,6 +23,13 @@ from ..runner._axes import Axis, parse_axis, with_fields
 from ..runner._provenance import now, record_attrs, scalar_fields, version
 from ..runner._runner import chunking, grid, label, run_batch, warn_failed
 from ..runner._store import Sidecar, cached, check_out, write_netcdf
+from ..runner._zarr import (
+    ZarrStore,
+    is_zarr_path,
+    wait_complete,
+    write_zarr,
+    zarr_available,
+)
 from ..solve._peaks import check_substeps, peaks
 from ..systems._model import as_system
 
@@ -156,12 +163,26 @@ class _MapPlan:
     def axes(self) -> tuple[Axis, Axis]:
         return self.x, self.y
 
-    def run(self) -> dict[str, np.ndarray]:
-        sidecar = None if self.out is None else Sidecar(self.out, self.fingerprint)
+    def stores(self) -> tuple[Sidecar | None, ZarrStore | None]:
+        """Where the completed chunks go while the map runs: the `.zarr` store
+        itself, else `<out>.partial.zarr` (or a legacy `<out>.partial.npz`
+        sidecar, resumed as before, or where zarr is not installed)."""
+        if self.out is None:
+            return None, None
+        if is_zarr_path(self.out):
+            return None, ZarrStore(self.out, self.fingerprint)
+        sidecar = Sidecar(self.out, self.fingerprint)
+        if sidecar.path.exists() or not zarr_available():
+            return sidecar, None
+        partial = self.out.with_name(self.out.name + ".partial.zarr")
+        return None, ZarrStore(partial, self.fingerprint)
+
+    def run(self) -> dict[str, np.ndarray] | None:
+        sidecar, store = self.stores()
         return grid_peaks(
             self.structure, self.design, self.record, self.axes, self.system,
             self.substeps, chunk_size=self.chunk_size, shard=self.shard,
-            sidecar=sidecar, progress=self.progress,
+            sidecar=sidecar, store=store, progress=self.progress,
             desc=f"map {self.record.name}",
         )  # fmt: skip
 
@@ -220,17 +241,45 @@ class _MapPlan:
                     stacklevel=4)  # fmt: skip
         return ds
 
-    def execute(self) -> xr.Dataset:
+    def execute(self, wait: bool = True) -> xr.Dataset | None:
+        """The map: computed (this process's share of it under jax.distributed),
+        assembled and written by process 0; other processes wait for it and
+        read it back (or, with `wait=False`, return None)."""
         hit = cached(self.out, self.fingerprint)
         if hit is not None:
             return hit
         t0 = time.perf_counter()
         buffers = self.run()
+        if buffers is None:  # not process 0: it writes the result
+            if not wait:
+                return None
+            wait_complete(self.out, self.fingerprint)
+            return cached(self.out, self.fingerprint)
         ds = self.assemble(buffers, time.perf_counter() - t0)
         if self.out is not None:
-            write_netcdf(ds, self.out)
-            Sidecar(self.out, self.fingerprint).remove()
+            write_result(ds, self.out)
+            sidecar, store = self.stores()
+            for s in (sidecar, store):
+                if s is not None and s.path != self.out:
+                    s.remove()
         return ds
+
+
+def write_result(ds: xr.Dataset, out) -> None:
+    """A finished result to `out`: a `.zarr` store, else one netCDF file."""
+    if is_zarr_path(out):
+        write_zarr(ds, out)
+    else:
+        write_netcdf(ds, out)
+
+
+def remove_result(out) -> None:
+    import shutil
+
+    if out.is_dir():
+        shutil.rmtree(out)
+    else:
+        out.unlink(missing_ok=True)
 
 
 def minima(ds: xr.Dataset, x: str, y: str) -> dict[str, xr.DataArray]:
@@ -287,10 +336,14 @@ def performance_map(
     - `chunk_size`: points per jitted call; default near-equal chunks of at most
       1024 per device (on a CPU larger chunks run slower per point; on a GPU pass a
       large one, e.g. the whole grid).
-    - `out`: a netCDF path. Completed points go to `<out>.partial.npz` after every
-      chunk; a rerun with the same arguments resumes from it (it refuses one made
-      with other arguments) and writes `out` at the end. An `out` that already
-      holds this map is read back instead of recomputed.
+    - `out`: a `.zarr` store or a netCDF path. Every chunk is written as its
+      own region of a Zarr store (`out` itself, or `<out>.partial.zarr` for
+      netCDF, converted at the end) with a completed-chunk mask; a rerun with the
+      same arguments resumes from it (it refuses one made with other arguments).
+      An `out` that already holds this map is read back instead of recomputed.
+      Under `jax.distributed` (see `tunnel_jax.runner.initialize`) every process
+      runs its share of the chunks and process 0 writes the result; without
+      `out` every process computes the whole map.
     - `progress`: a tqdm bar if True, or a callable `progress(done, total)` called
       at the start and after every chunk with the number of finished points.
     - `shard`: split each chunk over all devices; default when there are several.
@@ -350,8 +403,9 @@ def performance_map_suite(
 
     - `structure`, `design`, `x`, `y`: as for `performance_map`.
     - `records`: a non-empty sequence of `Record`s with distinct names.
-    - `out`: a netCDF path for the stacked result; each record's map is kept
-      resumable in `<out>.<i>.nc` (and its sidecar) until the suite is complete.
+    - `out`: a netCDF path or `.zarr` store for the stacked result; each
+      record's map is kept resumable in `<out>.<i>.nc` (and its partial store)
+      or `<out>.<i>.zarr` until the suite is complete.
     - `**kwargs`: `system`, `substeps`, `chunk_size`, `progress`, `shard`,
       `max_points`, as for `performance_map`.
 
@@ -370,6 +424,7 @@ def performance_map_suite(
                     shard=None, max_points=MAX_POINTS)  # fmt: skip
     opts = {**defaults, **kwargs}
     out = check_out(out)
+    suffix = ".zarr" if is_zarr_path(out) else ".nc"
     plans = [
         _MapPlan(
             structure,
@@ -377,7 +432,7 @@ def performance_map_suite(
             r,
             x,
             y,
-            out=None if out is None else out.with_name(f"{out.name}.{i}.nc"),
+            out=None if out is None else out.with_name(f"{out.name}.{i}{suffix}"),
             **opts,
         )  # fmt: skip
         for i, r in enumerate(records)
@@ -386,13 +441,16 @@ def performance_map_suite(
     hit = cached(out, suite_fp)
     if hit is not None:
         return hit
-    maps = [p.execute() for p in plans]
+    maps = [p.execute(wait=False) for p in plans]
+    if any(m is None for m in maps):  # not process 0: it writes the suite
+        wait_complete(out, suite_fp)
+        return cached(out, suite_fp)
     ds = stack_records(maps, names)
     ds.attrs["fingerprint"] = json.dumps(suite_fp)
     if out is not None:
-        write_netcdf(ds, out)
+        write_result(ds, out)
         for p in plans:
-            p.out.unlink(missing_ok=True)
+            remove_result(p.out)
     return ds
 
 

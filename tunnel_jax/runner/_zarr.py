@@ -1,0 +1,276 @@
+"""A chunked result store: a batch's results written chunk by chunk into a Zarr
+store through xarray region writes, with a completed-chunk mask, so that a chunk
+costs a write of its own size and a resume reads only the mask.
+
+Layout of a store at `path` (a folder, e.g. `map.zarr`):
+
+- root attributes `fingerprint` (the study's arguments, JSON) and
+  `tunnel_jax_store` (`"running"` until the result is complete, then
+  `"complete"`);
+- group `points` while it runs: one flat array per output over dim `point` (the
+  points in run order, zarr chunks of the runner's chunk size, so that every
+  runner chunk is exactly one zarr chunk and processes never write the same
+  chunk), the coordinate `point` (each position's index in the grid) and
+  `chunk_done` over dim `chunk` (one zarr chunk per flag, set after the chunk's
+  data are written: a chunk cut off half-way is never taken as done);
+- the finished Dataset (a map, a suite) in the root group, written once by
+  process 0 when every chunk is done; the `points` group is then removed.
+
+Zarr's local store writes every chunk file atomically (a temporary file, then a
+rename), so an interrupted write leaves the old file or the new one.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from ..model._params import ParameterError
+
+
+__all__ = ["ZarrStore", "is_zarr_path", "read_zarr", "write_zarr", "zarr_available"]
+
+_STATE = "tunnel_jax_store"
+_GROUP = "points"
+_POLL_S = 0.2
+
+
+def zarr_available() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("zarr") is not None
+
+
+def is_zarr_path(path) -> bool:
+    return path is not None and Path(path).suffix == ".zarr"
+
+
+def _need_zarr():
+    try:
+        import zarr
+    except ImportError:  # pragma: no cover - zarr is a dependency
+        raise ParameterError(
+            "a .zarr result store needs the package zarr: pip install zarr"
+        ) from None
+    return zarr
+
+
+def _root_attrs(path: Path) -> dict | None:
+    """The root attributes of the store at `path`, None if it has none (absent
+    or cut off before its metadata were written)."""
+    zarr = _need_zarr()
+    try:
+        return dict(zarr.open_group(str(path), mode="r").attrs)
+    except Exception:
+        return None
+
+
+def _differ(stored: dict, wanted: dict) -> list[str]:
+    keys = sorted(set(stored) | set(wanted))
+    return [k for k in keys if stored.get(k) != wanted.get(k)]
+
+
+def store_state(path: Path, fingerprint: dict) -> str | None:
+    """`None` (no store), `"running"` or `"complete"`; refuses a store made with
+    other arguments or one that is not a tunnel_jax store."""
+    if not path.exists():
+        return None
+    attrs = _root_attrs(path)
+    if (
+        attrs is None
+        and path.is_dir()
+        and set(os.listdir(path)) <= {"zarr.json", _GROUP}
+    ):
+        return None  # cut off while it was being created: made afresh
+    if attrs is None or _STATE not in attrs or "fingerprint" not in attrs:
+        raise ParameterError(
+            f"{path} exists and is not a tunnel_jax result store (no "
+            f"{_STATE!r} attribute); remove it or choose another path."
+        )
+    diff = _differ(json.loads(attrs["fingerprint"]), fingerprint)
+    if diff:
+        raise ParameterError(
+            f"{path} holds a study with different arguments (they differ in: "
+            f"{', '.join(diff)}); rerun with the same arguments to resume it, or "
+            "remove it to start afresh."
+        )
+    return str(attrs[_STATE])
+
+
+def read_zarr(path: Path) -> xr.Dataset:
+    with xr.open_zarr(str(path), consolidated=False) as ds:
+        out = ds.load()
+    out.attrs.pop(_STATE, None)
+    for v in out.variables.values():
+        v.encoding = {}
+    return out
+
+
+def write_zarr(ds: xr.Dataset, path: Path) -> None:
+    """Write a finished Dataset into the root of the store at `path` (created if
+    absent), mark it complete and remove the `points` group. Only the state
+    attribute, set last, says it is complete."""
+    zarr = _need_zarr()
+    ds = ds.copy()
+    for v in ds.variables.values():
+        v.encoding = {}
+    fp = ds.attrs.get("fingerprint")
+    if path.exists() and _root_attrs(path) is None:
+        shutil.rmtree(path)
+    g = zarr.open_group(str(path), mode="a")
+    g.attrs.update({_STATE: "running", "fingerprint": fp})
+    ds.attrs = {**ds.attrs, _STATE: "running"}
+    ds.to_zarr(str(path), mode="a", consolidated=False)
+    g = zarr.open_group(str(path), mode="a")
+    g.attrs[_STATE] = "complete"
+    if (path / _GROUP).exists():
+        shutil.rmtree(path / _GROUP)
+
+
+def wait_complete(path: Path, fingerprint: dict, poll_s: float = _POLL_S) -> None:
+    """Block until the store (or netCDF file) at `path` holds the complete result
+    (processes other than 0 wait for process 0's final write)."""
+    while True:
+        if is_zarr_path(path):
+            if path.exists():
+                attrs = _root_attrs(path) or {}
+                if attrs.get(_STATE) == "complete":
+                    store_state(path, fingerprint)  # refuses other arguments
+                    return
+        elif path.exists():
+            return
+        time.sleep(poll_s)
+
+
+class ZarrStore:
+    """The flat results of one batch, chunk by chunk, in the `points` group of the
+    Zarr store at `path`; resumable, shared by the processes of one run."""
+
+    def __init__(self, path, fingerprint: dict):
+        self.path = Path(path)
+        self.fingerprint = fingerprint
+        self.chunk_size: int | None = None
+        self.n_chunks = 0
+
+    # -- layout -------------------------------------------------------------
+    def _create(self, n: int, chunk_size: int, layout: dict, order: np.ndarray):
+        zarr = _need_zarr()
+        if self.path.exists():
+            shutil.rmtree(self.path)  # a store cut off before its metadata
+        g = zarr.open_group(str(self.path), mode="w")
+        p = g.create_group(_GROUP)
+        n_chunks = math.ceil(n / chunk_size)
+        for k, (shape, dtype) in layout.items():
+            dtype = np.dtype(dtype)
+            fill = False if dtype.kind == "b" else np.nan
+            extra = tuple(f"{k}_dim{i}" for i in range(len(shape)))
+            p.create_array(k, shape=(n, *shape), chunks=(chunk_size, *shape),
+                           dtype=dtype, fill_value=fill,
+                           dimension_names=("point", *extra))  # fmt: skip
+        pt = p.create_array("point", shape=(n,), chunks=(chunk_size,),
+                            dtype=np.int64, fill_value=-1,
+                            dimension_names=("point",))  # fmt: skip
+        pt[:] = np.asarray(order, dtype=np.int64)
+        p.create_array("chunk_done", shape=(n_chunks,), chunks=(1,), dtype=bool,
+                       fill_value=False, compressors=None,
+                       dimension_names=("chunk",))  # fmt: skip
+        p.attrs.update({"chunk_size": int(chunk_size), "n": int(n)})
+        # Last: the marker that the store is whole and whose it is.
+        g.attrs.update({"fingerprint": json.dumps(self.fingerprint),
+                        _STATE: "running"})  # fmt: skip
+
+    def prepare(self, n: int, chunk_size: int, layout: dict, order: np.ndarray,
+                *, process: int = 0) -> int:  # fmt: skip
+        """Open (process 0: create if absent) the store for `n` points in chunks of
+        `chunk_size`; returns the chunk size of the store (an existing store
+        keeps its own). Other processes wait for process 0 to create it."""
+        zarr = _need_zarr()
+        while True:
+            state = store_state(self.path, self.fingerprint)
+            if state == "complete":
+                raise ParameterError(f"{self.path} is already complete.")
+            if state == "running" and (self.path / _GROUP).exists():
+                break
+            if process == 0:
+                self._create(n, chunk_size, layout, order)
+                break
+            time.sleep(_POLL_S)
+        p = zarr.open_group(str(self.path / _GROUP), mode="r")
+        stored_n = int(p.attrs["n"])
+        stored_order = np.asarray(p["point"][:])
+        missing = sorted(set(layout) - set(p.array_keys()))
+        if stored_n != n or not np.array_equal(stored_order, order) or missing:
+            raise ParameterError(
+                f"{self.path} holds a different batch layout ({stored_n} points, "
+                f"missing outputs {missing}); remove it to start afresh."
+            )
+        self.chunk_size = int(p.attrs["chunk_size"])
+        self.n_chunks = math.ceil(n / self.chunk_size)
+        self.n = n
+        return self.chunk_size
+
+    # -- chunks -------------------------------------------------------------
+    def done_chunks(self) -> np.ndarray:
+        """The completed-chunk mask (reads only the mask)."""
+        zarr = _need_zarr()
+        return np.asarray(zarr.open_group(str(self.path / _GROUP), mode="r")
+                          ["chunk_done"][:], dtype=bool)  # fmt: skip
+
+    def write_chunk(self, c: int, results: dict[str, np.ndarray]) -> None:
+        """Write chunk `c` (its region of every output, through xarray), then set
+        its flag."""
+        a = c * self.chunk_size
+        b = min(a + self.chunk_size, self.n)
+        data = {}
+        for k, v in results.items():
+            v = np.asarray(v)[: b - a]
+            extra = tuple(f"{k}_dim{i}" for i in range(v.ndim - 1))
+            data[k] = (("point", *extra), v)
+        kw = dict(group=_GROUP, mode="r+", consolidated=False)
+        xr.Dataset(data).to_zarr(str(self.path), region={"point": slice(a, b)}, **kw)
+        flag = xr.Dataset({"chunk_done": (("chunk",), np.ones(1, dtype=bool))})
+        flag.to_zarr(str(self.path), region={"chunk": slice(c, c + 1)}, **kw)
+
+    def wait_all(self, on_new=None, poll_s: float = _POLL_S) -> None:
+        """Block until every chunk is done (process 0 waits for the others);
+        `on_new(n_points)` is told of chunks finished meanwhile."""
+        seen = self.done_chunks()
+        while not seen.all():
+            time.sleep(poll_s)
+            now = self.done_chunks()
+            if on_new is not None:
+                new = np.flatnonzero(now & ~seen)
+                on_new(int(sum(self.chunk_points(c) for c in new)))
+            seen = now
+
+    def chunk_points(self, c: int) -> int:
+        return min(self.chunk_size, self.n - c * self.chunk_size)
+
+    def gather(self) -> dict[str, np.ndarray]:
+        """The flat results in grid order, with `done`."""
+        with xr.open_zarr(str(self.path), group=_GROUP, consolidated=False) as ds:
+            order = ds["point"].values
+            out = {}
+            for k in ds.data_vars:
+                if k == "chunk_done":
+                    continue
+                v = ds[k].values
+                buf = np.empty_like(v)
+                buf[order] = v
+                out[k] = buf
+            chunks = ds["chunk_done"].values
+        done = np.repeat(chunks, self.chunk_size)[: self.n]
+        out["done"] = np.empty_like(done)
+        out["done"][order] = done
+        return out
+
+    def remove(self) -> None:
+        if self.path.exists():
+            shutil.rmtree(self.path)

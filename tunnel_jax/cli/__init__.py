@@ -54,6 +54,22 @@ class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
         return super()._get_help_string(action)
 
 
+def distributed_args(sp) -> None:
+    """`--coordinator`, `--num-processes`, `--process-id`: one map over several
+    processes or hosts (jax.distributed); under SLURM or Open MPI, none needed."""
+    g = sp.add_argument_group(
+        "several processes or hosts (jax.distributed; every process runs the same "
+        "command with its own --process-id; needs --out; under SLURM or Open MPI "
+        "none of these is needed)"
+    )
+    g.add_argument("--coordinator", metavar="HOST:PORT",
+                   help="address of process 0's coordination service")  # fmt: skip
+    g.add_argument("--num-processes", type=positive_int, metavar="N",
+                   help="number of processes")  # fmt: skip
+    g.add_argument("--process-id", type=int, metavar="I",
+                   help="this process's id, 0 .. N-1")  # fmt: skip
+
+
 def build_parser() -> argparse.ArgumentParser:
     import tunnel_jax as tj
 
@@ -120,7 +136,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "1024)")  # fmt: skip
     m.add_argument("--shard", action="store_true", help="split over all JAX devices")
     add_progress(m)
-    m.add_argument("--out", metavar="MAP.nc", help="write the map (netCDF, resumable)")
+    m.add_argument("--out", metavar="MAP.nc|MAP.zarr",
+                   help="write the map: a Zarr store (MAP.zarr) or one netCDF "
+                        "file; written chunk by chunk, an interrupted run resumes")  # fmt: skip
+    distributed_args(m)
     m.add_argument("--plot", metavar="MAP.png", help="draw the map to this PNG")
     m.add_argument("--json", action="store_true", help="print the summary as JSON")
     common(m)

@@ -121,7 +121,7 @@ def check_output_file(path: str | os.PathLike | None, option: str) -> None:
         return
     p = Path(path)
     parent = p.parent if str(p.parent) else Path(".")
-    if p.is_dir():
+    if p.is_dir() and p.suffix != ".zarr":
         raise InputError(f"{option} {path}: is a folder, not a file name")
     if not parent.exists():
         raise InputError(

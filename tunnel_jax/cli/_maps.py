@@ -33,8 +33,18 @@ def _need_fema() -> None:
         ) from None
 
 
+def start_distributed(args) -> None:
+    """Join a multi-process run (`--coordinator`, `--num-processes`,
+    `--process-id`, or SLURM / Open MPI), before any JAX computation."""
+    from tunnel_jax.runner import initialize
+
+    initialize(args.coordinator, args.num_processes, args.process_id)
+
+
 def cmd_map(args) -> int:
     import tunnel_jax as tj
+
+    start_distributed(args)
 
     structure, design = build_parameters(args.content, parse_sets(args.set))
     x, y = parse_axis(args.x, "--x"), parse_axis(args.y, "--y")
@@ -91,7 +101,8 @@ def cmd_map(args) -> int:
         for k, v in summary.items():
             print(f"  {k:32s} {v}")
     if args.out:
-        wrote(args.out, "map (netCDF)", file=out)
+        kind = "Zarr store" if str(args.out).endswith(".zarr") else "netCDF"
+        wrote(args.out, f"map ({kind})", file=out)
     if args.plot:
         wrote(args.plot, "map plot", file=out)
     return 0

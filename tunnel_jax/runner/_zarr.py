@@ -72,6 +72,11 @@ def _root_attrs(path: Path) -> dict | None:
         return None
 
 
+def _being_made(path: Path) -> bool:
+    """A folder holding no more than a store's first files (no marker yet)."""
+    return path.is_dir() and set(os.listdir(path)) <= {"zarr.json", _GROUP}
+
+
 def _differ(stored: dict, wanted: dict) -> list[str]:
     keys = sorted(set(stored) | set(wanted))
     return [k for k in keys if stored.get(k) != wanted.get(k)]
@@ -83,12 +88,8 @@ def store_state(path: Path, fingerprint: dict) -> str | None:
     if not path.exists():
         return None
     attrs = _root_attrs(path)
-    if (
-        attrs is None
-        and path.is_dir()
-        and set(os.listdir(path)) <= {"zarr.json", _GROUP}
-    ):
-        return None  # cut off while it was being created: made afresh
+    if (attrs is None or _STATE not in attrs) and _being_made(path):
+        return None  # being created, or cut off while it was: made afresh
     if attrs is None or _STATE not in attrs or "fingerprint" not in attrs:
         raise ParameterError(
             f"{path} exists and is not a tunnel_jax result store (no "

@@ -1,5 +1,6 @@
 """A chunked result store: a batch's results written chunk by chunk into a Zarr
-store through xarray region writes, with a completed-chunk mask, so that a chunk
+store (an xarray-readable dataset; each chunk a region of its own), with a
+completed-chunk mask, so that a chunk
 costs a write of its own size and a resume reads only the mask.
 
 Layout of a store at `path` (a folder, e.g. `map.zarr`):
@@ -120,8 +121,10 @@ def write_zarr(ds: xr.Dataset, path: Path) -> None:
     attribute, set last, says it is complete."""
     zarr = _need_zarr()
     ds = ds.copy()
-    for v in ds.variables.values():
+    for name, v in list(ds.variables.items()):
         v.encoding = {}
+        if v.dtype.kind == "U":  # variable-length strings: a stable zarr v3 type
+            ds[name] = v.astype(object)
     fp = ds.attrs.get("fingerprint")
     if path.exists() and _root_attrs(path) is None:
         shutil.rmtree(path)
@@ -159,6 +162,7 @@ class ZarrStore:
         self.fingerprint = fingerprint
         self.chunk_size: int | None = None
         self.n_chunks = 0
+        self._open: dict | None = None
 
     # -- layout -------------------------------------------------------------
     def _create(self, n: int, chunk_size: int, layout: dict, order: np.ndarray):
@@ -224,28 +228,40 @@ class ZarrStore:
         return np.asarray(zarr.open_group(str(self.path / _GROUP), mode="r")
                           ["chunk_done"][:], dtype=bool)  # fmt: skip
 
+    def _arrays(self) -> dict:
+        if self._open is None:
+            zarr = _need_zarr()
+            g = zarr.open_group(str(self.path / _GROUP), mode="r+")
+            self._open = {k: g[k] for k in g.array_keys()}
+        return self._open
+
     def write_chunk(self, c: int, results: dict[str, np.ndarray]) -> None:
-        """Write chunk `c` (its region of every output, through xarray), then set
-        its flag."""
+        """Write chunk `c`: its region `[c * chunk_size, ...)` of every output,
+        then its flag.
+
+        The regions are written straight to the zarr arrays (opened once), not
+        through `Dataset.to_zarr(region=...)`, which reopens the group and every
+        array on each call: 20-46 ms a chunk against about 5 ms (measured,
+        benchmarks/store_scaling.py), 6-9 % of a map's time on 2 cores. The
+        layout is the one xarray reads (`dimension_names`)."""
         a = c * self.chunk_size
         b = min(a + self.chunk_size, self.n)
-        data = {}
+        arrays = self._arrays()
         for k, v in results.items():
-            v = np.asarray(v)[: b - a]
-            extra = tuple(f"{k}_dim{i}" for i in range(v.ndim - 1))
-            data[k] = (("point", *extra), v)
-        kw = dict(group=_GROUP, mode="r+", consolidated=False)
-        xr.Dataset(data).to_zarr(str(self.path), region={"point": slice(a, b)}, **kw)
-        flag = xr.Dataset({"chunk_done": (("chunk",), np.ones(1, dtype=bool))})
-        flag.to_zarr(str(self.path), region={"chunk": slice(c, c + 1)}, **kw)
+            arrays[k][a:b] = np.asarray(v)[: b - a]
+        arrays["chunk_done"][c] = True  # last: the chunk is whole
 
     def wait_all(self, on_new=None, poll_s: float = _POLL_S) -> None:
         """Block until every chunk is done (process 0 waits for the others);
         `on_new(n_points)` is told of chunks finished meanwhile."""
+        t = time.perf_counter()
         seen = self.done_chunks()
+        read_s = time.perf_counter() - t
         while not seen.all():
-            time.sleep(poll_s)
+            time.sleep(max(poll_s, 4 * read_s))  # polling costs under 20 %
+            t = time.perf_counter()
             now = self.done_chunks()
+            read_s = time.perf_counter() - t
             if on_new is not None:
                 new = np.flatnonzero(now & ~seen)
                 on_new(int(sum(self.chunk_points(c) for c in new)))
@@ -256,20 +272,19 @@ class ZarrStore:
 
     def gather(self) -> dict[str, np.ndarray]:
         """The flat results in grid order, with `done`."""
-        with xr.open_zarr(str(self.path), group=_GROUP, consolidated=False) as ds:
-            order = ds["point"].values
-            out = {}
-            for k in ds.data_vars:
-                if k == "chunk_done":
-                    continue
-                v = ds[k].values
-                buf = np.empty_like(v)
-                buf[order] = v
-                out[k] = buf
-            chunks = ds["chunk_done"].values
-        done = np.repeat(chunks, self.chunk_size)[: self.n]
-        out["done"] = np.empty_like(done)
-        out["done"][order] = done
+        arrays = self._arrays()
+        order = np.asarray(arrays["point"][:])
+        out = {}
+        for k, arr in arrays.items():
+            if k in ("point", "chunk_done"):
+                continue
+            v = np.asarray(arr[:])
+            buf = np.empty_like(v)
+            buf[order] = v
+            out[k] = buf
+        done = np.repeat(np.asarray(arrays["chunk_done"][:]), self.chunk_size)
+        out["done"] = np.empty(self.n, dtype=bool)
+        out["done"][order] = done[: self.n]
         return out
 
     def remove(self) -> None:

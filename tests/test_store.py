@@ -1,0 +1,191 @@
+"""The chunked Zarr result store: region writes, the completed-chunk mask,
+resume, refusal of other arguments, netCDF through the store, suites."""
+
+import numpy as np
+import pytest
+from conftest import require_module
+
+import tunnel_jax as tj
+from tunnel_jax.runner import ZarrStore, _runner, initialize
+
+
+X = ("T_h", np.linspace(0.5, 3.0, 4))
+Y = ("eta_I", np.linspace(0.0, 0.5, 3))  # 12 points: 3 chunks of 4
+S, D = tj.Structure(), tj.Design()
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _zarr():
+    require_module("zarr", 'pip install ".[test]" (zarr is a dependency)')
+
+
+@pytest.fixture(scope="module")
+def rec():
+    return tj.synthetic_record().window(3.0)
+
+
+@pytest.fixture(scope="module")
+def base(rec):
+    return tj.performance_map(S, D, rec, X, Y, chunk_size=4, progress=False)
+
+
+def counting(monkeypatch):
+    """The chunk calls of the map (not of its reference systems)."""
+    real, calls = _runner._compiled, []
+
+    def compiled(point_fn, statics, config):
+        fn = real(point_fn, statics, config)
+        if not any(getattr(c, "name", None) == "hmdi" for c in config):
+            return fn
+
+        def chunk(*values):
+            calls.append(values[0].shape[0])
+            return fn(*values)
+
+        return chunk
+
+    monkeypatch.setattr(_runner, "_compiled", compiled)
+    return calls
+
+
+def same(a, b):
+    assert set(a.data_vars) == set(b.data_vars)
+    for k in a.data_vars:
+        np.testing.assert_array_equal(a[k].values, b[k].values, err_msg=k)
+
+
+class _Stop(Exception):
+    pass
+
+
+def test_zarr_out_resumes_from_the_chunk_mask(rec, base, tmp_path, monkeypatch):
+    import xarray as xr
+    import zarr
+
+    out = tmp_path / "map.zarr"
+    calls = counting(monkeypatch)
+
+    def stop(done, total):
+        if done > 0:
+            raise _Stop
+
+    with pytest.raises(_Stop):
+        tj.performance_map(S, D, rec, X, Y, chunk_size=4, out=out, progress=stop)
+    mask = zarr.open_group(str(out / "points"))["chunk_done"][:]
+    assert calls == [4] and mask.tolist() == [True, False, False]
+    with pytest.raises(tj.ParameterError, match=r"differ in: y\)"):
+        tj.performance_map(S, D, rec, X, ("eta_I", Y[1] + 0.01), chunk_size=4,
+                           out=out, progress=False)  # fmt: skip
+    calls.clear()
+    seen = []
+    ds = tj.performance_map(S, D, rec, X, Y, chunk_size=4, out=out,
+                            progress=lambda d, t: seen.append(d))  # fmt: skip
+    assert calls == [4, 4] and seen == [4, 8, 12]  # the first chunk is not rerun
+    same(ds, base)
+    assert not (out / "points").exists()
+    with xr.open_zarr(out, consolidated=False) as on_disk:
+        same(on_disk.load(), base)
+        assert on_disk.attrs["record_sha256"] == rec.sha256()
+        assert on_disk.attrs["tunnel_jax_store"] == "complete"
+    calls.clear()
+    again = tj.performance_map(S, D, rec, X, Y, chunk_size=4, out=out, progress=False)
+    assert calls == []  # read back
+    same(again, base)
+    with pytest.raises(tj.ParameterError, match="different arguments.*record_sha256"):
+        tj.performance_map(S, D, rec.scaled(0.5), X, Y, out=out, progress=False)
+
+
+def test_a_chunk_writes_only_its_own_region(tmp_path):
+    store = ZarrStore(tmp_path / "s.zarr", {"a": 1})
+    layout = {"v": ((), np.float64), "w": ((2,), np.float32), "failed": ((), bool)}
+    order = np.arange(10)[::-1]  # run order: the grid reversed
+    assert store.prepare(10, 4, layout, order) == 4
+    res = {"v": np.arange(4.0), "w": np.ones((4, 2), np.float32),
+           "failed": np.arange(4) == 0}  # fmt: skip
+    store.write_chunk(1, res)
+    for k in layout:
+        files = sorted(p.name for p in (tmp_path / "s.zarr" / "points" / k / "c")
+                       .iterdir())  # fmt: skip
+        assert files == ["1"], (k, files)  # zarr chunk 1 only (a chunk equal to
+        # the fill value everywhere would not be written at all)
+    assert store.done_chunks().tolist() == [False, True, False]
+    got = store.gather()
+    assert got["done"].tolist() == [False] * 2 + [True] * 4 + [False] * 4
+    np.testing.assert_array_equal(got["v"][[5, 4, 3, 2]], np.arange(4.0))
+    assert np.isnan(got["v"][[0, 1, 6, 7, 8, 9]]).all()
+    # A half-made store (no marker) is made afresh; a foreign folder is refused.
+    again = ZarrStore(tmp_path / "s.zarr", {"a": 1})
+    assert again.prepare(10, 8, layout, order) == 4  # keeps its own chunks
+    assert again.done_chunks().tolist() == [False, True, False]
+    foreign = tmp_path / "other.zarr"
+    foreign.mkdir()
+    (foreign / "data.txt").write_text("x")
+    with pytest.raises(tj.ParameterError, match="not a tunnel_jax result store"):
+        ZarrStore(foreign, {"a": 1}).prepare(10, 4, layout, order)
+
+
+def test_netcdf_out_streams_through_a_partial_store(rec, base, tmp_path):
+    out = tmp_path / "map.nc"
+
+    def stop(done, total):
+        if done > 0:
+            raise _Stop
+
+    with pytest.raises(_Stop):
+        tj.performance_map(S, D, rec, X, Y, chunk_size=4, out=out, progress=stop)
+    assert (tmp_path / "map.nc.partial.zarr").is_dir() and not out.exists()
+    ds = tj.performance_map(S, D, rec, X, Y, chunk_size=4, out=out, progress=False)
+    assert out.exists() and not (tmp_path / "map.nc.partial.zarr").exists()
+    same(ds, base)
+    same(tj.runner.read_netcdf(out), base)
+
+
+def test_suite_to_a_zarr_store(rec, tmp_path):
+    recs = [rec, tj.Record(rec.accel * 0.5, rec.dt, name="half")]
+    mem = tj.performance_map_suite(S, D, recs, X, Y, chunk_size=4, progress=False)
+    out = tmp_path / "suite.zarr"
+    ds = tj.performance_map_suite(S, D, recs, X, Y, chunk_size=4, out=out,
+                                  progress=False)  # fmt: skip
+    for k in ("a_c_max_g", "a_c_max_g_max_over_records", "failed_any_record"):
+        np.testing.assert_array_equal(ds[k].values, mem[k].values)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["suite.zarr"]
+    again = tj.performance_map_suite(S, D, recs, X, Y, chunk_size=4, out=out,
+                                     progress=False)  # fmt: skip
+    np.testing.assert_array_equal(again["u2_norm"].values, mem["u2_norm"].values)
+
+
+def test_initialize_is_a_no_op_for_one_process(monkeypatch):
+    for var in ("SLURM_NTASKS", "SLURM_STEP_NUM_TASKS", "OMPI_COMM_WORLD_SIZE"):
+        monkeypatch.delenv(var, raising=False)
+    assert initialize() is False
+    assert initialize(None, 1, 0) is False
+    with pytest.raises(tj.ParameterError, match="together"):
+        initialize("127.0.0.1:1234", 2, None)
+    with pytest.raises(tj.ParameterError, match="not in 0 .. 1"):
+        initialize("127.0.0.1:1234", 2, 5)
+
+
+def test_cli_map_has_the_distributed_flags():
+    from tunnel_jax.cli import build_parser
+
+    args = build_parser().parse_args(
+        [
+            "map",
+            "--record",
+            "r.csv",
+            "--x",
+            "T_h=1:2:3",
+            "--y",
+            "eta_I=0:0.5:3",
+            "--out",
+            "m.zarr",
+            "--coordinator",
+            "10.0.0.1:1234",
+            "--num-processes",
+            "4",
+            "--process-id",
+            "3",
+        ]  # fmt: skip
+    )
+    assert (args.coordinator, args.num_processes, args.process_id) == (
+        "10.0.0.1:1234", 4, 3)  # fmt: skip

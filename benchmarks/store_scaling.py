@@ -62,22 +62,25 @@ def worker_map(a) -> dict:
 
     if a.coordinator:
         initialize(a.coordinator, a.num_processes, a.process_id)
-    spent = {"s": 0.0, "calls": 0}
+    spent = {"s": 0.0, "calls": 0, "by_method_s": {}}
 
-    def timed(f):
+    def timed(f, name):
         def g(*args, **kw):
             t = time.perf_counter()
             try:
                 return f(*args, **kw)
             finally:
-                spent["s"] += time.perf_counter() - t
+                dt = time.perf_counter() - t
+                spent["s"] += dt
                 spent["calls"] += 1
+                by = spent["by_method_s"]
+                by[name] = by.get(name, 0.0) + dt
 
         return g
 
     for name in ("prepare", "write_chunk", "done_chunks", "gather"):
-        setattr(_zarr.ZarrStore, name, timed(getattr(_zarr.ZarrStore, name)))
-    _maps.write_zarr = timed(_maps.write_zarr)  # the final write (process 0)
+        setattr(_zarr.ZarrStore, name, timed(getattr(_zarr.ZarrStore, name), name))
+    _maps.write_zarr = timed(_maps.write_zarr, "final_write")  # process 0
     rec = tj.Record(np.loadtxt(a.record) * 0.01, 0.01, name="kobe")
     x = ("T_h", np.linspace(0.5, 3.0, a.n))
     y = ("eta_I", np.linspace(0.0, 0.5, a.n))
@@ -88,7 +91,8 @@ def worker_map(a) -> dict:
     import jax
 
     return {"n_points": a.n * a.n, "wall_s": wall, "store_s": spent["s"],
-            "store_calls": spent["calls"], "store_share": spent["s"] / wall,
+            "store_calls": spent["calls"],
+            "store_by_method_s": spent["by_method_s"], "store_share": spent["s"] / wall,
             "max_rss_mb": maxrss_mb(), "cpu_s": cpu_s(), "devices": len(jax.local_devices()),
             "process": jax.process_index(), "processes": jax.process_count(),
             "min_a_c_max_g": float(ds["min_a_c_max_g"])}  # fmt: skip

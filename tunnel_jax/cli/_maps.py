@@ -77,6 +77,10 @@ def cmd_map(args) -> int:
         ds = tj.performance_map(structure, design, rec, x, y, out=args.out, **kw)
     elapsed = time.perf_counter() - t0
     summary = _map_summary(ds, x[0], y[0])
+    import jax
+
+    if jax.process_index() != 0:  # several processes: process 0 draws the plot
+        args.plot = None
     if args.plot:
         from tunnel_jax import plot
 

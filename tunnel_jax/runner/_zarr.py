@@ -138,6 +138,24 @@ def write_zarr(ds: xr.Dataset, path: Path) -> None:
         shutil.rmtree(path / _GROUP)
 
 
+def _write_all(writes) -> None:
+    """`array[region] = value` for every write, concurrently in zarr's event loop
+    (one round trip instead of one per array); returns when all are written."""
+    import asyncio
+
+    from zarr.core.sync import sync
+
+    async def both():
+        await asyncio.gather(*(arr._async_array.setitem(region, value)
+                               for arr, region, value in writes))  # fmt: skip
+
+    try:
+        sync(both())
+    except AttributeError:  # pragma: no cover - another zarr: one at a time
+        for arr, region, value in writes:
+            arr[region] = value
+
+
 def wait_complete(path: Path, fingerprint: dict, poll_s: float = _POLL_S) -> None:
     """Block until the store (or netCDF file) at `path` holds the complete result
     (processes other than 0 wait for process 0's final write)."""
@@ -249,8 +267,8 @@ class ZarrStore:
         a = c * self.chunk_size
         b = min(a + self.chunk_size, self.n)
         arrays = self._arrays()
-        for k, v in results.items():
-            arrays[k][a:b] = np.asarray(v)[: b - a]
+        _write_all([(arrays[k], slice(a, b), np.asarray(v)[: b - a])
+                    for k, v in results.items()])  # fmt: skip
         arrays["chunk_done"][c] = True  # last: the chunk is whole
 
     def wait_all(self, on_new=None, poll_s: float = _POLL_S) -> None:

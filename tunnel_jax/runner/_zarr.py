@@ -131,7 +131,9 @@ def write_zarr(ds: xr.Dataset, path: Path) -> None:
     g = zarr.open_group(str(path), mode="a")
     g.attrs.update({_STATE: "running", "fingerprint": fp})
     ds.attrs = {**ds.attrs, _STATE: "running"}
-    ds.to_zarr(str(path), mode="a", consolidated=False)
+    # Uncompressed, as the chunks: float64 peaks compress by about 5 %.
+    enc = {k: {"compressors": None} for k in ds.variables if ds[k].dtype != object}
+    ds.to_zarr(str(path), mode="a", consolidated=False, encoding=enc)
     g = zarr.open_group(str(path), mode="a")
     g.attrs[_STATE] = "complete"
     if (path / _GROUP).exists():

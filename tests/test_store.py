@@ -33,8 +33,8 @@ def counting(monkeypatch):
     """The chunk calls of the map (not of its reference systems)."""
     real, calls = _runner._compiled, []
 
-    def compiled(point_fn, statics, config):
-        fn = real(point_fn, statics, config)
+    def compiled(point_fn, statics, config, n_shared=0):
+        fn = real(point_fn, statics, config, n_shared)
         if not any(getattr(c, "name", None) == "hmdi" for c in config):
             return fn
 
@@ -189,3 +189,20 @@ def test_cli_map_has_the_distributed_flags():
     )
     assert (args.coordinator, args.num_processes, args.process_id) == (
         "10.0.0.1:1234", 4, 3)  # fmt: skip
+
+
+def test_run_batch_with_a_store_and_shared_arguments(tmp_path):
+    """The store path of `run_batch` takes the same arguments as the in-memory
+    one (here `shared` and `order`) and returns the same flat results."""
+    import jax.numpy as jnp
+
+    def point(x, scale):
+        return {"y": x * scale, "failed": x < 0}
+
+    vals = (np.linspace(0.0, 1.0, 10),)
+    kw = dict(shared=(jnp.asarray(3.0),), chunk_size=4, progress=False,
+              order=np.arange(10)[::-1])  # fmt: skip
+    mem = _runner.run_batch(point, vals, **kw)
+    got = _runner.run_batch(point, vals, store=ZarrStore(tmp_path / "b.zarr", {}), **kw)
+    np.testing.assert_array_equal(got["y"], mem["y"])
+    assert got["done"].all()

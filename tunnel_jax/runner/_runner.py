@@ -159,7 +159,7 @@ def run_batch(
     """
     if store is not None:
         return _run_store(point_fn, values, statics, config, chunk_size, shard,
-                          store, progress, desc, order)  # fmt: skip
+                          store, progress, desc, order, shared)  # fmt: skip
     n = int(np.asarray(values[0]).shape[0])
     chunk_size, shard = chunking(n, chunk_size, shard)
     fn = _compiled(point_fn, statics, config + (chunk_size, shard), len(shared))
@@ -195,28 +195,29 @@ def run_batch(
     return buffers
 
 
-def _layout(point_fn, values, call_size: int) -> dict:
+def _layout(point_fn, values, call_size: int, shared: tuple = ()) -> dict:
     """{output: (shape of one point, dtype)} of the chunk function, traced only
     (nothing compiled or run)."""
     structs = tuple(jax.ShapeDtypeStruct((call_size,), np.asarray(v).dtype)
                     for v in values)  # fmt: skip
-    out = jax.eval_shape(jax.vmap(point_fn), *structs)
+    batched = _vmap_shared(point_fn, len(shared)) if shared else jax.vmap(point_fn)
+    out = jax.eval_shape(batched, *structs, *shared)
     return {k: (tuple(v.shape[1:]), np.dtype(v.dtype)) for k, v in out.items()}
 
 
 def _run_store(point_fn, values, statics, config, chunk_size, shard, store,
-               progress, desc, order):  # fmt: skip
+               progress, desc, order, shared=()):  # fmt: skip
     n = int(np.asarray(values[0]).shape[0])
     order = np.arange(n) if order is None else np.asarray(order)
     chunk_size, shard = chunking(n, chunk_size, shard)
     n_proc, proc = jax.process_count(), jax.process_index()
     n_dev = len(jax.local_devices()) if shard else 1
-    fn = _compiled(point_fn, statics, config + (chunk_size, shard))
-    layout = _layout(point_fn, values, chunk_size)
+    fn = _compiled(point_fn, statics, config + (chunk_size, shard), len(shared))
+    layout = _layout(point_fn, values, chunk_size, shared)
     stored = store.prepare(n, chunk_size, layout, order, process=proc)
     if stored != chunk_size:  # an existing store keeps its chunks
         chunk_size = math.ceil(stored / n_dev) * n_dev
-        fn = _compiled(point_fn, statics, config + (chunk_size, shard))
+        fn = _compiled(point_fn, statics, config + (chunk_size, shard), len(shared))
     sharding = _shardings() if shard else None
     done = store.done_chunks()
     mine = [c for c in range(store.n_chunks) if c % n_proc == proc and not done[c]]
@@ -229,7 +230,7 @@ def _run_store(point_fn, values, statics, config, chunk_size, shard, store,
             vals = tuple(jnp.asarray(np.asarray(v)[padded]) for v in values)
             if sharding is not None:
                 vals = jax.device_put(vals, sharding)
-            res = jax.device_get(fn(*vals))
+            res = jax.device_get(fn(*vals, *shared))
             store.write_chunk(c, res)
             update(idx.size)
         if proc != 0:

@@ -26,16 +26,15 @@ is refused.
 
 from __future__ import annotations
 
-import dataclasses
-import importlib.util
 import math
 import re
-from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
 from ..model._params import ParameterError
 from ._motion import Record
+from ._scaled_suite import ScaledRecord, ScaledSuite, load_scaled_suite
 from ._spectrum import response_spectra
 from ._target import AbstractTargetSpectrum
 
@@ -85,190 +84,6 @@ def code_period_range(code: str, T1: float, *, isolated: bool = True) -> tuple:
         f"code = {code!r} has no default period range: use 'EC8' or 'ASCE7', or "
         "give period_range."
     )
-
-
-@dataclasses.dataclass(frozen=True)
-class ScaledRecord:
-    """One selected record and its amplitude factor.
-
-    **Fields:** `name` (the `Record` name), `rsn` (PEER record sequence number,
-    or None), `component` (component name, e.g. "NORTHR/MUL009", or None),
-    `station` (the station key used for one-per-station), `factor`.
-    """
-
-    name: str
-    rsn: int | None
-    component: str | None
-    station: str
-    factor: float
-
-
-@dataclasses.dataclass(frozen=True)
-class ScaledSuite:
-    """A scaled record set and the check of the scaling rule.
-
-    **Fields:**
-
-    - `records`: tuple of `ScaledRecord`, in selection order.
-    - `period_range`: (T_lo, T_hi) (s) of the rule.
-    - `periods`: the check grid (s), shape (m,), log-spaced over the range.
-    - `target`: target Sa (g) on the grid.
-    - `spectra`: unscaled Sa (g) of the selected records, shape (N, m).
-    - `mean`: mean Sa (g) of the scaled records on the grid.
-    - `mean_to_target_min`: min over the grid of mean / target.
-    - `fraction`: the bound (0.9).
-    - `factor_limits`: (f_min, f_max).
-    - `misfit`: mean over the grid of ln(mean / target)^2.
-    - `record_misfit`: mean over records and grid of ln(f_i Sa_i / target)^2.
-    - `zeta`: damping ratio of the spectra.
-    - `description`: the target and rule, as text.
-    """
-
-    records: tuple[ScaledRecord, ...]
-    period_range: tuple[float, float]
-    periods: np.ndarray
-    target: np.ndarray
-    spectra: np.ndarray
-    mean: np.ndarray
-    mean_to_target_min: float
-    fraction: float
-    factor_limits: tuple[float, float]
-    misfit: float
-    record_misfit: float
-    zeta: float
-    description: str
-
-    @property
-    def factors(self) -> np.ndarray:
-        return np.array([r.factor for r in self.records])
-
-    def scaled_records(self, records: list[Record]) -> list[Record]:
-        """The selected records, scaled, picked by name from `records`.
-
-        **Arguments:** `records`: a list containing the selected records (e.g. the
-        suite it was made from).
-
-        **Returns:** a list of `Record` (samples times the factor), in selection order.
-        """
-        by_name = {r.name: r for r in records}
-        out = []
-        for s in self.records:
-            if s.name not in by_name:
-                raise ParameterError(f"record {s.name!r} is not in the given list.")
-            r = by_name[s.name]
-            out.append(Record(r.accel * s.factor, r.dt, name=r.name))
-        return out
-
-    def to_dataset(self):
-        """The suite as an `xarray.Dataset` (dims `record`, `period`).
-
-        **Returns:** variables `factor`, `name`, `rsn` (-1 where unknown),
-        `component` ("" where unknown), `station`, `spectrum` (unscaled Sa, g),
-        `target`, `mean`; the scalars as attributes.
-        """
-        import xarray as xr
-
-        rec = self.records
-        return xr.Dataset(
-            {
-                "factor": ("record", np.array([r.factor for r in rec])),
-                "name": ("record", np.array([r.name for r in rec], dtype=object)),
-                "rsn": (
-                    "record",
-                    np.array([-1 if r.rsn is None else r.rsn for r in rec]),
-                ),
-                "component": (
-                    "record",
-                    np.array([r.component or "" for r in rec], dtype=object),
-                ),
-                "station": ("record", np.array([r.station for r in rec], dtype=object)),
-                "spectrum": (("record", "period"), self.spectra),
-                "target": ("period", self.target),
-                "mean": ("period", self.mean),
-            },
-            coords={"period": self.periods, "record": np.arange(len(rec))},
-            attrs={
-                "period_range_lo": self.period_range[0],
-                "period_range_hi": self.period_range[1],
-                "mean_to_target_min": self.mean_to_target_min,
-                "fraction": self.fraction,
-                "factor_min": self.factor_limits[0],
-                "factor_max": self.factor_limits[1],
-                "misfit": self.misfit,
-                "record_misfit": self.record_misfit,
-                "zeta": self.zeta,
-                "description": self.description,
-                "units": "periods s, spectra g",
-            },
-        )
-
-    def save(self, path: str | Path) -> Path:
-        """Write `to_dataset()` to a netCDF file (h5netcdf).
-
-        **Arguments:** `path`: the file, usually `*.nc`.
-
-        **Returns:** the path.
-        """
-        path = Path(path)
-        self.to_dataset().to_netcdf(path, engine=_engine())
-        return path
-
-    @classmethod
-    def from_dataset(cls, ds) -> ScaledSuite:
-        """Inverse of `to_dataset`."""
-        a = ds.attrs
-        recs = tuple(
-            ScaledRecord(
-                name=str(ds["name"].values[i]),
-                rsn=None if int(ds["rsn"].values[i]) < 0 else int(ds["rsn"].values[i]),
-                component=str(ds["component"].values[i]) or None,
-                station=str(ds["station"].values[i]),
-                factor=float(ds["factor"].values[i]),
-            )
-            for i in range(ds.sizes["record"])
-        )
-        return cls(
-            records=recs,
-            period_range=(float(a["period_range_lo"]), float(a["period_range_hi"])),
-            periods=np.asarray(ds["period"].values, float),
-            target=np.asarray(ds["target"].values, float),
-            spectra=np.asarray(ds["spectrum"].values, float),
-            mean=np.asarray(ds["mean"].values, float),
-            mean_to_target_min=float(a["mean_to_target_min"]),
-            fraction=float(a["fraction"]),
-            factor_limits=(float(a["factor_min"]), float(a["factor_max"])),
-            misfit=float(a["misfit"]),
-            record_misfit=float(a["record_misfit"]),
-            zeta=float(a["zeta"]),
-            description=str(a["description"]),
-        )
-
-    @classmethod
-    def load(cls, path: str | Path) -> ScaledSuite:
-        """Read a suite written by `save`.
-
-        **Arguments:** `path`: the netCDF file.
-
-        **Returns:** a `ScaledSuite`.
-        """
-        import xarray as xr
-
-        path = Path(path)
-        if not path.is_file():
-            raise ParameterError(f"scaled suite file {str(path)!r} not found.")
-        with xr.open_dataset(path, engine=_engine()) as ds:
-            return cls.from_dataset(ds.load())
-
-
-def load_scaled_suite(path: str | Path) -> ScaledSuite:
-    """`ScaledSuite.load(path)`."""
-    return ScaledSuite.load(path)
-
-
-def _engine() -> str:
-    if importlib.util.find_spec("h5netcdf") and importlib.util.find_spec("h5py"):
-        return "h5netcdf"
-    return "scipy"  # pragma: no cover
 
 
 def _identify(record: Record) -> tuple[int | None, str | None]:
@@ -356,6 +171,29 @@ def scale_records(
     **Raises:** `ParameterError` for bad input, or when no `n` records can meet
     the rule within the factor limits.
     """
+    lo_f, hi_f, fraction = _check_inputs(
+        records, target, n, n_periods, factor_limits, fraction
+    )
+    T_lo, T_hi = _period_range(period_range, T1, code, target, isolated)
+    keys, unique = _station_keys(records, stations, n)
+
+    periods = np.geomspace(T_lo, T_hi, n_periods)
+    sp = _candidate_spectra(
+        records, target, periods, zeta, points_per_period, lo_f, hi_f
+    )
+    _check_attainable(sp.R, keys, unique, n, hi_f, fraction, periods, target)
+    sel, factors = _select(sp, keys, n, lo_f, hi_f, fraction)
+    return _result(
+        records, target, keys, sp, sel, factors, periods, (T_lo, T_hi),
+        (lo_f, hi_f), fraction, zeta,
+    )  # fmt: skip
+
+
+def _check_inputs(records, target, n, n_periods, factor_limits, fraction):
+    """Check the arguments of `scale_records` that need no spectra.
+
+    **Returns:** `(f_min, f_max, fraction)` as floats.
+    """
     if not records or not all(isinstance(r, Record) for r in records):
         raise ParameterError("records must be a non-empty list of Record.")
     if not isinstance(target, AbstractTargetSpectrum):
@@ -384,6 +222,11 @@ def scale_records(
         raise ParameterError(
             f"fraction = {fraction!r} is out of range: it must be in (0, 1]."
         )
+    return lo_f, hi_f, fraction
+
+
+def _period_range(period_range, T1, code, target, isolated) -> tuple[float, float]:
+    """`period_range` checked, or the code's default range for `T1`."""
     if period_range is None:
         if T1 is None:
             raise ParameterError(
@@ -397,6 +240,15 @@ def scale_records(
             f"period_range = {(T_lo, T_hi)!r} s is out of range: it must be "
             "(T_lo, T_hi) with 0 < T_lo < T_hi."
         )
+    return T_lo, T_hi
+
+
+def _station_keys(records, stations, n) -> tuple[list[str], list[str]]:
+    """The station key of each record (default: its PEER RSN, else its name).
+
+    **Returns:** `(keys, unique)`: one key per record, and the distinct keys in
+    order of first appearance. Raises `ParameterError` if fewer than `n`.
+    """
     if stations is None:
         keys = []
         for r in records:
@@ -414,10 +266,29 @@ def scale_records(
             f"n = {n} records requested but the list has only {len(unique)} "
             "stations (one record per station)."
         )
+    return keys, unique
 
-    periods = np.geomspace(T_lo, T_hi, n_periods)
+
+class _Spectra(NamedTuple):
+    """The candidates on the grid: `tgt` (target Sa, g, (m,)), `Sa` (g, (r, m)),
+    `R` = Sa / tgt, `L` = ln R, `c` (each record's own clipped best log factor)
+    and `err` (its shape misfit)."""
+
+    tgt: np.ndarray
+    Sa: np.ndarray
+    R: np.ndarray
+    L: np.ndarray
+    c: np.ndarray
+    err: np.ndarray
+
+
+def _candidate_spectra(
+    records, target, periods, zeta, points_per_period, lo_f, hi_f
+) -> _Spectra:
+    """Step 1 of the algorithm (module docstring): spectra, c_i and e_i."""
     tgt = np.asarray(target(periods), dtype=float)
     if not np.all(np.isfinite(tgt) & (tgt > 0)):
+        T_lo, T_hi = periods[0], periods[-1]  # the ends of np.geomspace, exact
         raise ParameterError(
             f"the target spectrum is not > 0 on {T_lo:g}..{T_hi:g} s (a_g = 0?)."
         )
@@ -430,16 +301,16 @@ def scale_records(
     L = np.log(R)
     c = np.clip(-L.mean(axis=1), math.log(lo_f), math.log(hi_f))
     err = ((L + c[:, None]) ** 2).mean(axis=1)
+    return _Spectra(tgt, Sa, R, L, c, err)
 
-    # one component per station: the smallest misfit
-    best = {}
-    for i, k in enumerate(keys):
-        if k not in best or err[i] < err[best[k]]:
-            best[k] = i
-    cand = np.array(sorted(best.values(), key=lambda i: err[i]))
 
-    # upper bound on the attainable mean at each period: any component, f_max
-    top = np.zeros((len(unique), n_periods))
+def _check_attainable(R, keys, unique, n, hi_f, fraction, periods, target) -> None:
+    """Refuse a target that no `n` stations can meet within f_max.
+
+    The upper bound at each period: the mean of the `n` largest f_max Sa / target
+    over stations (any component of each).
+    """
+    top = np.zeros((len(unique), periods.size))
     for j, k in enumerate(unique):
         top[j] = hi_f * R[[i for i in range(len(keys)) if keys[i] == k]].max(axis=0)
     bound = np.sort(top, axis=0)[-n:].mean(axis=0)
@@ -452,6 +323,20 @@ def scale_records(
             f"({target.describe()}), below {fraction:g}. Raise the factor limit, "
             "lower n or use other records."
         )
+
+
+def _select(sp: _Spectra, keys, n, lo_f, hi_f, fraction):
+    """Steps 2 and 3 of the algorithm: the stations and their factors.
+
+    **Returns:** `(sel, factors)`: indices into the records and the factors.
+    """
+    R, c, err = sp.R, sp.c, sp.err
+    # one component per station: the smallest misfit
+    best = {}
+    for i, k in enumerate(keys):
+        if k not in best or err[i] < err[best[k]]:
+            best[k] = i
+    cand = np.array(sorted(best.values(), key=lambda i: err[i]))
 
     def finish(sel):
         return _solve_alpha(np.exp(c[sel]), R[sel], lo_f, hi_f, fraction)
@@ -479,7 +364,17 @@ def scale_records(
                 f"limits {lo_f:g}..{hi_f:g} (the upper bound does not exclude one); "
                 "raise the factor limit or use other records."
             )
+    return sel, factors
 
+
+def _result(
+    records, target, keys, sp: _Spectra, sel, factors, periods, period_range,
+    factor_limits, fraction, zeta,
+) -> ScaledSuite:  # fmt: skip
+    """The `ScaledSuite` of the selection."""
+    Sa, tgt, L = sp.Sa, sp.tgt, sp.L
+    lo_f, hi_f = factor_limits
+    T_lo, T_hi = period_range
     mean = factors @ Sa[sel] / len(sel)
     ratio = mean / tgt
     out = []
@@ -501,6 +396,6 @@ def scale_records(
         zeta=float(zeta),
         description=(
             f"{target.describe()}; mean of {len(sel)} scaled records >= "
-            f"{fraction:g} x target on {T_lo:g}..{T_hi:g} s ({n_periods} periods)"
+            f"{fraction:g} x target on {T_lo:g}..{T_hi:g} s ({periods.size} periods)"
         ),
     )

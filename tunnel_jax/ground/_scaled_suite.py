@@ -1,0 +1,198 @@
+"""The result of `scale_records`: the selected records, their factors and the
+check of the scaling rule, with netCDF save/load.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+
+from ..model._params import ParameterError
+from ._motion import Record
+
+
+@dataclasses.dataclass(frozen=True)
+class ScaledRecord:
+    """One selected record and its amplitude factor.
+
+    **Fields:** `name` (the `Record` name), `rsn` (PEER record sequence number,
+    or None), `component` (component name, e.g. "NORTHR/MUL009", or None),
+    `station` (the station key used for one-per-station), `factor`.
+    """
+
+    name: str
+    rsn: int | None
+    component: str | None
+    station: str
+    factor: float
+
+
+@dataclasses.dataclass(frozen=True)
+class ScaledSuite:
+    """A scaled record set and the check of the scaling rule.
+
+    **Fields:**
+
+    - `records`: tuple of `ScaledRecord`, in selection order.
+    - `period_range`: (T_lo, T_hi) (s) of the rule.
+    - `periods`: the check grid (s), shape (m,), log-spaced over the range.
+    - `target`: target Sa (g) on the grid.
+    - `spectra`: unscaled Sa (g) of the selected records, shape (N, m).
+    - `mean`: mean Sa (g) of the scaled records on the grid.
+    - `mean_to_target_min`: min over the grid of mean / target.
+    - `fraction`: the bound (0.9).
+    - `factor_limits`: (f_min, f_max).
+    - `misfit`: mean over the grid of ln(mean / target)^2.
+    - `record_misfit`: mean over records and grid of ln(f_i Sa_i / target)^2.
+    - `zeta`: damping ratio of the spectra.
+    - `description`: the target and rule, as text.
+    """
+
+    records: tuple[ScaledRecord, ...]
+    period_range: tuple[float, float]
+    periods: np.ndarray
+    target: np.ndarray
+    spectra: np.ndarray
+    mean: np.ndarray
+    mean_to_target_min: float
+    fraction: float
+    factor_limits: tuple[float, float]
+    misfit: float
+    record_misfit: float
+    zeta: float
+    description: str
+
+    @property
+    def factors(self) -> np.ndarray:
+        return np.array([r.factor for r in self.records])
+
+    def scaled_records(self, records: list[Record]) -> list[Record]:
+        """The selected records, scaled, picked by name from `records`.
+
+        **Arguments:** `records`: a list containing the selected records (e.g. the
+        suite it was made from).
+
+        **Returns:** a list of `Record` (samples times the factor), in selection order.
+        """
+        by_name = {r.name: r for r in records}
+        out = []
+        for s in self.records:
+            if s.name not in by_name:
+                raise ParameterError(f"record {s.name!r} is not in the given list.")
+            r = by_name[s.name]
+            out.append(Record(r.accel * s.factor, r.dt, name=r.name))
+        return out
+
+    def to_dataset(self):
+        """The suite as an `xarray.Dataset` (dims `record`, `period`).
+
+        **Returns:** variables `factor`, `name`, `rsn` (-1 where unknown),
+        `component` ("" where unknown), `station`, `spectrum` (unscaled Sa, g),
+        `target`, `mean`; the scalars as attributes.
+        """
+        import xarray as xr
+
+        rec = self.records
+        return xr.Dataset(
+            {
+                "factor": ("record", np.array([r.factor for r in rec])),
+                "name": ("record", np.array([r.name for r in rec], dtype=object)),
+                "rsn": (
+                    "record",
+                    np.array([-1 if r.rsn is None else r.rsn for r in rec]),
+                ),
+                "component": (
+                    "record",
+                    np.array([r.component or "" for r in rec], dtype=object),
+                ),
+                "station": ("record", np.array([r.station for r in rec], dtype=object)),
+                "spectrum": (("record", "period"), self.spectra),
+                "target": ("period", self.target),
+                "mean": ("period", self.mean),
+            },
+            coords={"period": self.periods, "record": np.arange(len(rec))},
+            attrs={
+                "period_range_lo": self.period_range[0],
+                "period_range_hi": self.period_range[1],
+                "mean_to_target_min": self.mean_to_target_min,
+                "fraction": self.fraction,
+                "factor_min": self.factor_limits[0],
+                "factor_max": self.factor_limits[1],
+                "misfit": self.misfit,
+                "record_misfit": self.record_misfit,
+                "zeta": self.zeta,
+                "description": self.description,
+                "units": "periods s, spectra g",
+            },
+        )
+
+    def save(self, path: str | Path) -> Path:
+        """Write `to_dataset()` to a netCDF file (h5netcdf).
+
+        **Arguments:** `path`: the file, usually `*.nc`.
+
+        **Returns:** the path.
+        """
+        path = Path(path)
+        self.to_dataset().to_netcdf(path, engine=_engine())
+        return path
+
+    @classmethod
+    def from_dataset(cls, ds) -> ScaledSuite:
+        """Inverse of `to_dataset`."""
+        a = ds.attrs
+        recs = tuple(
+            ScaledRecord(
+                name=str(ds["name"].values[i]),
+                rsn=None if int(ds["rsn"].values[i]) < 0 else int(ds["rsn"].values[i]),
+                component=str(ds["component"].values[i]) or None,
+                station=str(ds["station"].values[i]),
+                factor=float(ds["factor"].values[i]),
+            )
+            for i in range(ds.sizes["record"])
+        )
+        return cls(
+            records=recs,
+            period_range=(float(a["period_range_lo"]), float(a["period_range_hi"])),
+            periods=np.asarray(ds["period"].values, float),
+            target=np.asarray(ds["target"].values, float),
+            spectra=np.asarray(ds["spectrum"].values, float),
+            mean=np.asarray(ds["mean"].values, float),
+            mean_to_target_min=float(a["mean_to_target_min"]),
+            fraction=float(a["fraction"]),
+            factor_limits=(float(a["factor_min"]), float(a["factor_max"])),
+            misfit=float(a["misfit"]),
+            record_misfit=float(a["record_misfit"]),
+            zeta=float(a["zeta"]),
+            description=str(a["description"]),
+        )
+
+    @classmethod
+    def load(cls, path: str | Path) -> ScaledSuite:
+        """Read a suite written by `save`.
+
+        **Arguments:** `path`: the netCDF file.
+
+        **Returns:** a `ScaledSuite`.
+        """
+        import xarray as xr
+
+        path = Path(path)
+        if not path.is_file():
+            raise ParameterError(f"scaled suite file {str(path)!r} not found.")
+        with xr.open_dataset(path, engine=_engine()) as ds:
+            return cls.from_dataset(ds.load())
+
+
+def load_scaled_suite(path: str | Path) -> ScaledSuite:
+    """`ScaledSuite.load(path)`."""
+    return ScaledSuite.load(path)
+
+
+def _engine() -> str:
+    if importlib.util.find_spec("h5netcdf") and importlib.util.find_spec("h5py"):
+        return "h5netcdf"
+    return "scipy"  # pragma: no cover

@@ -1,12 +1,9 @@
 """Seismic assessment (layer 3): fragility fitting, limit states on IDA peaks and
 limit-state risk."""
 
-from ._fragility import (
-    Fragility,
-    FragilityCI,
+from ._fragility import Fragility, FragilityCI, bootstrap_fragility, fit_fragility
+from ._hazard import (
     HazardCurve,
-    bootstrap_fragility,
-    fit_fragility,
     mean_annual_frequency,
     probability_of_exceedance,
     read_hazard_curve,

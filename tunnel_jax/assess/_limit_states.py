@@ -16,14 +16,8 @@ import math
 import numpy as np
 
 from ..model._params import ParameterError
-from ._fragility import (
-    Fragility,
-    HazardCurve,
-    bootstrap_fragility,
-    fit_fragility,
-    mean_annual_frequency,
-    probability_of_exceedance,
-)
+from ._fragility import Fragility, bootstrap_fragility, fit_fragility
+from ._hazard import HazardCurve, mean_annual_frequency, probability_of_exceedance
 
 
 __all__ = [

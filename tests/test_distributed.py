@@ -98,8 +98,10 @@ def test_two_processes_match_one_process(tmp_path):
     cmd = [sys.executable, "-m", "tunnel_jax.cli", "map", "--record", str(csv),
            "--x", "T_h=0.5:3.0:6", "--y", "eta_I=0:0.5:5", "--chunk-size", "4",
            "--json"]  # fmt: skip
+    # One device per process in both runs: a device computes the same chunk shape,
+    # so the numbers can agree bit for bit.
     single = subprocess.run([*cmd, "--out", str(tmp_path / "one.zarr")],
-                            env=env(devices=None), capture_output=True, text=True,
+                            env=env(devices=1), capture_output=True, text=True,
                             timeout=120)  # fmt: skip
     assert single.returncode == 0, single.stderr[-3000:]
     port = free_port()

@@ -33,8 +33,8 @@ def counting(monkeypatch):
     """The chunk calls of the map (not of its reference systems)."""
     real, calls = _runner._compiled, []
 
-    def compiled(point_fn, statics, config, n_shared=0):
-        fn = real(point_fn, statics, config, n_shared)
+    def compiled(point_fn, statics, config, n_shared=0, shard=False):
+        fn = real(point_fn, statics, config, n_shared, shard)
         if not any(getattr(c, "name", None) == "hmdi" for c in config):
             return fn
 

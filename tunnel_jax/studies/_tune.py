@@ -147,10 +147,13 @@ def tune(
     x10, up to 1e4, while the violation does not fall below a quarter; a start
     that ends a p stage infeasible begins the next with fresh multipliers). The
     smooth peak is never below the true one, so a point that meets the smooth
-    limit meets the true one. The solve runs through the p schedule `smooth`
+    limit meets the true one; the last stage is then repeated with the smooth limit
+    raised by the ratio of the smooth to the true u2, so that the true limit, not a
+    conservative smooth one, is active. The solve runs through the p schedule `smooth`
     (each stage warm-started from the last); every start's result is then
     evaluated with the true peaks of `tunnel_jax.peaks`, feasibility is checked
-    on them, and the best feasible start is returned.
+    on them, and the best feasible start is kept; a local search on the true peaks
+    around it (two fine stencils) gives the returned optimum.
 
     **Arguments:**
 
@@ -200,7 +203,16 @@ def tune(
     )
     converged = ok & settled & feasible
     best = _pick(feasible, obj_true, u_worst)
-    theta_b = thetas[best]
+    theta_b, a_b, u_b, obj_b = _polish(
+        thetas[best], a_true[best], u_true[best], obj_true[best], lo, hi, true,
+        limit * (1 + feas_tol) if limit_u2 is not None else math.inf,
+    )  # fmt: skip
+    a_true[best], u_true[best], obj_true[best], u_worst[best] = (
+        a_b,
+        u_b,
+        obj_b,
+        u_b.max(),
+    )
     s_opt, d_opt = apply(structure, design, vary, theta_b)
     active = _active(vary, theta_b, lo, hi)
     if limit_u2 is not None:
@@ -301,6 +313,34 @@ def _check_tune(structure, design, records, objective, vary, system, smooth,
         if not ok:
             raise ParameterError(f"{name} = {n[name]!r} is out of range.")
     return system, records, vary, schedule, substeps, limit
+
+
+def _polish(theta, a, u, obj, lo, hi, true, u_max, rounds=2):
+    """A local search on the true peaks around the chosen optimum: `rounds`
+    stencils of 5^k points (3^k for 3-4 fields; none for more), spaced 0.5 % of
+    each range and then five times finer, inside the bounds; the best point whose
+    true u2 stays within `u_max` is kept if it beats the start. The smooth optimum
+    sits a little away from the true one where the true peak has kinks (a jump of
+    the arg-max sample), which a fine grid of true peaks would find.
+
+    **Returns:** (theta, a_c/g per record, u2/(2 l_x) per record, objective).
+    """
+    k = theta.size
+    if k > 4:
+        return theta, a, u, obj
+    side = np.arange(-2, 3) if k <= 2 else np.arange(-1, 2)
+    offsets = np.stack(np.meshgrid(*([side] * k), indexing="ij"), -1).reshape(-1, k)
+    step = 0.005 * (hi - lo)
+    for _ in range(rounds):
+        pts = np.clip(theta + offsets * step, lo, hi)
+        a_p, u_p, obj_p, u_w = true(pts)
+        ok = np.isfinite(obj_p) & (u_w <= u_max)
+        if ok.any():
+            i = int(np.argmin(np.where(ok, obj_p, np.inf)))
+            if obj_p[i] < obj:
+                theta, a, u, obj = pts[i], a_p[i], u_p[i], obj_p[i]
+        step = step / 5
+    return theta, a, u, obj
 
 
 def _pick(feasible, obj_true, u_worst) -> int:

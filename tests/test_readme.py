@@ -78,7 +78,7 @@ def _commands():
     for block in BASH:
         for line in block.replace("\\\n", " ").splitlines():
             for part in line.split("&&"):
-                m = re.search(r"tunnel-jax\s+([a-z]+)\b(.*)", part)
+                m = re.search(r"tunnel-jax\s+([a-z][a-z-]*[a-z])\b(.*)", part)
                 if m and m.group(1) != "COMMAND":
                     opts = re.findall(r"(?<![\w-])(--[a-z][a-z0-9-]*)", m.group(2))
                     out.append((m.group(1), opts, line.strip()))

@@ -71,26 +71,9 @@ def distributed_args(sp) -> None:
                    help="this process's id, 0 .. N-1")  # fmt: skip
 
 
-def build_parser() -> argparse.ArgumentParser:
-    import tunnel_jax as tj
-
-    from . import _assess, _maps, _paper, _run, _tune
-
-    p = argparse.ArgumentParser(
-        prog="tunnel-jax",
-        description="Seismic protection of utility-tunnel contents: isolated frame "
-        "+ HMDI. Start with `tunnel-jax demo`.",
-        epilog="Exit codes: 0 success, 2 bad input, 3 solver failure or no "
-        "feasible design, 4 validation outside its limits.",
-        formatter_class=_Formatter,
-    )
-    p.add_argument("--version", action="version",
-                   version=f"tunnel-jax {tj.__version__}",
-                   help="print the version and exit")  # fmt: skip
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
-
-    def parser(name, help):
-        return sub.add_parser(name, help=help, description=help, formatter_class=_Formatter)  # fmt: skip
+def _add_demo(parser) -> None:
+    """The `demo` command's options."""
+    from . import _run
 
     d = parser("demo", "a performance map and the three systems' time histories "
                        "under the built-in synthetic record (20-30 s)")  # fmt: skip
@@ -103,6 +86,11 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--no-plots", action="store_true", help="write no figure")
     add_progress(d)
     d.set_defaults(func=_run.cmd_demo)
+
+
+def _add_simulate(parser) -> None:
+    """The `simulate` command's options."""
+    from . import _run
 
     s = parser("simulate", "one simulation: peaks and time histories")
     record_args(s)
@@ -119,6 +107,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true", help="print the peaks as JSON")
     s.add_argument("--out", metavar="FILE.csv", help="write the time histories (CSV)")
     s.set_defaults(func=_run.cmd_simulate)
+
+
+def _add_map(parser) -> None:
+    """The `map` command's options."""
+    from . import _maps
 
     m = parser("map", "a performance map over two design parameters")
     record_args(m)
@@ -154,6 +147,11 @@ def build_parser() -> argparse.ArgumentParser:
     common(m)
     m.set_defaults(func=_maps.cmd_map)
 
+
+def _add_frf(parser) -> None:
+    """The `frf` command's options."""
+    from . import _maps
+
     fr = parser("frf", "steady-state frequency-response curves")
     fr.add_argument("--omega", default="0.5:8:200", metavar="START:STOP:COUNT",
                     help="frequencies (rad/s)")  # fmt: skip
@@ -170,6 +168,11 @@ def build_parser() -> argparse.ArgumentParser:
     common(fr)
     fr.set_defaults(func=_maps.cmd_frf)
 
+
+def _add_spectrum(parser) -> None:
+    """The `spectrum` command's options."""
+    from . import _maps
+
     sp = parser("spectrum", "a record's elastic response spectrum")
     record_args(sp, required=True)
     sp.add_argument("--zeta", type=finite_float, default=0.05, help="damping ratio")
@@ -179,6 +182,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="draw the record and its spectrum to this PNG")  # fmt: skip
     sp.add_argument("--json", action="store_true", help="print the spectrum as JSON")
     sp.set_defaults(func=_maps.cmd_spectrum)
+
+
+def _add_figure(parser) -> None:
+    """The `figure` command's options."""
+    from . import _paper
 
     f = parser("figure", "draw a figure of the paper (fig2 ... fig18, all)")
     f.add_argument("name", help="fig2, fig7, fig8, ..., fig18, or all")
@@ -191,6 +199,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="existing folder for the PNG files")  # fmt: skip
     add_progress(f)
     f.set_defaults(func=_paper.cmd_figure)
+
+
+def _add_validate(parser) -> None:
+    """The `validate` command's options."""
+    from . import _paper
 
     v = parser("validate", "compare with the same model in OpenSees (needs the "
                            "extra tunnel-jax[validate])")  # fmt: skip
@@ -206,6 +219,11 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--json", action="store_true", help="print the table as JSON")
     add_progress(v)
     v.set_defaults(func=_paper.cmd_validate)
+
+
+def _add_tune(parser) -> None:
+    """The `tune` command's options."""
+    from . import _tune
 
     t = parser("tune", "gradient-based HMDI design (minimum peak a_c/g)")
     record_args(t, repeat=True)
@@ -240,6 +258,31 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--json", action="store_true", help="print the result as JSON")
     t.set_defaults(func=_tune.cmd_tune)
 
+
+def build_parser() -> argparse.ArgumentParser:
+    import tunnel_jax as tj
+
+    from . import _assess
+
+    p = argparse.ArgumentParser(
+        prog="tunnel-jax",
+        description="Seismic protection of utility-tunnel contents: isolated frame "
+        "+ HMDI. Start with `tunnel-jax demo`.",
+        epilog="Exit codes: 0 success, 2 bad input, 3 solver failure or no "
+        "feasible design, 4 validation outside its limits.",
+        formatter_class=_Formatter,
+    )
+    p.add_argument("--version", action="version",
+                   version=f"tunnel-jax {tj.__version__}",
+                   help="print the version and exit")  # fmt: skip
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def parser(name, help):
+        return sub.add_parser(name, help=help, description=help, formatter_class=_Formatter)  # fmt: skip
+
+    for add in (_add_demo, _add_simulate, _add_map, _add_frf, _add_spectrum,
+                _add_figure, _add_validate, _add_tune):  # fmt: skip
+        add(parser)
     _assess.register(parser, common, add_progress, _SYSTEMS)
     return p
 

@@ -21,8 +21,7 @@ from ._common import (
 
 
 def cmd_tune(args) -> int:
-    import matplotlib.pyplot as plt
-
+    """`tunnel-jax tune`: gradient-based design, optionally a Pareto sweep."""
     from tunnel_jax import studies as _tune
 
     sets = parse_sets(args.set)
@@ -30,42 +29,8 @@ def cmd_tune(args) -> int:
     for name, (lo, hi) in (bounds or {}).items():
         sets.setdefault(name, 0.5 * (lo + hi))  # start mid-box unless --set says
     structure, design = build_parameters(args.content, sets)
-    vary = tuple(v.strip() for v in args.vary.split(",") if v.strip())
-    if not vary:
-        raise InputError("--vary: give at least one field, e.g. --vary T_h,eta_I")
-    if args.limit_u2 is not None and not args.limit_u2 > 0:
-        raise InputError(f"--limit-u2 {args.limit_u2:g}: the limit must be > 0")
-    if args.pareto_points < 2:
-        raise InputError(
-            f"--pareto-points {args.pareto_points}: need at least 2 (the "
-            "unconstrained optimum and one limit)"
-        )
-    if args.pareto:
-        check_output_file(f"{args.pareto}.json", "--pareto")
-        if len(vary) > 1:
-            check_output_file(f"{args.pareto}.png", "--pareto")
-    rule = None
-    if args.scaled:
-        from ._assess import combination_rule, scaled_records
-
-        if args.record:
-            raise InputError("give either --record or --scaled, not both")
-        window = args.window
-        args.window = None
-        records, scaled = scaled_records(args)
-        if window:
-            records = [r.window(window) for r in records]
-        rule = combination_rule(scaled)
-        if args.objective and args.objective != rule[0]:
-            raise InputError(f"--objective {args.objective}: the scaled suite asks "
-                             f"for {rule[0]} ({rule[1]})")  # fmt: skip
-    else:
-        if not args.record:
-            raise InputError("give --record PATH (repeatable) or --scaled SUITE.nc")
-        records = []
-        for path in args.record:
-            rec = load_record(args, path)
-            records.append(rec.window(args.window) if args.window else rec)
+    vary = _check_args(args)
+    records, rule = _records(args)
     objective = rule[0] if rule else (
         args.objective or ("single" if len(records) == 1 else "mean"))  # fmt: skip
     kw = dict(system=args.system, starts=args.starts)
@@ -81,55 +46,113 @@ def cmd_tune(args) -> int:
         stage(args, f"tune: {rule[1]}")
     written = []
     if args.pareto:
-        stage(
-            args,
-            f"tune --pareto: sweeping the u2 limit ({args.pareto_points} "
-            "limits, one tune each) ...",
-        )
-        front = _tune.pareto_front(structure, design, records, objective=objective,
-                                   vary=vary, bounds=bounds, n=args.pareto_points,
-                                   **kw)  # fmt: skip
-        with open(f"{args.pareto}.json", "w") as f:
-            f.write(json.dumps(front.as_dict(), indent=1))
-        written.append((f"{args.pareto}.json", "Pareto front (JSON)"))
-        x, y = vary[0], vary[1] if len(vary) > 1 else None
-        if y is not None:
-            stage(args, f"tune --pareto: sensitivity map {x} x {y} (21 x 21) ...")
-            (xl, xh), (yl, yh) = result.bounds[x], result.bounds[y]
-            ds = _tune.sensitivity_map(
-                structure, design, records[0], (x, np.linspace(xl, xh, 21)),
-                (y, np.linspace(yl, yh, 21)), wrt=(x,),
-                output=("a_c_max_g", "u2_norm"), system=args.system,
-            )  # fmt: skip
-            fig = _tune.plot_pareto(front, ds, f"{args.pareto}.png",
-                                    title=f"{records[0].name}: Pareto front")  # fmt: skip
-            if fig is not None and hasattr(fig, "savefig"):
-                plt.close(fig)
-            written.append((f"{args.pareto}.png", "Pareto front plot"))
-        out["pareto"] = {"json": f"{args.pareto}.json",
-                         "png": f"{args.pareto}.png" if y is not None else None}  # fmt: skip
-    elapsed = time.perf_counter() - t0
+        out["pareto"] = _pareto(args, structure, design, records, objective, vary,
+                                bounds, result, kw, written)  # fmt: skip
     stream = sys.stderr if args.json else sys.stdout
     if args.json:
         print(json.dumps(out))
     else:
-        names = ", ".join(r.name for r in records)
-        print(
-            f"tune {', '.join(vary)} ({objective} over {names}; system {args.system})"
-        )
-        if rule is not None:
-            print(f"  combination: {rule[1]}")
-        for k, v in out["design"].items():
-            lo, hi = out["bounds"][k]
-            print(f"  {k:10s} = {v:.5g}   (bounds {lo:g} .. {hi:g})")
-        lim = "" if args.limit_u2 is None else f" (limit {args.limit_u2:g})"
-        print(
-            f"  a_c/g = {out['a_c_max_g']:.4f}, u2/(2 l_x) = {out['u2_norm']:.5f}{lim}"
-        )
-        print(f"  active: {', '.join(out['active']) or 'none'}; converged: "
-              f"{out['converged']}; feasible: {out['feasible']} ({elapsed:.1f} s)")  # fmt: skip
+        _print_result(args, out, records, vary, objective, rule,
+                      time.perf_counter() - t0)  # fmt: skip
     for path, what in written:
         wrote(path, what, file=stream)
+    return _exit_code(args, result, out)
+
+
+def _check_args(args) -> tuple[str, ...]:
+    """The varied fields; refuses bad limits and output paths before any work."""
+    vary = tuple(v.strip() for v in args.vary.split(",") if v.strip())
+    if not vary:
+        raise InputError("--vary: give at least one field, e.g. --vary T_h,eta_I")
+    if args.limit_u2 is not None and not args.limit_u2 > 0:
+        raise InputError(f"--limit-u2 {args.limit_u2:g}: the limit must be > 0")
+    if args.pareto_points < 2:
+        raise InputError(
+            f"--pareto-points {args.pareto_points}: need at least 2 (the "
+            "unconstrained optimum and one limit)"
+        )
+    if args.pareto:
+        check_output_file(f"{args.pareto}.json", "--pareto")
+        if len(vary) > 1:
+            check_output_file(f"{args.pareto}.png", "--pareto")
+    return vary
+
+
+def _records(args):
+    """The records (windowed) and the code's combination rule of a scaled suite
+    (None without --scaled)."""
+    if args.scaled:
+        from ._assess import combination_rule, scaled_records
+
+        if args.record:
+            raise InputError("give either --record or --scaled, not both")
+        window = args.window
+        args.window = None
+        records, scaled = scaled_records(args)
+        if window:
+            records = [r.window(window) for r in records]
+        rule = combination_rule(scaled)
+        if args.objective and args.objective != rule[0]:
+            raise InputError(f"--objective {args.objective}: the scaled suite asks "
+                             f"for {rule[0]} ({rule[1]})")  # fmt: skip
+        return records, rule
+    if not args.record:
+        raise InputError("give --record PATH (repeatable) or --scaled SUITE.nc")
+    records = []
+    for path in args.record:
+        rec = load_record(args, path)
+        records.append(rec.window(args.window) if args.window else rec)
+    return records, None
+
+
+def _pareto(args, structure, design, records, objective, vary, bounds, result, kw,
+            written) -> dict:  # fmt: skip
+    """The Pareto sweep: its JSON and, with two fields, its plot over a map."""
+    import matplotlib.pyplot as plt
+
+    from tunnel_jax import studies as _tune
+
+    stage(args, f"tune --pareto: sweeping the u2 limit ({args.pareto_points} "
+                "limits, one tune each) ...")  # fmt: skip
+    front = _tune.pareto_front(structure, design, records, objective=objective,
+                               vary=vary, bounds=bounds, n=args.pareto_points,
+                               **kw)  # fmt: skip
+    with open(f"{args.pareto}.json", "w") as f:
+        f.write(json.dumps(front.as_dict(), indent=1))
+    written.append((f"{args.pareto}.json", "Pareto front (JSON)"))
+    x, y = vary[0], vary[1] if len(vary) > 1 else None
+    if y is not None:
+        stage(args, f"tune --pareto: sensitivity map {x} x {y} (21 x 21) ...")
+        (xl, xh), (yl, yh) = result.bounds[x], result.bounds[y]
+        ds = _tune.sensitivity_map(
+            structure, design, records[0], (x, np.linspace(xl, xh, 21)),
+            (y, np.linspace(yl, yh, 21)), wrt=(x,),
+            output=("a_c_max_g", "u2_norm"), system=args.system,
+        )  # fmt: skip
+        fig = _tune.plot_pareto(front, ds, f"{args.pareto}.png",
+                                title=f"{records[0].name}: Pareto front")  # fmt: skip
+        if fig is not None and hasattr(fig, "savefig"):
+            plt.close(fig)
+        written.append((f"{args.pareto}.png", "Pareto front plot"))
+    return {"json": f"{args.pareto}.json",
+            "png": f"{args.pareto}.png" if y is not None else None}  # fmt: skip
+
+
+def _print_result(args, out, records, vary, objective, rule, elapsed) -> None:
+    names = ", ".join(r.name for r in records)
+    print(f"tune {', '.join(vary)} ({objective} over {names}; system {args.system})")
+    if rule is not None:
+        print(f"  combination: {rule[1]}")
+    for k, v in out["design"].items():
+        lo, hi = out["bounds"][k]
+        print(f"  {k:10s} = {v:.5g}   (bounds {lo:g} .. {hi:g})")
+    lim = "" if args.limit_u2 is None else f" (limit {args.limit_u2:g})"
+    print(f"  a_c/g = {out['a_c_max_g']:.4f}, u2/(2 l_x) = {out['u2_norm']:.5f}{lim}")
+    print(f"  active: {', '.join(out['active']) or 'none'}; converged: "
+          f"{out['converged']}; feasible: {out['feasible']} ({elapsed:.1f} s)")  # fmt: skip
+
+
+def _exit_code(args, result, out) -> int:
     if not result.converged:
         print("tunnel-jax tune: the optimiser did not converge (see 'converged').",
               file=sys.stderr)  # fmt: skip

@@ -67,7 +67,7 @@ def test_vector_field_matches_dense_equations(system):
 
 
 @pytest.mark.parametrize("system", tj.SYSTEMS)
-def test_equilibrium_is_at_rest(system, kobe):
+def test_equilibrium_is_at_rest(system):
     """Test 5: no ground motion -> the state stays at the static equilibrium."""
     model = tj.Model(S2, tj.Design(), system)
     y0 = model.equilibrium()

@@ -359,7 +359,9 @@ def performance_map_suite(
     names as the coordinate, with `record_sha256`, `record_dt`, `record_n` over
     it), every variable of `performance_map` per record, and the envelopes
     `<var>_max_over_records` and `<var>_mean_over_records` of each peak variable
-    (NaN where a record failed at that point) and `failed_any_record`.
+    over the records that did not fail at that point (NaN only where all failed),
+    `n_records_ok` (how many records did not fail at each point) and
+    `failed_any_record`.
     """
     names = _check_records(records)
     unknown = sorted(set(kwargs) - {"system", "substeps", "chunk_size", "progress",
@@ -402,7 +404,13 @@ _PER_RECORD = ("record_sha256", "record_dt", "record_n", "created", "wall_time_s
 
 def stack_records(maps: list[xr.Dataset], names: list[str]) -> xr.Dataset:
     """Maps of one grid under several records, stacked along `record`, with the
-    envelopes over the records."""
+    envelopes over the records.
+
+    The envelopes `<var>_max_over_records` and `<var>_mean_over_records` skip the
+    records that failed at a point (their peaks are NaN there): they are NaN only
+    where every record failed. `n_records_ok` counts, per point, the records whose
+    run did not fail, so an envelope over fewer records can be told apart;
+    `failed_any_record` flags the points where at least one failed."""
     extra = {k: ("record", [m.attrs[k] for m in maps]) for k in _PER_RECORD
              if k not in ("record_name", "fingerprint")}  # fmt: skip
     stripped = [m.drop_attrs(deep=False) for m in maps]
@@ -413,15 +421,19 @@ def stack_records(maps: list[xr.Dataset], names: list[str]) -> xr.Dataset:
         long_name, units = VAR_ATTRS[k]["long_name"], VAR_ATTRS[k]["units"]
         ds[f"{k}_max_over_records"] = (
             ds[k]
-            .max("record", skipna=False)
+            .max("record", skipna=True)
             .assign_attrs(long_name=f"{long_name}, maximum over records", units=units)
         )
         ds[f"{k}_mean_over_records"] = (
             ds[k]
-            .mean("record", skipna=False)
+            .mean("record", skipna=True)
             .assign_attrs(long_name=f"{long_name}, mean over records", units=units)
         )
     ds["failed_any_record"] = ds["failed"].any("record")
+    ds["n_records_ok"] = (~ds["failed"]).sum("record").astype(np.int32)
+    ds["n_records_ok"].attrs.update(
+        long_name="number of records whose run did not fail", units="1"
+    )
     attrs = {k: v for k, v in maps[0].attrs.items() if k not in _PER_RECORD}
     ds.attrs = {**attrs, "records": json.dumps(names), "created": now()}
     return ds

@@ -1,27 +1,448 @@
-"""Each figure recipe runs at low resolution and writes a non-empty PNG."""
+"""The figure recipes: what they draw, not only that a PNG has bytes.
 
-import pytest
-from conftest import RECORDS, require
+The recipes close their figures; a fixture wraps `Figure.savefig` to keep each
+figure for inspection (lines' data, contour levels, labels, titles). Each kind of
+figure has one full test through `make_figure` (the PNG is written and its data
+checked): loops (fig2), linear curves (fig7), frequency-response panels (one
+column of fig8), time histories (fig10), records and spectra (fig11), maps (fig12).
+The other recipes of a kind are checked on their data at minimal resolution: what
+they ask for (the columns, designs and axes of NOTES.md), with a short synthetic
+record standing in for the shared ones where only the plumbing is under test.
+"""
 
-from tunnel_jax import figures
+import matplotlib
 
 
-NEEDS_RECORDS = {"fig11", "fig12", "fig13", "fig14", "fig15", "fig16", "fig17", "fig18"}
+matplotlib.use("Agg")
+
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from conftest import RECORDS, require  # noqa: E402
+from matplotlib.contour import ContourSet  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+from test_bouc_wen_closed_form import closed_form_z  # noqa: E402
+from test_lagrangian import lagrangian_matrices  # noqa: E402
+
+import tunnel_jax as tj  # noqa: E402
+from tunnel_jax import figures  # noqa: E402
+from tunnel_jax.studies import _maps  # noqa: E402
 
 
-@pytest.mark.parametrize("name", sorted(set(figures.FIGURES) - {"fig17"}))
-def test_figure_writes_png(name, tmp_path):
-    if name in NEEDS_RECORDS:
-        require(RECORDS.is_dir(), f"the shared records {RECORDS}", "../shared/records")
-    path = figures.make_figure(name, tmp_path, resolution=2, records_dir_=RECORDS)
+G = 9.81
+
+
+def _need_records():
+    require(RECORDS.is_dir(), f"the shared records {RECORDS}", "../shared/records")
+
+
+@pytest.fixture
+def drawn(monkeypatch):
+    """[(file name, Figure)] of every figure a recipe saves (the PNG is written)."""
+    figs = []
+    real = Figure.savefig
+
+    def keep(self, fname, *args, **kwargs):
+        figs.append((Path(fname).name, self))
+        return real(self, fname, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", keep)
+    return figs
+
+
+@pytest.fixture
+def drawn_only(monkeypatch):
+    """As `drawn`, without rendering a PNG (data tests)."""
+    figs = []
+    monkeypatch.setattr(Figure, "savefig", lambda self, f, *a, **k: figs.append(
+        (Path(f).name, self)))  # fmt: skip
+    return figs
+
+
+@pytest.fixture
+def short_records(monkeypatch):
+    """`find_record` returns a 3 s synthetic record; the names asked for are kept."""
+    asked = []
+
+    def find(name, folder=None):
+        asked.append(name)
+        return tj.synthetic_record(duration=3.0, seed=3, name=f"synthetic {name}")
+
+    monkeypatch.setattr(figures, "find_record", find)
+    return asked
+
+
+def _fake_map(structure, design, record, x, y, **kw):
+    """A map Dataset with the recipe's axes and a known bowl-shaped surface: the
+    drawing is under test, not the solver (test_maps checks the maps)."""
+    import xarray as xr
+
+    xv, yv = np.asarray(x[1], float), np.asarray(y[1], float)
+    X, Y = np.meshgrid((xv - xv.mean()) / np.ptp(xv), (yv - yv.mean()) / np.ptp(yv),
+                       indexing="ij")  # fmt: skip
+    ds = xr.Dataset(
+        {
+            "a_c_max_g": ((x[0], y[0]), 0.2 + (X - 0.2) ** 2 + 0.5 * (Y + 0.1) ** 2),
+            "u2_norm": ((x[0], y[0]), 0.03 + 0.02 * (X + 0.3) ** 2 + 0.01 * Y),
+            "failed": ((x[0], y[0]), np.zeros(X.shape, bool)),
+            "ref_isolated_a_c_max_g": ((), 0.3),
+            "ref_fixed_a_c_max_g": ((), 0.9),
+            "ref_isolated_u2_norm": ((), 0.04),
+        },
+        coords={x[0]: xv, y[0]: yv},
+    )
+    return ds.assign(_maps.minima(ds, x[0], y[0]))
+
+
+@pytest.fixture
+def fake_maps(monkeypatch):
+    """As `maps_made`, with `_fake_map` instead of computed maps."""
+    made = []
+
+    def fake(structure, design, record, x, y, **kw):
+        ds = _fake_map(structure, design, record, x, y)
+        made.append((design, structure, x, y, record.name, ds))
+        return ds
+
+    monkeypatch.setattr(_maps, "performance_map", fake)
+    return made
+
+
+@pytest.fixture
+def maps_made(monkeypatch):
+    """[(design, structure, x, y, record name, Dataset)] of every map drawn."""
+    made = []
+    real = _maps.performance_map
+
+    def wrapped(structure, design, record, x, y, **kw):
+        ds = real(structure, design, record, x, y, **kw)
+        made.append((design, structure, x, y, record.name, ds))
+        return ds
+
+    monkeypatch.setattr(_maps, "performance_map", wrapped)
+    return made
+
+
+def _exact_a_c(s, d, system, omegas, a=0.981):
+    """|a_c| of a linear system under a sin(Omega t), from the Lagrangian matrices
+    of test_lagrangian (written from the paper, not from Model.matrices)."""
+    m = {k: np.asarray(v) for k, v in lagrangian_matrices(s, d, system).items()}
+    yc, out = float(s.y_c), []
+    for w in omegas:
+        q = np.linalg.solve(m["K"] - w**2 * m["M"] + 1j * w * m["C"], -m["r"] * a)
+        u = q[0] if system == "fixed" else q[3]
+        out.append(abs(-(w**2) * (u - yc * q[2]) + a))
+    return np.asarray(out)
+
+
+def _data_lines(ax):
+    """The plotted curves (not the axvline of the resonance, whose x is constant)."""
+    return [ln for ln in ax.lines if np.ptp(np.asarray(ln.get_xdata(), float)) > 0]
+
+
+# ------------------------------------------------------------------- loops
+def test_fig2_loops_are_the_closed_form(tmp_path, drawn):
+    path = figures.make_figure("fig2", tmp_path, resolution=2)
     assert path.stat().st_size > 10_000
+    [(name, fig)] = drawn
+    assert name == "fig2.png"
+    axes = fig.axes
+    assert [len(ax.lines) for ax in axes] == [3, 3, 4]
+    assert [ax.get_title() for ax in axes] == [
+        "(a) hardening, beta = -0.75",
+        "(b) softening, beta = +0.75",
+        "(c) gamma = 0.25",
+    ]
+    cases = [[(-0.75, g) for g in (0.1, 0.25, 0.5)],
+             [(0.75, g) for g in (0.1, 0.25, 0.5)],
+             [(b, 0.25) for b in (-0.75, -0.25, 0.25, 0.75)]]  # fmt: skip
+    ts = np.linspace(0.0, 6 * np.pi, 300)  # the recipe's times at resolution 2
+    keep = ts >= 4 * np.pi
+    for ax, panel in zip(axes, cases, strict=True):
+        assert ax.get_xlabel() == r"$\Delta_h/u_y$"
+        assert ax.get_ylabel() == r"$F_h/F_y$"
+        labels = [t.get_text() for t in ax.get_legend().get_texts()]
+        for line, (beta, gamma), lab in zip(ax.lines, panel, labels, strict=True):
+            x, y = np.asarray(line.get_xdata()), np.asarray(line.get_ydata())
+            np.testing.assert_allclose(x, 2 * np.sin(ts[keep]), atol=1e-12)
+            z, _ = closed_form_z(ts, 0.2, 1.0, 0.1, 1.0, beta, gamma)
+            np.testing.assert_allclose(y, z[keep], rtol=0, atol=1e-5)  # F/F_y = z
+            assert lab in (f"gamma = {gamma:g}", f"beta = {beta:g}")
+    # softening saturates below z = A / (beta + gamma), hardening goes beyond 1.5 F_y
+    for ln, (beta, gamma) in zip(axes[1].lines, cases[1], strict=True):
+        assert 0.8 < np.max(ln.get_ydata()) < 1 / (beta + gamma)
+    assert min(np.max(ln.get_ydata()) for ln in axes[0].lines) > 1.5
 
 
+# ----------------------------------------------------------- linear curves
+def test_fig7_curves_are_the_exact_transfer_functions(tmp_path, drawn):
+    path = figures.make_figure("fig7", tmp_path, resolution=2)
+    assert path.stat().st_size > 10_000
+    [(_, fig)] = drawn
+    [ax] = fig.axes
+    assert ax.get_xscale() == "log" and ax.get_yscale() == "log"
+    assert ax.get_xlabel() == r"$\Omega$ (rad/s)"
+    lines = ax.lines
+    assert len(lines) == 6
+    labels = [ln.get_label() for ln in lines]
+    Ks = (16_667e3, 166_667e3, 1_666_667e3)
+    for k, K in enumerate(Ks):
+        s = tj.Structure.content("c1", K=K)
+        for j, system in enumerate(("fixed", "isolated")):
+            line = lines[2 * k + j]
+            assert f"K = {K / 1e3:,.0f} kN/m$^3$" in labels[2 * k + j]
+            assert labels[2 * k + j].startswith(
+                "non-isolated" if system == "fixed" else "isolated"
+            )
+            w = np.asarray(line.get_xdata())
+            np.testing.assert_allclose(w, np.geomspace(0.5, 300.0, 15))
+            ref = _exact_a_c(s, tj.Design(T_is=2.0), system, w) / G
+            np.testing.assert_allclose(line.get_ydata(), ref, rtol=1e-8)
+            # at low frequency the content moves with the ground: a_c -> a = 0.1 g
+            assert abs(line.get_ydata()[0] - 0.1) < (
+                0.01 if system == "fixed" else 0.02
+            )
+        # isolated lines are drawn thick, the non-isolated thin
+        assert lines[2 * k + 1].get_linewidth() > lines[2 * k].get_linewidth()
+
+
+# ------------------------------------------- frequency-response panels
+def test_frf_panel_draws_the_steady_state_curves(tmp_path, drawn):
+    """One column of Fig. 8a (T_is = 2 s, T_h = 1.5 s, hardening) at two
+    frequencies: the recipe's drawing code in full."""
+    out = tmp_path / "frf.png"
+    figures._frf_panels(out, "Fig. 8a, hardening", 2.0, (1.5,), -0.5, 2)
+    assert out.stat().st_size > 10_000
+    [(_, fig)] = drawn
+    top, bottom = fig.axes
+    assert fig._suptitle.get_text() == "Fig. 8a, hardening"
+    assert top.get_title() == "T_is = 2 s, T_h = 1.5 s"
+    assert (
+        top.get_ylabel() == r"max $a_c/g$" and bottom.get_ylabel() == r"max $u_2$ (m)"
+    )
+    curves = _data_lines(top)
+    assert [ln.get_label() for ln in curves] == ["isolated only", "HMD", "HMDI"]
+    assert [ln.get_linestyle() for ln in curves] == ["-", "--", "-"]
+    assert len(_data_lines(bottom)) == 3
+    omegas = np.array([0.5, 8.0])
+    for ln in curves:
+        np.testing.assert_allclose(ln.get_xdata(), omegas)
+        assert np.all(np.isfinite(ln.get_ydata())) and np.all(ln.get_ydata() > 0)
+    # The isolated-only curve is linear: the exact transfer function.
+    s, d = tj.Structure.content("c1"), tj.Design(T_is=2.0, zeta_is=0.1)
+    ref = _exact_a_c(s, d, "isolated", omegas) / G
+    np.testing.assert_allclose(curves[0].get_ydata(), ref, rtol=1e-3)
+    # The dashed vertical line is the isolated resonance (3.111 rad/s for T_is = 2 s,
+    # test_isolated_resonance), on both panels.
+    for ax in (top, bottom):
+        [vline] = [ln for ln in ax.lines if np.ptp(np.asarray(ln.get_xdata())) == 0]
+        assert abs(float(vline.get_xdata()[0]) - 3.111) < 1e-3
+
+
+@pytest.mark.parametrize(
+    "name, panels",
+    [
+        ("fig8", [("fig8a.png", 2.0, (1.5, 2.0, 2.5), -0.5),
+                  ("fig8.png", 3.0, (2.5, 3.0, 3.5), -0.5)]),
+        ("fig9", [("fig9a.png", 2.0, (1.0, 1.5, 2.0), 0.5),
+                  ("fig9.png", 3.0, (2.0, 2.5, 3.0), 0.5)]),
+    ],
+)  # fmt: skip
+def test_fig8_fig9_ask_for_the_columns_of_notes(name, panels, tmp_path, monkeypatch):
+    """NOTES.md: the T_h columns of Figs. 8-9 and beta = -0.5 / +0.5 (Fig. 9's
+    caption repeats -0.5, read +0.5)."""
+    calls = []
+    monkeypatch.setattr(figures, "_frf_panels", lambda out, title, T_is, T_hs, beta,
+                        n, structure=None: calls.append(
+                            (out.name, T_is, tuple(T_hs), beta, n, title)))  # fmt: skip
+    figures.make_figure(name, tmp_path, resolution=2)
+    assert [c[:4] for c in calls] == panels
+    assert all(c[4] == 2 for c in calls)
+    assert [c[5].split(",")[1].strip() for c in calls] == (
+        ["hardening"] * 2 if name == "fig8" else ["softening"] * 2
+    )
+    assert [p.name for p in figures.figure_files(name, tmp_path)] == [
+        p[0] for p in panels
+    ]
+
+
+# ----------------------------------------------------------- time histories
+def test_fig10_time_histories(tmp_path, drawn):
+    path = figures.make_figure("fig10", tmp_path, resolution=2)
+    assert path.stat().st_size > 10_000
+    [(_, fig)] = drawn
+    axes = np.asarray(fig.axes).reshape(2, 3)
+    s, omegas = tj.Structure.content("c1"), (3.1, 3.0)
+    for row, omega, name in zip(axes, omegas, "AB", strict=True):
+        assert row[0].get_title().startswith(f"point {name}: Omega = {omega} rad/s")
+        assert [ln.get_label() for ln in row[0].lines] == [
+            "isolated only",
+            "HMD",
+            "HMDI",
+        ]
+        assert [ln.get_label() for ln in row[2].lines] == ["u2", "u_h"]
+        lo, hi = row[0].get_xlim()
+        assert hi == 60.0 and abs(lo - (60.0 - 12 * np.pi / omega)) < 1e-12
+        # the isolated frame is linear: its steady amplitude is the transfer function
+        iso = row[0].lines[0]
+        t, a_c = np.asarray(iso.get_xdata()), np.asarray(iso.get_ydata())
+        window = t >= lo
+        ref = _exact_a_c(s, tj.Design(T_is=2.0), "isolated", [omega])[0] / G
+        assert abs(np.abs(a_c[window]).max() - ref) / ref < 2e-3
+        # u2 of the isolated run on the second panel: the same run's displacement
+        assert len(row[1].lines) == 3
+    assert [ax.get_xlabel() for ax in axes[-1]] == ["t (s)"] * 3
+
+
+# ------------------------------------------------------- records, spectra
+def test_fig11_records_and_spectra(tmp_path, drawn):
+    _need_records()
+    path = figures.make_figure("fig11", tmp_path, resolution=2, records_dir_=RECORDS)
+    assert path.stat().st_size > 10_000
+    [(_, fig)] = drawn
+    axes = np.asarray(fig.axes).reshape(-1, 2)
+    # Christchurch 2011 is not among the shared records: Kobe and Parkfield rows
+    assert len(axes) == 2
+    kobe = figures.find_record("kobe", RECORDS)
+    assert axes[0][0].get_title(loc="left") == kobe.name
+    [line] = axes[0][0].lines
+    np.testing.assert_allclose(line.get_ydata(), np.asarray(kobe.accel) / tj.G_RECORD)
+    [sp] = axes[0][1].lines
+    T, psa = np.asarray(sp.get_xdata()), np.asarray(sp.get_ydata())
+    np.testing.assert_allclose(T, np.geomspace(0.02, 5.0, 200))
+    # a stiff oscillator follows the ground: PSa(0.02 s) ~ PGA
+    pga = np.abs(np.asarray(kobe.accel)).max() / tj.G_RECORD
+    assert abs(psa[0] - pga) / pga < 0.05
+    assert axes[-1][1].get_xlabel() == "T (s)"
+
+
+# ------------------------------------------------------------------- maps
+def _check_map_panels(fig, datasets, variables=("a_c_max_g", "u2_norm")):
+    """Each map panel is a filled contour of its Dataset's variable, with the grid
+    minimum marked and labelled and the axes named after the fields."""
+    panels = [ax for ax in fig.axes if ax.get_label() != "<colorbar>"]
+    assert len(panels) == 2 * len(datasets)
+    for k, ds in enumerate(datasets):
+        xname, yname = ds["a_c_max_g"].dims
+        for ax, var in zip(panels[2 * k : 2 * k + 2], variables, strict=True):
+            filled = [
+                c for c in ax.collections if isinstance(c, ContourSet) and c.filled
+            ]
+            assert len(filled) == 1
+            levels, Z = np.asarray(filled[0].levels), np.asarray(ds[var])
+            # the levels span the data: its extremes lie in the end bands
+            assert levels[0] <= np.nanmin(Z) < levels[1]
+            assert levels[-2] < np.nanmax(Z) <= levels[-1]
+            i, j = np.unravel_index(np.nanargmin(Z), Z.shape)
+            [marker] = [ln for ln in ax.lines if ln.get_marker() == "o"]
+            assert marker.get_xdata()[0] == ds[xname].values[i]
+            assert marker.get_ydata()[0] == ds[yname].values[j]
+            assert any(t.get_text().startswith(f"min {Z[i, j]:.3g}") for t in ax.texts)
+            assert xname in ax.get_xlabel() or ax.get_xlabel() != ""
+    return panels
+
+
+def test_fig12_maps_are_the_performance_maps(tmp_path, drawn, maps_made):
+    _need_records()
+    path = figures.make_figure("fig12", tmp_path, resolution=2, records_dir_=RECORDS)
+    assert path.stat().st_size > 10_000
+    [(_, fig)] = drawn
+    assert len(maps_made) == 2
+    datasets = [m[-1] for m in maps_made]
+    panels = _check_map_panels(fig, datasets)
+    assert panels[0].get_title(loc="left") == "hardening, beta = -0.5"
+    assert panels[2].get_title(loc="left") == "softening, beta = +0.5"
+    assert fig._suptitle.get_text() == "Fig. 12: T_h-eta_I, Kobe, T_is = 2 s"
+    for (d, s, x, y, rec, _), beta in zip(maps_made, (-0.5, 0.5), strict=True):
+        assert float(d.beta) == beta and float(d.T_is) == 2.0
+        assert float(s.m_c) == pytest.approx(4221.24)
+        assert x[0] == "T_h" and list(x[1]) == [0.5, 3.0]
+        assert y[0] == "eta_I" and list(y[1]) == [0.0, 0.5]
+        assert "kobe" in rec.lower()
+
+
+# The other map recipes: the maps they ask for (NOTES.md: content c2, eta_h = 0.1,
+# u_y = 0.2 m where it is no axis, eta_I = 0.2 for Figs. 15-16, the axis ranges),
+# drawn at 2 x 2 points (on a known surface) with a synthetic record.
+MAP_RECIPES = {
+    "fig13": ("kobe", [("T_h", 1.0, 4.0, "eta_I", 0.0, 0.5, 3.0, b) for b in (-0.5, 0.5)]),
+    "fig15": ("kobe", [("T_h", lo, hi, "beta", -0.75, 0.75, T, None)
+                       for T, lo, hi in ((2.0, 0.5, 3.0), (3.0, 1.0, 4.0))]),
+    "fig16": ("kobe", [("T_h", 0.5, 3.0, "u_y", 0.05, 0.5, 2.0, b) for b in (-0.5, 0.5)]),
+    "fig18": ("parkfield", [("T_h", 0.5, 3.0, "eta_I", 0.0, 0.5, 2.0, b)
+                            for b in (-0.5, 0.5)]),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("name", sorted(MAP_RECIPES))
+def test_map_recipes_on_their_data(name, tmp_path, drawn_only, short_records,
+                                   fake_maps):  # fmt: skip
+    record, expected = MAP_RECIPES[name]
+    maps_made = fake_maps
+    figures.make_figure(name, tmp_path, resolution=2)
+    assert short_records == [record]
+    assert len(maps_made) == len(expected)
+    for (d, s, x, y, rec, _), exp in zip(maps_made, expected, strict=True):
+        xn, x0, x1, yn, y0, y1, T_is, beta = exp
+        assert (x[0], list(x[1])) == (xn, [x0, x1])
+        assert (y[0], list(y[1])) == (yn, [y0, y1])
+        assert float(d.T_is) == T_is and float(d.eta_h) == 0.1
+        if beta is not None:
+            assert float(d.beta) == beta
+        if "u_y" not in (xn, yn):
+            assert float(d.u_y) == 0.2
+        if name in ("fig15", "fig16"):
+            assert float(d.eta_I) == 0.2
+        assert float(s.m_c) == pytest.approx(4221.24) and float(s.x_c) == 1.0
+        assert rec == f"synthetic {record}"
+    [(fname, fig)] = drawn_only
+    assert fname == f"{name}.png"
+    _check_map_panels(fig, [m[-1] for m in maps_made])
+
+
+def test_fig14_time_histories_at_the_map_minima(tmp_path, drawn_only, short_records,
+                                                fake_maps):  # fmt: skip
+    maps_made = fake_maps
+    figures.make_figure("fig14", tmp_path, resolution=3)
+    assert short_records == ["kobe", "kobe"]
+    (maps_name, maps_fig), (name, fig) = drawn_only
+    assert (maps_name, name) == ("fig14_maps.png", "fig14.png")
+    _check_map_panels(maps_fig, [m[-1] for m in maps_made])
+    axes = np.asarray(fig.axes).reshape(4, 3)
+    titles = [row[0].get_title(loc="left") for row in axes]
+    expected = []
+    for ds, label, names in zip([m[-1] for m in maps_made],
+                                ("hardening, beta = -0.5", "softening, beta = +0.5"),
+                                (("A", "B"), ("C", "D")), strict=True):  # fmt: skip
+        for var, nm in zip(("a_c_max_g", "u2_norm"), names, strict=True):
+            T_h, eta_I = (
+                float(ds[f"argmin_{var}_T_h"]),
+                float(ds[f"argmin_{var}_eta_I"]),
+            )
+            expected.append(f"{nm}: {label}, T_h = {T_h:.2f} s, eta_I = {eta_I:.2f}")
+    assert titles == expected
+    for row in axes:
+        assert [ln.get_label() for ln in row[0].lines] == ["a_c", "a_h"]
+        assert [ln.get_label() for ln in row[1].lines] == ["u2", "u_h"]
+        t = np.asarray(row[0].lines[0].get_xdata())
+        assert t[0] == 0.0 and abs(t[-1] - 3.0) < 1e-9  # the whole (short) record
+        assert len(row[2].lines) >= 1  # the hysteresis loop
+        assert np.all(np.isfinite(row[2].lines[0].get_ydata()))
+
+
+# ------------------------------------------------------------------ errors
 def test_missing_record_says_where_to_get_it(tmp_path):
     # the Christchurch 2011 record is not among the shared files (PROVENANCE.md)
     with pytest.raises(figures.RecordNotFound, match="RSN 8123"):
         figures.make_figure("fig17", tmp_path, resolution=2, records_dir_=tmp_path)
     assert not (tmp_path / "fig17.png").exists()
+
+
+def test_every_recipe_is_tested():
+    tested = {"fig2", "fig7", "fig8", "fig9", "fig10", "fig11", "fig12", "fig14",
+              "fig17", *MAP_RECIPES}  # fmt: skip
+    assert tested == set(figures.FIGURES)
 
 
 def test_unknown_figure():

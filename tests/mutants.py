@@ -41,6 +41,7 @@ FILES = (
     "tests/test_outputs.py",
     "tests/test_systems.py",
     "tests/test_isolated_resonance.py",
+    "tests/test_kernel.py",
     "tests/test_solve.py",
 )
 # Fixtures that need the shared records: their tests are deselected.

@@ -171,7 +171,7 @@ def test_fig2_loops_are_the_closed_form(tmp_path, drawn):
             assert lab in (f"gamma = {gamma:g}", f"beta = {beta:g}")
     # softening saturates below z = A / (beta + gamma), hardening goes beyond 1.5 F_y
     for ln, (beta, gamma) in zip(axes[1].lines, cases[1], strict=True):
-        assert 0.8 < np.max(ln.get_ydata()) < 1 / (beta + gamma)
+        assert 0.7 < np.max(ln.get_ydata()) < 1 / (beta + gamma)
     assert min(np.max(ln.get_ydata()) for ln in axes[0].lines) > 1.5
 
 

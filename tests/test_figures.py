@@ -217,7 +217,7 @@ def test_frf_panel_draws_the_steady_state_curves(tmp_path, drawn):
     [(_, fig)] = drawn
     top, bottom = fig.axes
     assert fig._suptitle.get_text() == "Fig. 8a, hardening"
-    assert top.get_title() == "T_is = 2 s, T_h = 1.5 s"
+    assert top.get_title() == "$T_h$ = 1.5 s"
     assert (
         top.get_ylabel() == r"max $a_c/g$" and bottom.get_ylabel() == r"max $u_2$ (m)"
     )
@@ -225,12 +225,14 @@ def test_frf_panel_draws_the_steady_state_curves(tmp_path, drawn):
     assert [ln.get_label() for ln in curves] == ["isolated only", "HMD", "HMDI"]
     assert [ln.get_linestyle() for ln in curves] == ["-", "--", "-"]
     assert len(_data_lines(bottom)) == 3
-    omegas = np.array([0.5, 8.0])
-    for ln in curves:
-        np.testing.assert_allclose(ln.get_xdata(), omegas)
+    for ln in curves:  # the Omega range of the figure, refined around the peaks
+        x = np.asarray(ln.get_xdata())
+        assert x[0] == pytest.approx(0.5) and x[-1] == pytest.approx(8.0)
+        assert np.all(np.diff(x) > 0)
         assert np.all(np.isfinite(ln.get_ydata())) and np.all(ln.get_ydata() > 0)
     # The isolated-only curve is linear: the exact transfer function.
     s, d = tj.Structure.content("c1"), tj.Design(T_is=2.0, zeta_is=0.1)
+    omegas = np.asarray(curves[0].get_xdata())
     ref = _exact_a_c(s, d, "isolated", omegas) / G
     np.testing.assert_allclose(curves[0].get_ydata(), ref, rtol=1e-3)
     # The dashed vertical line is the isolated resonance (3.111 rad/s for T_is = 2 s,
@@ -254,14 +256,12 @@ def test_fig8_fig9_ask_for_the_columns_of_notes(name, panels, tmp_path, monkeypa
     caption repeats -0.5, read +0.5)."""
     calls = []
     monkeypatch.setattr(figures, "_frf_panels", lambda out, title, T_is, T_hs, beta,
-                        n, structure=None: calls.append(
+                        n, structure=None, point=None: calls.append(
                             (out.name, T_is, tuple(T_hs), beta, n, title)))  # fmt: skip
     figures.make_figure(name, tmp_path, resolution=2)
     assert [c[:4] for c in calls] == panels
     assert all(c[4] == 2 for c in calls)
-    assert [c[5].split(",")[1].strip() for c in calls] == (
-        ["hardening"] * 2 if name == "fig8" else ["softening"] * 2
-    )
+    assert all(("hardening" if name == "fig8" else "softening") in c[5] for c in calls)
     assert [p.name for p in figures.figure_files(name, tmp_path)] == [
         p[0] for p in panels
     ]
@@ -331,9 +331,10 @@ def _check_map_panels(fig, datasets, variables=("a_c_max_g", "u2_norm")):
             ]
             assert len(filled) == 1
             levels, Z = np.asarray(filled[0].levels), np.asarray(ds[var])
-            # the levels span the data: its extremes lie in the end bands
-            assert levels[0] <= np.nanmin(Z) < levels[1]
-            assert levels[-2] < np.nanmax(Z) <= levels[-1]
+            # the levels, shared by the panels that compare and capped at a robust
+            # upper limit (plot.colour_limits), cover the data's minimum
+            assert np.all(np.diff(levels) > 0)
+            assert levels[0] <= np.nanmin(Z) < levels[-1]
             i, j = np.unravel_index(np.nanargmin(Z), Z.shape)
             [marker] = [ln for ln in ax.lines if ln.get_marker() == "o"]
             assert marker.get_xdata()[0] == ds[xname].values[i]
@@ -351,9 +352,9 @@ def test_fig12_maps_are_the_performance_maps(tmp_path, drawn, maps_made):
     assert len(maps_made) == 2
     datasets = [m[-1] for m in maps_made]
     panels = _check_map_panels(fig, datasets)
-    assert panels[0].get_title(loc="left") == "hardening, beta = -0.5"
-    assert panels[2].get_title(loc="left") == "softening, beta = +0.5"
-    assert fig._suptitle.get_text() == "Fig. 12: T_h-eta_I, Kobe, T_is = 2 s"
+    assert panels[0].get_title(loc="left") == r"(a) hardening, $\beta = -0.5$"
+    assert panels[2].get_title(loc="left") == r"(b) softening, $\beta = +0.5$"
+    assert fig._suptitle.get_text() == r"Fig. 12: $T_h$–$\eta_I$, Kobe, $T_{is}$ = 2 s"
     for (d, s, x, y, rec, _), beta in zip(maps_made, (-0.5, 0.5), strict=True):
         assert float(d.beta) == beta and float(d.T_is) == 2.0
         assert float(s.m_c) == pytest.approx(4221.24)
@@ -413,7 +414,8 @@ def test_fig14_time_histories_at_the_map_minima(tmp_path, drawn_only, short_reco
     titles = [row[0].get_title(loc="left") for row in axes]
     expected = []
     for ds, label, names in zip([m[-1] for m in maps_made],
-                                ("hardening, beta = -0.5", "softening, beta = +0.5"),
+                                (r"hardening, $\beta = -0.5$",
+                                 r"softening, $\beta = +0.5$"),
                                 (("A", "B"), ("C", "D")), strict=True):  # fmt: skip
         for var, nm in zip(("a_c_max_g", "u2_norm"), names, strict=True):
             T_h, eta_I = (

@@ -55,7 +55,7 @@ def _interrupted_map(rec, out):
         performance_map(
             S2, D, rec, X, Y, chunk_size=4, out=out, progress=_stop_after(1)
         )
-    partial = out.with_name(out.name + ".partial.npz")
+    partial = out.with_name(out.name + ".partial.zarr")
     assert partial.exists() and not out.exists()
     return partial
 
@@ -63,10 +63,35 @@ def _interrupted_map(rec, out):
 # ------------------------------------------------------- corrupt sidecars
 @pytest.fixture(scope="module")
 def sidecar_bytes(rec, tmp_path_factory):
-    """The sidecar of an interrupted map (its fingerprint does not name the path)."""
-    return _interrupted_map(
-        rec, tmp_path_factory.mktemp("side") / "map.nc"
-    ).read_bytes()
+    """A legacy `.partial.npz` sidecar of this map with its first chunk done, as
+    the runner's `Sidecar` writes it (such a file still resumes)."""
+    from tunnel_jax.runner import Sidecar
+    from tunnel_jax.studies._maps import _MapPlan
+
+    out = tmp_path_factory.mktemp("side") / "map.nc"
+    plan = _MapPlan(S2, D, rec, X, Y, system="hmdi", substeps=1, chunk_size=4,
+                    out=out, progress=False, shard=None, max_points=100)  # fmt: skip
+    done = np.zeros(9, bool)
+    done[:4] = True
+    buffers = {"done": done, "failed": np.zeros(9, bool)}
+    buffers.update({k: np.where(done, 0.1, np.nan) for k in PEAK_VARS})
+    side = Sidecar(out, plan.fingerprint)
+    side.save(buffers)
+    return side.path.read_bytes()
+
+
+def test_corrupt_partial_store_is_refused_clearly(rec, tmp_path):
+    """The store a `.nc` map streams through, damaged after an interruption."""
+    out = tmp_path / "map.nc"
+    partial = _interrupted_map(rec, out)
+    for mask in partial.rglob("chunk_done"):
+        for f in [p for p in mask.rglob("*") if p.is_file()]:
+            f.write_bytes(b"garbage")
+    with pytest.raises(tj.ParameterError) as e:
+        performance_map(S2, D, rec, X, Y, chunk_size=4, out=out, progress=False)
+    msg = str(e.value)
+    assert str(partial) in msg and "Delete it to start the study afresh" in msg, msg
+    assert not out.exists()
 
 
 @pytest.mark.parametrize("damage", ["truncated", "garbage", "empty", "no-fingerprint"])
@@ -120,7 +145,7 @@ def test_resumed_suite_equals_uninterrupted(rec, tmp_path):
                               progress=_stop_after(4))  # fmt: skip
     assert not out.exists()
     assert (tmp_path / "suite.nc.0.nc").exists()  # the first record's map is done
-    assert (tmp_path / "suite.nc.1.nc.partial.npz").exists()
+    assert (tmp_path / "suite.nc.1.nc.partial.zarr").exists()
     resumed = performance_map_suite(S2, D, recs, X, Y, chunk_size=4, out=out,
                                     progress=False)  # fmt: skip
     assert sorted(p.name for p in tmp_path.iterdir()) == ["suite.nc"]
@@ -139,12 +164,12 @@ def test_resumed_suite_equals_uninterrupted(rec, tmp_path):
 _SLOW_CLI = textwrap.dedent(
     """
     import sys, time
-    from tunnel_jax.runner import _store
-    save = _store.Sidecar.save
-    def slow_save(self, buffers):
-        save(self, buffers)
+    from tunnel_jax.runner import _zarr
+    write = _zarr.ZarrStore.write_chunk
+    def slow_write(self, c, results):
+        write(self, c, results)
         time.sleep(120)
-    _store.Sidecar.save = slow_save
+    _zarr.ZarrStore.write_chunk = slow_write
     from tunnel_jax.cli import main
     sys.exit(main(sys.argv[1:]))
     """
@@ -155,7 +180,7 @@ def test_cli_map_resumes_after_sigkill(rec, tmp_path):
     path = tmp_path / "syn.txt"
     np.savetxt(path, np.asarray(rec.accel) * 100.0)
     out = tmp_path / "map.nc"
-    partial = tmp_path / "map.nc.partial.npz"
+    partial = tmp_path / "map.nc.partial.zarr"
     argv = ["map", "--record", str(path), "--dt", "0.01", "--units", "cm/s2",
             "--x", "T_h=1.0:2.2:3", "--y", "eta_I=0:0.4:3", "--set", "u_y=0.05",
             "--chunk-size", "2", "--no-progress", "--out", str(out)]  # fmt: skip
@@ -168,7 +193,7 @@ def test_cli_map_resumes_after_sigkill(rec, tmp_path):
                             stderr=subprocess.PIPE)  # fmt: skip
     try:
         t0 = time.monotonic()
-        while not partial.exists():
+        while not list(partial.glob("**/chunk_done/**/c*")):
             assert proc.poll() is None, proc.communicate()[1].decode()[-3000:]
             assert time.monotonic() - t0 < 300, "no sidecar after 300 s"
             time.sleep(0.05)
@@ -180,8 +205,10 @@ def test_cli_map_resumes_after_sigkill(rec, tmp_path):
             proc.wait()
     assert proc.returncode == -signal.SIGKILL
     assert partial.exists() and not out.exists()
-    with np.load(partial) as z:
-        done = z["done"]
+    import zarr
+
+    done = np.asarray(zarr.open_group(str(partial / "points"), mode="r")
+                      ["chunk_done"][:])  # fmt: skip
     assert 0 < done.sum() < done.size  # really interrupted in the middle
     # Rerun the plain CLI: it resumes and finishes.
     again = subprocess.run([sys.executable, "-m", "tunnel_jax.cli", *argv], env=env,

@@ -229,10 +229,18 @@ class ZarrStore:
                 self._create(n, chunk_size, layout, order)
                 break
             time.sleep(_POLL_S)
-        p = zarr.open_group(str(self.path / _GROUP), mode="r")
-        stored_n = int(p.attrs["n"])
-        stored_order = np.asarray(p["point"][:])
-        missing = sorted(set(layout) - set(p.array_keys()))
+        try:
+            p = zarr.open_group(str(self.path / _GROUP), mode="r")
+            stored_n = int(p.attrs["n"])
+            stored_order = np.asarray(p["point"][:])
+            missing = sorted(set(layout) - set(p.array_keys()))
+            np.asarray(p["chunk_done"][:])
+        except Exception as e:  # a store cut off or damaged outside tunnel-jax
+            raise ParameterError(
+                f"{self.path} is not a readable resume store ({type(e).__name__}: "
+                f"{e}); it was probably cut off by an interruption. Delete it to "
+                "start the study afresh."
+            ) from e
         if stored_n != n or not np.array_equal(stored_order, order) or missing:
             raise ParameterError(
                 f"{self.path} holds a different batch layout ({stored_n} points, "

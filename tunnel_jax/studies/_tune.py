@@ -153,7 +153,7 @@ def tune(
     (each stage warm-started from the last); every start's result is then
     evaluated with the true peaks of `tunnel_jax.peaks`, feasibility is checked
     on them, and the best feasible start is kept; a local search on the true peaks
-    around it (two fine stencils) gives the returned optimum.
+    around it (three ever finer stencils) gives the returned optimum.
 
     **Arguments:**
 
@@ -205,7 +205,7 @@ def tune(
     best = _pick(feasible, obj_true, u_worst)
     theta_b, a_b, u_b, obj_b = _polish(
         thetas[best], a_true[best], u_true[best], obj_true[best], lo, hi, true,
-        limit * (1 + feas_tol) if limit_u2 is not None else math.inf,
+        limit if limit_u2 is not None else math.inf,  # the strict limit
     )  # fmt: skip
     a_true[best], u_true[best], obj_true[best], u_worst[best] = (
         a_b,
@@ -315,10 +315,10 @@ def _check_tune(structure, design, records, objective, vary, system, smooth,
     return system, records, vary, schedule, substeps, limit
 
 
-def _polish(theta, a, u, obj, lo, hi, true, u_max, rounds=2):
+def _polish(theta, a, u, obj, lo, hi, true, u_max, rounds=3):
     """A local search on the true peaks around the chosen optimum: `rounds`
-    stencils of 5^k points (3^k for 3-4 fields; none for more), spaced 0.5 % of
-    each range and then five times finer, inside the bounds; the best point whose
+    stencils of 7^k points (3^k for 3-4 fields; none for more), spaced 0.5 % of
+    each range and then five times finer each round, inside the bounds; the best point whose
     true u2 stays within `u_max` is kept if it beats the start. The smooth optimum
     sits a little away from the true one where the true peak has kinks (a jump of
     the arg-max sample), which a fine grid of true peaks would find.
@@ -328,7 +328,7 @@ def _polish(theta, a, u, obj, lo, hi, true, u_max, rounds=2):
     k = theta.size
     if k > 4:
         return theta, a, u, obj
-    side = np.arange(-2, 3) if k <= 2 else np.arange(-1, 2)
+    side = np.arange(-3, 4) if k <= 2 else np.arange(-1, 2)
     offsets = np.stack(np.meshgrid(*([side] * k), indexing="ij"), -1).reshape(-1, k)
     step = 0.005 * (hi - lo)
     for _ in range(rounds):

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..ground._record_text import two_column_rows
 from ..model._params import ParameterError
 from ._fragility import Fragility, _Phi
 
@@ -109,25 +110,7 @@ def read_hazard_curve(path: str | Path) -> HazardCurve:
     if not path.is_file():
         raise ParameterError(f"hazard curve file {str(path)!r} not found.")
     rows, lines = [], []
-    for lineno, line in enumerate(path.read_text().splitlines(), start=1):
-        text = line.split("#", 1)[0].strip()
-        if not text:
-            continue
-        parts = text.replace(",", " ").split()
-        try:
-            if len(parts) != 2:
-                raise ValueError
-            im, rate = float(parts[0]), float(parts[1])
-        except ValueError:
-            raise ParameterError(
-                f"{path}:{lineno}: expected two numbers 'im  annual_rate', got "
-                f"{line.strip()!r}."
-            ) from None
-        if not (math.isfinite(im) and im > 0 and math.isfinite(rate) and rate > 0):
-            raise ParameterError(
-                f"{path}:{lineno}: im = {im!r}, rate = {rate!r}: both must be > 0 "
-                "and finite."
-            )
+    for lineno, im, rate in two_column_rows(path, "im  annual_rate", ("im", "rate")):
         if rows and im <= rows[-1][0]:
             raise ParameterError(
                 f"{path}:{lineno}: im = {im!r} does not exceed the previous level "

@@ -1,7 +1,8 @@
 """The text of a record file, for the readers of `records`: its lines, its numbers
 (Fortran exponents and fixed fields included), units and sample interval given by
 the caller, and the `Record` built from them. Every failure is a
-`RecordFormatError` naming the file and, where it applies, the line.
+`RecordFormatError` naming the file and, where it applies, the line. Also the
+two-column tables (target spectra, hazard curves) of `two_column_rows`.
 """
 
 from __future__ import annotations
@@ -122,3 +123,40 @@ def _data_lines(lines: Iterable[str], start: int = 0) -> Iterable[tuple[int, str
         text = raw.split("#", 1)[0].strip()
         if text:
             yield i + 1, text
+
+
+def two_column_rows(path: Path, expect: str, names: tuple[str, str],
+                    units: tuple[str, str] = ("", "")):  # fmt: skip
+    """The rows `(line number, a, b)` of a two-column text table (`#` comments,
+    blank lines, commas or spaces); both numbers must be > 0 and finite.
+
+    **Arguments:**
+
+    - `path`: the file.
+    - `expect`: the columns as the error message names them, e.g. `T [s]  Sa [g]`.
+    - `names`, `units`: the two quantities' names and units (with a leading space)
+      for the messages.
+
+    **Returns:** a generator of `(lineno, a, b)`. Raises `ParameterError` naming
+    the file and line of a malformed row.
+    """
+    for lineno, line in enumerate(path.read_text().splitlines(), start=1):
+        text = line.split("#", 1)[0].strip()
+        if not text:
+            continue
+        parts = text.replace(",", " ").split()
+        try:
+            if len(parts) != 2:
+                raise ValueError
+            a, b = float(parts[0]), float(parts[1])
+        except ValueError:
+            raise ParameterError(
+                f"{path}:{lineno}: expected two numbers '{expect}', got "
+                f"{line.strip()!r}."
+            ) from None
+        if not (math.isfinite(a) and a > 0 and math.isfinite(b) and b > 0):
+            raise ParameterError(
+                f"{path}:{lineno}: {names[0]} = {a!r}{units[0]}, {names[1]} = "
+                f"{b!r}{units[1]}: both must be > 0 and finite."
+            )
+        yield lineno, a, b

@@ -24,6 +24,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from ..model._params import ParameterError
+from ._record_text import two_column_rows
 
 
 __all__ = [
@@ -340,25 +341,8 @@ class TabulatedSpectrum(AbstractTargetSpectrum):
         if not path.is_file():
             raise ParameterError(f"target spectrum file {str(path)!r} not found.")
         rows = []
-        for lineno, line in enumerate(path.read_text().splitlines(), start=1):
-            text = line.split("#", 1)[0].strip()
-            if not text:
-                continue
-            parts = text.replace(",", " ").split()
-            try:
-                if len(parts) != 2:
-                    raise ValueError
-                T, Sa = float(parts[0]), float(parts[1])
-            except ValueError:
-                raise ParameterError(
-                    f"{path}:{lineno}: expected two numbers 'T [s]  Sa [g]', got "
-                    f"{line.strip()!r}."
-                ) from None
-            if not (math.isfinite(T) and T > 0 and math.isfinite(Sa) and Sa > 0):
-                raise ParameterError(
-                    f"{path}:{lineno}: T = {T!r} s, Sa = {Sa!r} g: both must be > 0 "
-                    "and finite."
-                )
+        for lineno, T, Sa in two_column_rows(path, "T [s]  Sa [g]", ("T", "Sa"),
+                                             (" s", " g")):  # fmt: skip
             if rows and T <= rows[-1][0]:
                 raise ParameterError(
                     f"{path}:{lineno}: period T = {T!r} s does not exceed the "

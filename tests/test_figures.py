@@ -422,7 +422,9 @@ def test_fig14_time_histories_at_the_map_minima(tmp_path, drawn_only, short_reco
                 float(ds[f"argmin_{var}_T_h"]),
                 float(ds[f"argmin_{var}_eta_I"]),
             )
-            expected.append(f"{nm}: {label}, T_h = {T_h:.2f} s, eta_I = {eta_I:.2f}")
+            expected.append(
+                f"{nm}: {label}, $T_h$ = {T_h:.2f} s, " + rf"$\eta_I$ = {eta_I:.2f}"
+            )
     assert titles == expected
     for row in axes:
         assert [ln.get_label() for ln in row[0].lines] == ["a_c", "a_h"]

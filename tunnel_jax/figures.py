@@ -529,8 +529,9 @@ def fig14(out, n, records):
         row[1].plot(th.t, th.outputs["u2"], "k", lw=1.4, label="u2")
         row[1].plot(th.t, th.outputs["u_h"], "0.5", lw=0.6, label="u_h")
         plot.hysteresis(th, ax=row[2])
-        row[0].set_title(f"{nm}: {label}, T_h = {float(d.T_h):.2f} s, "
-                         f"eta_I = {float(d.eta_I):.2f}", fontsize=8, loc="left")  # fmt: skip
+        row[0].set_title(f"{nm}: {label}, $T_h$ = {float(d.T_h):.2f} s, "
+                         rf"$\eta_I$ = {float(d.eta_I):.2f}", fontsize=8,
+                         loc="left")  # fmt: skip
         row[0].set_ylabel("a/g")
         row[1].set_ylabel("m")
         row[0].legend(fontsize=7, frameon=False)

@@ -275,7 +275,7 @@ def test_fig10_time_histories(tmp_path, drawn):
     axes = np.asarray(fig.axes).reshape(2, 3)
     s, omegas = tj.Structure.content("c1"), (3.1, 3.0)
     for row, omega, name in zip(axes, omegas, "AB", strict=True):
-        assert row[0].get_title().startswith(f"point {name}: Omega = {omega} rad/s")
+        assert row[0].get_title().startswith(rf"point {name}: $\Omega$ = {omega} rad/s")
         assert [ln.get_label() for ln in row[0].lines] == [
             "isolated only",
             "HMD",

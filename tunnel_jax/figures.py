@@ -456,15 +456,18 @@ def fig10(out, n, records):
             runs["hmdi"].t, runs["hmdi"].outputs["u_h"], "0.5", lw=0.8, label="u_h"
         )
         row[0].set_title(
-            f"point {name}: Omega = {omega} rad/s, T_h = {T_h} s", fontsize=9
+            rf"point {name}: $\Omega$ = {omega} rad/s, $T_h$ = {T_h} s", fontsize=9
         )
         row[0].set_ylabel(r"$a_c/g$")
         row[1].set_ylabel(r"$u_2$ (m)")
         row[2].set_ylabel("m")
         for ax in row:
             ax.set_xlim(t_end - 6 * 2 * np.pi / omega, t_end)
-        row[0].legend(fontsize=7, frameon=False)
-        row[2].legend(fontsize=7, frameon=False)
+        # legends above the curves they explain, not on them
+        for ax in (row[0], row[2]):
+            ax.legend(fontsize=7, frameon=False, ncol=3, loc="lower left",
+                      bbox_to_anchor=(0.0, 1.0), borderaxespad=0.2)  # fmt: skip
+            ax.set_title(ax.get_title(), pad=16, fontsize=9)
     for ax in axes[-1]:
         ax.set_xlabel("t (s)")
     fig.tight_layout()

@@ -335,6 +335,21 @@ def forward_mode(fn):
 
 
 # ------------------------------------------------------------- peak function
+def _check_inputs(structure, design, record, fields, system, output, smooth,
+                  substeps):  # fmt: skip
+    """The checked (system, output, smooth, substeps, fields, record) of a peak
+    function or its sensitivities."""
+    system = _check_system(system)
+    output = _check_output(output, system)
+    smooth = _check_smooth(smooth)
+    substeps = check_substeps(substeps)
+    fields = _check_fields(fields)
+    record = _check_record(record)
+    _check_modules(structure, design)
+    _check_linear(record, structure, design, system, fields)
+    return system, output, smooth, substeps, fields, record
+
+
 def peak_function(
     structure: Structure,
     design: Design,
@@ -376,14 +391,9 @@ def peak_function(
 
     **Returns:** `f(theta: Float[Array, "k"]) -> Float[Array, ""]`.
     """
-    system = _check_system(system)
-    output = _check_output(output, system)
-    smooth = _check_smooth(smooth)
-    substeps = check_substeps(substeps)
-    fields = _check_fields(fields)
-    record = _check_record(record)
-    _check_modules(structure, design)
-    _check_linear(record, structure, design, system, fields)
+    system, output, smooth, substeps, fields, record = _check_inputs(
+        structure, design, record, fields, system, output, smooth, substeps
+    )
     if mode not in ("fwd", "rev"):
         raise ParameterError(f"mode = {mode!r} is unknown: use 'fwd' or 'rev'.")
 
@@ -452,14 +462,9 @@ def sensitivities(
     `{field: d value / d field}` in SI units of the output per unit of the field.
     Raises `SolverError` if the run went non-finite.
     """
-    system = _check_system(system)
-    output = _check_output(output, system)
-    smooth = _check_smooth(smooth)
-    substeps = check_substeps(substeps)
-    fields = _check_fields(fields)
-    record = _check_record(record)
-    _check_modules(structure, design)
-    _check_linear(record, structure, design, system, fields)
+    system, output, smooth, substeps, fields, record = _check_inputs(
+        structure, design, record, fields, system, output, smooth, substeps
+    )
     mode = _pick_mode(mode, len(fields))
     theta = jnp.asarray(current(structure, design, fields))
     value, jac, failed = _value_grad_jit(

@@ -6,7 +6,10 @@
    process on all cores (one host device per core, as the CLI) with
    `out=map.zarr`: the wall time, the time spent in the store (creating it,
    writing every chunk's region and its flag, gathering, the final write) and
-   its share, and the process's peak memory (max RSS).
+   its share, and the process's peak memory (max RSS); and the same map in
+   memory (no store) run before and after it in the same process, so that the
+   store's cost on the critical path is the difference in wall time (the writes
+   overlap the compute of the next chunk; `--no-memory` leaves this out).
 2. The store alone on a `--layout-n` x `--layout-n` map's layout, no compute
    (synthetic chunk results in the map's dtypes, 1024 points a chunk): the time
    per chunk and in all, the peak memory, against the old `.partial.npz` sidecar
@@ -84,13 +87,27 @@ def worker_map(a) -> dict:
     rec = tj.Record(np.loadtxt(a.record) * 0.01, 0.01, name="kobe")
     x = ("T_h", np.linspace(0.5, 3.0, a.n))
     y = ("eta_I", np.linspace(0.0, 0.5, a.n))
-    t0 = time.perf_counter()
-    ds = tj.performance_map(tj.Structure(), tj.Design(), rec, x, y, out=a.out,
-                            chunk_size=a.chunk_size, progress=False)  # fmt: skip
-    wall = time.perf_counter() - t0
     import jax
 
+    def one(out):
+        t0 = time.perf_counter()
+        ds = tj.performance_map(tj.Structure(), tj.Design(), rec, x, y, out=out,
+                                chunk_size=a.chunk_size, progress=False)  # fmt: skip
+        return ds, time.perf_counter() - t0
+
+    memory = {}
+    if a.memory_too and jax.process_count() == 1:
+        # The same map without a store, before and after (the first compiles):
+        # the store's cost on the critical path is the difference in wall time.
+        _, memory["first_s"] = one(None)
+    ds, wall = one(a.out)
+    if memory:
+        _, memory["wall_s"] = one(None)
+        memory["store_adds_s"] = wall - memory["wall_s"]
+        memory["store_adds_share"] = memory["store_adds_s"] / wall
+
     return {"n_points": a.n * a.n, "wall_s": wall, "store_s": spent["s"],
+            "without_store": memory,
             "store_calls": spent["calls"],
             "store_by_method_s": spent["by_method_s"], "store_share": spent["s"] / wall,
             "max_rss_mb": maxrss_mb(), "cpu_s": cpu_s(), "devices": len(jax.local_devices()),
@@ -218,6 +235,9 @@ def main() -> None:
     p.add_argument("--ratio-n", type=int, help="points per axis of part 3")
     p.add_argument("--layout-n", type=int, default=1001, help="part 2's grid")
     p.add_argument("--chunk-size", type=int)
+    p.add_argument("--no-memory", dest="memory_too", action="store_false",
+                   help="part 1 without the same map in memory (no store) run "
+                        "before and after it for comparison")  # fmt: skip
     p.add_argument("--devices-per-process", type=int, default=1)
     p.add_argument("--record", default=str(KOBE))
     p.add_argument("--parts", default="1,2,3")
@@ -239,8 +259,9 @@ def main() -> None:
     try:
         if 1 in parts:
             print(f"part 1: {a.n}x{a.n} map, one process, all cores ...", flush=True)
+            extra = [] if a.memory_too else ["--no-memory"]
             results["part1_one_process_all_cores"] = run(
-                cmd("map", tmp / "one.zarr", a), devices=os.cpu_count()
+                cmd("map", tmp / "one.zarr", a, *extra), devices=os.cpu_count()
             )
             print(json.dumps(results["part1_one_process_all_cores"]), flush=True)
         if 2 in parts:
@@ -254,7 +275,8 @@ def main() -> None:
             n = a.ratio_n or a.n
             print(f"part 3: {n}x{n} map, 1 process of 1 core vs 2 of 1 core ...",
                   flush=True)  # fmt: skip
-            one = run(cmd("map", tmp / "one1.zarr", a, n=n), devices=1, pin="0")
+            one = run(cmd("map", tmp / "one1.zarr", a, "--no-memory", n=n), devices=1,
+                      pin="0")  # fmt: skip
             two = run_two(a, tmp, n)
             results["part3"] = {"n_points": n * n, "one_process_one_core": one,
                                 "two_processes_one_core_each": two,

@@ -72,7 +72,9 @@ def test_zarr_out_resumes_from_the_chunk_mask(rec, base, tmp_path, monkeypatch):
     with pytest.raises(_Stop):
         tj.performance_map(S, D, rec, X, Y, chunk_size=4, out=out, progress=stop)
     mask = zarr.open_group(str(out / "points"))["chunk_done"][:]
-    assert calls == [4] and mask.tolist() == [True, False, False]
+    # The writes are pipelined: chunk 2 was dispatched before chunk 1 was written
+    # (and the interruption came), so it was computed but is not marked done.
+    assert calls == [4, 4] and mask.tolist() == [True, False, False]
     with pytest.raises(tj.ParameterError, match=r"differ in: y\)"):
         tj.performance_map(S, D, rec, X, ("eta_I", Y[1] + 0.01), chunk_size=4,
                            out=out, progress=False)  # fmt: skip

@@ -263,16 +263,28 @@ def _run_store(point_fn, values, statics, config, chunk_size, shard, store,
     mine = [c for c in range(store.n_chunks) if c % n_proc == proc and not done[c]]
     update, close = progress_bar(progress, n, desc)
     update(int(sum(store.chunk_points(c) for c in np.flatnonzero(done))))
+
+    def write(c, size, out):
+        store.write_chunk(c, jax.device_get(out))
+        update(size)
+
     try:
+        # Pipelined: chunk c + 1 is dispatched (JAX runs it asynchronously)
+        # before chunk c is fetched and written, so the writes overlap the
+        # compute instead of adding to it.
+        pending = None
         for c in mine:
             idx = order[c * stored : min((c + 1) * stored, n)]
             padded = np.concatenate([idx, np.full(chunk_size - idx.size, idx[-1])])
             vals = tuple(jnp.asarray(np.asarray(v)[padded]) for v in values)
             if sharding is not None:
                 vals = jax.device_put(vals, sharding)
-            res = jax.device_get(fn(*vals, *shared))
-            store.write_chunk(c, res)
-            update(idx.size)
+            out = fn(*vals, *shared)
+            if pending is not None:
+                write(*pending)
+            pending = (c, idx.size, out)
+        if pending is not None:
+            write(*pending)
         if proc != 0:
             return None
         if n_proc > 1:

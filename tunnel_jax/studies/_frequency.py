@@ -63,6 +63,16 @@ def _point(Omega, n, p, model, a, m):
     return _flat(_harmonic_run(model, model.equilibrium(), Omega, a, n, p, m))
 
 
+def _transient_point(Omega, n, p, model, a, m):
+    """The maxima over a whole run of `p` periods from rest (`measure="transient"`):
+    one window, reported as both (nothing to settle)."""
+    keys = model.system.peak_outputs
+    run = integrate(model, HarmonicForcing(Omega, a, n), RunningMax(keys),
+                    y0=model.equilibrium(), n_steps=p * n)  # fmt: skip
+    out = {f"{i}:{k}": v for i in (1, 2) for k, v in run.result.items()}
+    return {**out, "failed": run.failed}
+
+
 @eqx.filter_jit
 def _sweep(model, omegas, a, n_per, periods, m):
     """A continued sweep: each Omega from the previous one's final state."""
@@ -74,6 +84,37 @@ def _sweep(model, omegas, a, n_per, periods, m):
 
     _, out = jax.lax.scan(body, model.equilibrium(), (omegas, n_per, periods))
     return out
+
+
+MEASURES = ("steady", "transient")
+
+
+def _check_measure(measure, sweep, duration, settle_time):
+    if measure not in MEASURES:
+        raise ParameterError(
+            f"measure = {measure!r} is unknown: use 'steady' (the paper's reading, "
+            "NOTES.md) or 'transient'."
+        )
+    if measure == "steady":
+        if duration is not None:
+            raise ParameterError(
+                "duration is the length of a transient run: give it with "
+                "measure='transient' (steady state uses settle_time)."
+            )
+        return
+    if sweep != "none":
+        raise ParameterError(
+            f"measure = 'transient' runs every Omega from rest: sweep must be "
+            f"'none', got {sweep!r}."
+        )
+    if settle_time is not None:
+        raise ParameterError("measure = 'transient' does not settle: leave out "
+                             "settle_time and give duration.")  # fmt: skip
+    if duration is None or not (math.isfinite(float(duration)) and duration > 0):
+        raise ParameterError(
+            f"duration = {duration!r} s is out of range: measure = 'transient' "
+            "needs the length of the run from rest, > 0 s."
+        )
 
 
 def _check(structure, design, omegas, systems, sweep, a, floats, ints, settle_time):
@@ -133,6 +174,8 @@ def frequency_response(
     systems: Sequence = ("isolated", "hmdi"),
     a: float = 0.981,
     sweep: str = "none",
+    measure: str = "steady",
+    duration: float | None = None,
     settle_time: float | None = None,
     measure_periods: int = 4,
     h_max: float = 0.004,
@@ -141,7 +184,8 @@ def frequency_response(
     max_settle_time: float = 600.0,
     progress: bool = False,
 ) -> xr.Dataset:
-    """Steady-state peak responses under xdd_G = a sin(Omega t) (Figs. 8-9).
+    """Peak responses under xdd_G = a sin(Omega t) (Figs. 8-9): steady-state peaks
+    by default, or the maxima of a finite run from rest.
 
     Fixed-step RK4 with an integer number of steps per period (h <= `h_max`, at
     least `steps_per_period` steps) runs for a settle time, then the peaks are the
@@ -162,6 +206,13 @@ def frequency_response(
     Omega from the previous one's final state (a `lax.scan` over increasing or
     decreasing Omega), which reveals the jumps of the nonlinear response.
 
+    `measure="transient"` is another reading of the paper's curves (see the
+    reproduction report, docs/reproduction.md): the maxima over a run of
+    `duration` seconds (rounded up to whole periods) from rest in static
+    equilibrium, the start-up transient included, as a time-integration study with
+    a fixed run length computes them. There is nothing to settle: `unsettled` is
+    all False and `settle_time` holds the run length.
+
     **Arguments:**
 
     - `structure`, `design`: the parameters (scalar fields).
@@ -169,6 +220,8 @@ def frequency_response(
     - `systems`: any of `"fixed"`, `"isolated"`, `"hmdi"`.
     - `a`: the amplitude of the ground acceleration (m/s^2), > 0; default 0.1 g.
     - `sweep`: `"none"`, `"up"` or `"down"`.
+    - `measure`: `"steady"` (the default, NOTES.md) or `"transient"`.
+    - `duration`: the run length (s) of `measure="transient"` (required there).
     - `settle_time`: override the settle time (s).
     - `measure_periods`, `h_max`, `steps_per_period`: measuring window and step.
     - `rtol`: the settling tolerance.
@@ -187,6 +240,8 @@ def frequency_response(
     ints = {"measure_periods": measure_periods, "steps_per_period": steps_per_period}
     w, systems, a = _check(structure, design, omegas, systems, sweep, a, floats,
                            ints, settle_time)  # fmt: skip
+    _check_measure(measure, sweep, duration, settle_time)
+    transient = measure == "transient"
     attrs = {**scalar_fields(design, "design"), **scalar_fields(structure, "structure")}
     m = int(measure_periods)
     period = 2 * np.pi / w
@@ -197,11 +252,15 @@ def frequency_response(
     settle = np.zeros(shape)
     for i, system in enumerate(systems):
         model = Model(structure, design, system)
-        t_s = _settle_time(model, settle_time, rtol, max_settle_time)
-        # The measuring window starts after the settle time.
-        periods = (np.ceil(t_s / period) + m).astype(np.int64)
+        if transient:
+            periods = np.maximum(np.ceil(float(duration) / period - 1e-9), 1)
+            periods = periods.astype(np.int64)
+        else:
+            t_s = _settle_time(model, settle_time, rtol, max_settle_time)
+            # The measuring window starts after the settle time.
+            periods = (np.ceil(t_s / period) + m).astype(np.int64)
         settle[i] = periods * period
-        res = _runs(model, w, n_per, periods, a, m, sweep, progress)
+        res = _runs(model, w, n_per, periods, a, m, sweep, progress, transient)
         fl = np.asarray(res["failed"])
         p1 = make_peaks(model, _window(res, 1), fl)
         p2 = make_peaks(model, _window(res, 2), fl)
@@ -224,6 +283,8 @@ def frequency_response(
         **attrs,
         "a": a,
         "sweep": sweep,
+        "measure": measure,
+        "duration": np.nan if duration is None else float(duration),
         "h_max": float(h_max),
         "measure_periods": np.int32(m),
         "rtol": float(rtol),
@@ -255,15 +316,17 @@ def _settle_time(model, settle_time, rtol, max_settle_time) -> float:
     return min(max(40.0, t_s), float(max_settle_time))
 
 
-def _runs(model, w, n_per, periods, a, m, sweep, progress) -> dict:
+def _runs(model, w, n_per, periods, a, m, sweep, progress, transient=False) -> dict:
     """Both windows' maxima and `failed` at every Omega: a batch from rest on the
     runner, or a continued sweep."""
     if sweep == "none":
         # The model is traced, not a constant: the figures' many designs then
         # share one compiled function.
+        fn = _transient_point if transient else _point
         return run_batch(
-            _point, (w, n_per, periods), shared=(model, jnp.asarray(a),
-            jnp.asarray(m)), config=("frf",), order=np.argsort(periods * n_per),
+            fn, (w, n_per, periods), shared=(model, jnp.asarray(a),
+            jnp.asarray(m)), config=("frf", transient),
+            order=np.argsort(periods * n_per),
             progress=progress, desc=f"frf {model.system.name}",
         )  # fmt: skip
     order = np.arange(w.size)[:: -1 if sweep == "down" else 1]

@@ -105,15 +105,19 @@ def test_a_chunk_writes_only_its_own_region(tmp_path):
     res = {"v": np.arange(4.0), "w": np.ones((4, 2), np.float32),
            "failed": np.arange(4) == 0}  # fmt: skip
     store.write_chunk(1, res)
-    for k in layout:
-        files = sorted(p.name for p in (tmp_path / "s.zarr" / "points" / k / "c")
+    for k in ("float64", "float32", "bool"):  # the outputs packed by dtype
+        files = sorted(p.name for p in (tmp_path / "s.zarr" / "points" / k / "c" / "1")
                        .iterdir())  # fmt: skip
-        assert files == ["1"], (k, files)  # zarr chunk 1 only (a chunk equal to
-        # the fill value everywhere would not be written at all)
+        assert files == ["0"], (k, files)  # zarr chunk (1, 0) only (a chunk equal
+        # to the fill value everywhere would not be written at all)
+        assert not (tmp_path / "s.zarr" / "points" / k / "c" / "0").exists()
     assert store.done_chunks().tolist() == [False, True, False]
     got = store.gather()
     assert got["done"].tolist() == [False] * 2 + [True] * 4 + [False] * 4
     np.testing.assert_array_equal(got["v"][[5, 4, 3, 2]], np.arange(4.0))
+    np.testing.assert_array_equal(got["w"][[5, 4, 3, 2]], np.ones((4, 2), np.float32))
+    assert got["w"].shape == (10, 2) and got["w"].dtype == np.float32
+    assert got["failed"][[5, 4, 3, 2]].tolist() == [True, False, False, False]
     assert np.isnan(got["v"][[0, 1, 6, 7, 8, 9]]).all()
     # A half-made store (no marker) is made afresh; a foreign folder is refused.
     again = ZarrStore(tmp_path / "s.zarr", {"a": 1})

@@ -8,12 +8,14 @@ Layout of a store at `path` (a folder, e.g. `map.zarr`):
 - root attributes `fingerprint` (the study's arguments, JSON) and
   `tunnel_jax_store` (`"running"` until the result is complete, then
   `"complete"`);
-- group `points` while it runs: one flat array per output over dim `point` (the
-  points in run order, zarr chunks of the runner's chunk size, so that every
-  runner chunk is exactly one zarr chunk and processes never write the same
-  chunk), the coordinate `point` (each position's index in the grid) and
-  `chunk_done` over dim `chunk` (one zarr chunk per flag, set after the chunk's
-  data are written: a chunk cut off half-way is never taken as done);
+- group `points` while it runs: the outputs packed by dtype, one 2-D array per
+  dtype (`float64`, `bool`, ...) over dims `(point, column)` (the points in run
+  order, zarr chunks of the runner's chunk size, so that every runner chunk is
+  exactly one zarr chunk and processes never write the same chunk; the
+  attribute `packing` says which columns hold which output), the coordinate
+  `point` (each position's index in the grid) and `chunk_done` over dim `chunk`
+  (one zarr chunk per flag, set after the chunk's data are written: a chunk cut
+  off half-way is never taken as done);
 - the finished Dataset (a map, a suite) in the root group, written once by
   process 0 when every chunk is done; the `points` group is then removed.
 
@@ -158,6 +160,18 @@ def _write_all(writes) -> None:
             arr[region] = value
 
 
+def _packing(layout: dict) -> dict[str, list]:
+    """{output: [dtype name, first column, shape of one point]}: the outputs
+    packed by dtype into one 2-D array each, in the layout's order."""
+    out, used = {}, {}
+    for k, (shape, dtype) in layout.items():
+        dt = np.dtype(dtype).name
+        start = used.get(dt, 0)
+        out[k] = [dt, start, [int(d) for d in shape]]
+        used[dt] = start + math.prod(shape)
+    return out
+
+
 def wait_complete(path: Path, fingerprint: dict, poll_s: float = _POLL_S) -> None:
     """Block until the store (or netCDF file) at `path` holds the complete result
     (processes other than 0 wait for process 0's final write)."""
@@ -194,13 +208,16 @@ class ZarrStore:
         # Uncompressed: peaks in float64 compress by about 5 % (measured), not
         # worth the CPU time of every chunk.
         n_chunks = math.ceil(n / chunk_size)
-        for k, (shape, dtype) in layout.items():
-            dtype = np.dtype(dtype)
+        packing = _packing(layout)
+        widths: dict[str, int] = {}
+        for dt, start, shape in packing.values():
+            widths[dt] = max(widths.get(dt, 0), start + math.prod(shape))
+        for dt, width in widths.items():
+            dtype = np.dtype(dt)
             fill = False if dtype.kind == "b" else np.nan
-            extra = tuple(f"{k}_dim{i}" for i in range(len(shape)))
-            p.create_array(k, shape=(n, *shape), chunks=(chunk_size, *shape),
+            p.create_array(dt, shape=(n, width), chunks=(chunk_size, width),
                            dtype=dtype, fill_value=fill, compressors=None,
-                           dimension_names=("point", *extra))  # fmt: skip
+                           dimension_names=("point", f"{dt}_column"))  # fmt: skip
         pt = p.create_array("point", shape=(n,), chunks=(chunk_size,),
                             dtype=np.int64, fill_value=-1, compressors=None,
                             dimension_names=("point",))  # fmt: skip
@@ -208,7 +225,8 @@ class ZarrStore:
         p.create_array("chunk_done", shape=(n_chunks,), chunks=(1,), dtype=bool,
                        fill_value=False, compressors=None,
                        dimension_names=("chunk",))  # fmt: skip
-        p.attrs.update({"chunk_size": int(chunk_size), "n": int(n)})
+        p.attrs.update({"chunk_size": int(chunk_size), "n": int(n),
+                        "packing": packing})  # fmt: skip
         # Last: the marker that the store is whole and whose it is.
         g.attrs.update({"fingerprint": json.dumps(self.fingerprint),
                         _STATE: "running"})  # fmt: skip
@@ -233,7 +251,11 @@ class ZarrStore:
             p = zarr.open_group(str(self.path / _GROUP), mode="r")
             stored_n = int(p.attrs["n"])
             stored_order = np.asarray(p["point"][:])
-            missing = sorted(set(layout) - set(p.array_keys()))
+            stored = {
+                k: [v[0], v[1], list(v[2])] for k, v in p.attrs["packing"].items()
+            }
+            wanted = {k: [v[0], v[1], list(v[2])] for k, v in _packing(layout).items()}
+            missing = sorted(k for k in wanted if stored.get(k) != wanted[k])
             np.asarray(p["chunk_done"][:])
         except Exception as e:  # a store cut off or damaged outside tunnel-jax
             raise ParameterError(
@@ -249,6 +271,8 @@ class ZarrStore:
         self.chunk_size = int(p.attrs["chunk_size"])
         self.n_chunks = math.ceil(n / self.chunk_size)
         self.n = n
+        self.packing = {k: (v[0], int(v[1]), tuple(v[2]))
+                        for k, v in p.attrs["packing"].items()}  # fmt: skip
         return self.chunk_size
 
     # -- chunks -------------------------------------------------------------
@@ -277,8 +301,16 @@ class ZarrStore:
         a = c * self.chunk_size
         b = min(a + self.chunk_size, self.n)
         arrays = self._arrays()
-        _write_all([(arrays[k], slice(a, b), np.asarray(v)[: b - a])
-                    for k, v in results.items()])  # fmt: skip
+        packed = {dt: np.empty((b - a, arrays[dt].shape[1]), arrays[dt].dtype)
+                  for dt in {v[0] for v in self.packing.values()}}  # fmt: skip
+        for k, (dt, start, shape) in self.packing.items():
+            width = math.prod(shape)
+            packed[dt][:, start : start + width] = np.asarray(results[k])[
+                : b - a
+            ].reshape(b - a, width)
+        # One array a dtype: 2 writes a chunk instead of one per output (each
+        # zarr write costs about 0.3-0.6 ms of Python, measured).
+        _write_all([(arrays[dt], slice(a, b), v) for dt, v in packed.items()])
         arrays["chunk_done"][c] = True  # last: the chunk is whole
 
     def wait_all(self, on_new=None, poll_s: float = _POLL_S) -> None:
@@ -304,11 +336,11 @@ class ZarrStore:
         """The flat results in grid order, with `done`."""
         arrays = self._arrays()
         order = np.asarray(arrays["point"][:])
+        data = {dt: np.asarray(arrays[dt][:]) for dt in {v[0] for v in
+                                                           self.packing.values()}}  # fmt: skip
         out = {}
-        for k, arr in arrays.items():
-            if k in ("point", "chunk_done"):
-                continue
-            v = np.asarray(arr[:])
+        for k, (dt, start, shape) in self.packing.items():
+            v = data[dt][:, start : start + math.prod(shape)].reshape(-1, *shape)
             buf = np.empty_like(v)
             buf[order] = v
             out[k] = buf

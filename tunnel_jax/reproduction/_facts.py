@@ -1,0 +1,168 @@
+"""The numbers the claims are judged on, computed under one `Reading`: the
+frequency-response curves of Figs. 7-9, the performance maps of Figs. 12-18,
+and the isolated-only peaks over T_is (Sect. 7).
+
+Everything is a plain dict of floats and lists (JSON), so that a report can be
+saved with the numbers that produced it.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+
+import numpy as np
+
+from ..ground._motion import Record
+from ..model._params import Design, Structure
+from ..solve._peaks import peaks
+from ..studies._frequency import frequency_response
+from ..studies._linear import isolated_resonance, transfer
+from ..studies._maps import performance_map
+from ..systems._model import Model
+from ._reading import Reading
+
+
+__all__ = ["FIXED", "MAPS", "frc_facts", "map_facts", "soil_facts", "T_is_facts"]
+
+#: The fixed parameters of the parametric study (Sect. 4.2, NOTES.md).
+FIXED = dict(zeta_is=0.1, zeta_h=0.0, psi=0.0, A=1.0, gamma=0.25, n=1.0)
+#: Frequency-response figures: content c1, eta_h = 0.2, eta_I = 0.3, u_y = 0.3 m.
+FRC_DESIGN = dict(eta_h=0.2, eta_I=0.3, u_y=0.3, **FIXED)
+#: Maps: content c2, eta_h = 0.1, u_y = 0.2 m (NOTES.md).
+MAP_DESIGN = dict(eta_h=0.1, u_y=0.2, **FIXED)
+#: Points A (Fig. 8a) and B (Fig. 9a) of Fig. 10: (fig, Omega, T_h).
+POINTS = {"A": ("8a", 3.1, 1.5), "B": ("9a", 3.0, 1.0)}
+
+#: The maps: record, T_is, x axis, y axis, eta_I (if not an axis), rows
+#: ("hs": hardening and softening; None: beta is an axis).
+MAPS = {
+    "12": ("kobe", 2.0, ("T_h", 0.5, 3.0), ("eta_I", 0.0, 0.5), None, "hs"),
+    "13": ("kobe", 3.0, ("T_h", 1.0, 4.0), ("eta_I", 0.0, 0.5), None, "hs"),
+    "15a": ("kobe", 2.0, ("T_h", 0.5, 3.0), ("beta", -0.75, 0.75), 0.2, None),
+    "15b": ("kobe", 3.0, ("T_h", 1.0, 4.0), ("beta", -0.75, 0.75), 0.2, None),
+    "16": ("kobe", 2.0, ("T_h", 0.5, 3.0), ("u_y", 0.05, 0.5), 0.2, "hs"),
+    "17": ("christchurch", 2.0, ("T_h", 0.5, 3.0), ("eta_I", 0.0, 0.5), None, "hs"),
+    "18": ("parkfield", 2.0, ("T_h", 0.5, 3.0), ("eta_I", 0.0, 0.5), None, "hs"),
+}
+
+
+def _panel(fig: str) -> tuple[float, float]:
+    """(T_is, beta as the paper's figure reads it) of a frequency-response panel."""
+    return (2.0 if fig.endswith("a") else 3.0), (-0.5 if fig[0] == "8" else 0.5)
+
+
+def frc_facts(reading: Reading, n_omega: int = 33, stage: Callable = print) -> dict:
+    """Curves of isolated, HMD and HMDI for every column of Figs. 8-9.
+
+    **Returns:** `{fig: {T_h: {"omegas", "res", "isolated"|"hmd"|"hmdi": {"a":
+    a_c/g over omegas, "u": the displacement (m)}}}}`.
+    """
+    s = Structure.content("c1")
+    disp = {"u2": "u2_max", "stroke": "stroke_max"}[reading.displacement]
+    kw = {"a": reading.a, "measure": reading.measure, "sweep": reading.sweep}
+    if reading.measure == "transient":
+        kw["duration"] = reading.duration
+    out = {}
+    for fig, T_hs in reading.columns:
+        T_is, beta = _panel(fig)
+        out[fig] = {}
+        for T_h in T_hs:
+            stage(f"frequency response {fig}, T_h = {T_h:g} s ({reading.name})")
+            d = Design(T_is=T_is, T_h=T_h, beta=reading.beta_sign * beta,
+                       **FRC_DESIGN)  # fmt: skip
+            res = float(isolated_resonance(s, d)[0])
+            extra = [res] + [w for f, w, _ in POINTS.values() if f[1] == fig[1]]
+            om = np.union1d(np.linspace(0.5, 8.0, n_omega), extra)
+            hmd_d = d.replace(eta_I=0.0)
+            if reading.hmd_k_h == "hmdi":  # the same k_h as the HMDI: M_h only
+                hmd_d = hmd_d.replace(T_h=T_h * np.sqrt(d.eta_h / (d.eta_h + d.eta_I)))
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                both = frequency_response(s, d, om, systems=("isolated", "hmdi"), **kw)
+                hmd = frequency_response(s, hmd_d, om, systems=("hmdi",), **kw)
+            col = {"omegas": om.tolist(), "res": res}
+            for name, ds, system in (("isolated", both, "isolated"),
+                                     ("hmdi", both, "hmdi"), ("hmd", hmd, "hmdi")):  # fmt: skip
+                sub = ds.sel(system=system)
+                col[name] = {"a": (np.asarray(sub["a_c_max"]) / 9.81).tolist(),
+                             "u": np.asarray(sub[disp]).tolist(),
+                             "unsettled": int(np.asarray(sub["unsettled"]).sum())}  # fmt: skip
+            out[fig][str(T_h)] = col
+    return out
+
+
+def _iso_stroke(s, d, record) -> float:
+    return float(peaks(s, d, record, "isolated").stroke_max) / (2 * s.l_x)
+
+
+def map_facts(reading: Reading, n: int, records: dict[str, Record],
+              stage: Callable = print) -> dict:  # fmt: skip
+    """Every map of `MAPS` whose record is in `records` on an `n` x `n` grid.
+
+    **Returns:** `{map: {row: {"x", "y" (values), "a" (a_c/g, [y][x]), "u"
+    (displacement / (2 l_x)), "iso_a", "iso_u", "fixed_a"}}}`; rows `"hard"`,
+    `"soft"`, or `"all"` (beta an axis, with the paper's signs).
+    """
+    s = Structure.content("c2")
+    out = {}
+    for name, (rec, T_is, (xn, x0, x1), (yn, y0, y1), eta_I, rows) in MAPS.items():
+        if rec not in records:
+            continue
+        record = records[rec]
+        base = Design(T_is=T_is, eta_I=0.2 if eta_I is None else eta_I, **MAP_DESIGN)
+        b = reading.map_beta * reading.beta_sign
+        cases = ({"hard": base.replace(beta=-b), "soft": base.replace(beta=b)}
+                 if rows == "hs" else {"all": base})  # fmt: skip
+        out[name] = {}
+        for row, d in cases.items():
+            stage(f"map {name} ({row}, {rec}, {reading.name})")
+            xv = np.linspace(x0, x1, n)
+            yv = np.linspace(y0, y1, n)
+            ya = yv * reading.beta_sign if yn == "beta" else yv
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                ds = performance_map(s, d, record, (xn, xv), (yn, ya), progress=False)
+            fac = 1 / (2 * s.l_x)
+            if reading.displacement == "stroke":
+                u = np.asarray(ds["stroke_max"]) * fac
+                iso_u = _iso_stroke(s, d, record)
+            else:
+                u = np.asarray(ds["u2_norm"])
+                iso_u = float(np.max(ds["ref_isolated_u2_norm"]))
+            out[name][row] = {
+                "x_name": xn, "y_name": yn, "x": xv.tolist(), "y": yv.tolist(),
+                "a": np.asarray(ds["a_c_max_g"]).T.tolist(), "u": u.T.tolist(),
+                "iso_a": float(np.max(ds["ref_isolated_a_c_max_g"])),
+                "iso_u": iso_u,
+                "fixed_a": float(np.max(ds["ref_fixed_a_c_max_g"])),
+            }  # fmt: skip
+    return out
+
+
+def soil_facts(n_omega: int = 200) -> dict:
+    """Fig. 7: |a_c| of the non-isolated and isolated-only systems (exact linear
+    transfer) for the three soils of NOTES.md, T_is = 2 s, content c1."""
+    om = np.geomspace(0.5, 300.0, n_omega)
+    out = {"omegas": om.tolist()}
+    for system in ("fixed", "isolated"):
+        out[system] = [
+            (np.abs(np.asarray(transfer(Model(Structure.content("c1", K=K),
+                                              Design(T_is=2.0), system), om,
+                                        0.981)["a_c"])) / 9.81).tolist()
+            for K in (16_667e3, 166_667e3, 1_666_667e3)
+        ]  # fmt: skip
+    return out
+
+
+def T_is_facts(records: dict[str, Record], T_is=(1.5, 2.0, 2.5, 3.0)) -> dict:
+    """Sect. 7: the isolated-only peaks (content c2) over T_is per record."""
+    s = Structure.content("c2")
+    out = {"T_is": list(T_is)}
+    for name, rec in records.items():
+        rows = []
+        for T in T_is:
+            pk = peaks(s, Design(T_is=T, **MAP_DESIGN), rec, "isolated")
+            rows.append((float(pk.a_c_max_g), float(pk.u2_norm)))
+        out[name] = {"a": [r[0] for r in rows], "u": [r[1] for r in rows]}
+    return out

@@ -1,0 +1,133 @@
+"""The claim table under one or several readings, and its markdown."""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from ..figures import RecordNotFound, find_record
+from ._claims import judge_all
+from ._facts import T_is_facts, frc_facts, map_facts, soil_facts
+from ._reading import PAPER, READINGS, Reading
+
+
+__all__ = ["claim_table", "markdown_table", "records_for", "reproduce"]
+
+
+def records_for(folder=None) -> dict:
+    """The paper's records found in `folder` (see `figures.records_dir`): Kobe and
+    Parkfield are shared; Christchurch 2011 only if the user has it."""
+    out = {}
+    for name in ("kobe", "parkfield", "christchurch"):
+        try:
+            out[name] = find_record(name, folder)
+        except RecordNotFound:
+            continue
+    return out
+
+
+class _Cache:
+    """Facts computed once per key: readings that differ only in the
+    frequency-response options share the maps, and the other way round."""
+
+    def __init__(self, resolution, n_omega, records, stage):
+        self.resolution, self.n_omega = resolution, n_omega
+        self.records, self.stage = records, stage
+        self.frc, self.maps = {}, {}
+        self.soil = self.T_is = None
+
+    def facts(self, reading: Reading) -> dict:
+        if reading.frc_key() not in self.frc:
+            self.frc[reading.frc_key()] = frc_facts(reading, self.n_omega, self.stage)
+        if reading.map_key() not in self.maps:
+            self.maps[reading.map_key()] = map_facts(
+                reading, self.resolution, self.records, self.stage
+            )
+        if self.soil is None:
+            self.soil = soil_facts()
+            seismic = {k: v for k, v in self.records.items() if k != "christchurch"}
+            self.T_is = T_is_facts(seismic)
+        return {"frc": self.frc[reading.frc_key()],
+                "maps": self.maps[reading.map_key()], "soil": self.soil,
+                "T_is": self.T_is}  # fmt: skip
+
+
+def reproduce(
+    readings: Sequence[Reading] | None = None,
+    *,
+    resolution: int = 41,
+    n_omega: int = 33,
+    records=None,
+    stage: Callable[[str], None] | None = print,
+    out: str | Path | None = None,
+) -> dict:
+    """The claim table of the paper's findings under each reading.
+
+    **Arguments:**
+
+    - `readings`: the `Reading`s (default: every one of `READINGS`, the paper's
+      first).
+    - `resolution`: points per axis of the maps (the paper's figures: 41 is a
+      fine grid; the verdicts of the map claims are stable from about 21).
+    - `n_omega`: frequencies of the uniform grid of the frequency-response curves
+      (0.5-8 rad/s; the isolated resonance and the points of Fig. 10 are added).
+    - `records`: the records folder (default `figures.records_dir()`).
+    - `stage`: called with a line before each computation (None: silent).
+    - `out`: a JSON file to write the result to, facts included.
+
+    **Returns:** `{"readings": {name: {"reading": description, "rows": [row,
+    ...]}}, "facts": {name: facts}, "resolution", "n_omega", "records",
+    "wall_s"}`; a row is `{"id", "where", "claim", "test", "numbers", "verdict"}`.
+    """
+    readings = list(READINGS.values()) if readings is None else list(readings)
+    t0 = time.perf_counter()
+    recs = records_for(records)
+    cache = _Cache(resolution, n_omega, recs, stage or (lambda s: None))
+    result = {"readings": {}, "facts": {}, "resolution": resolution,
+              "n_omega": n_omega, "records": {k: r.name for k, r in recs.items()}}  # fmt: skip
+    for r in readings:
+        facts = cache.facts(r)
+        result["readings"][r.name] = {"reading": r.describe(), "rows": judge_all(facts)}
+        result["facts"][r.name] = facts
+    result["wall_s"] = time.perf_counter() - t0
+    if out is not None:
+        Path(out).write_text(json.dumps(result))
+    return result
+
+
+def claim_table(reading: Reading = PAPER, **kw) -> list[dict]:
+    """The rows of the claim table under one reading (see `reproduce`)."""
+    return reproduce([reading], **kw)["readings"][reading.name]["rows"]
+
+
+def markdown_table(result: dict, reading: str = "paper") -> str:
+    """The claim table of one reading of `reproduce`'s result as markdown."""
+    lines = ["| # | where | claim | this project computes | verdict |",
+             "|---|---|---|---|---|"]  # fmt: skip
+    for row in result["readings"][reading]["rows"]:
+        cells = [row["id"], row["where"], row["claim"],
+                 f"{row['numbers']} *(test: {row['test']})*", f"**{row['verdict']}**"]  # fmt: skip
+        lines.append("| " + " | ".join(c.replace("|", "/") for c in cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def verdict_matrix(result: dict) -> str:
+    """Markdown: one row per claim, one column per reading, the verdicts."""
+    names = list(result["readings"])
+    short = {"reproduced": "yes", "partly": "partly", "not": "no",
+             "not checked": "n/a"}  # fmt: skip
+    lines = ["| # | " + " | ".join(names) + " |",
+             "|---|" + "---|" * len(names)]  # fmt: skip
+    rows = [result["readings"][n]["rows"] for n in names]
+    for i, row in enumerate(rows[0]):
+        cells = [short[r[i]["verdict"]] for r in rows]
+        lines.append(f"| {row['id']} | " + " | ".join(cells) + " |")
+    totals = []
+    for r in rows:
+        totals.append(f"{sum(x['verdict'] == 'reproduced' for x in r)}/"
+                      f"{sum(x['verdict'] == 'partly' for x in r)}/"
+                      f"{sum(x['verdict'] == 'not' for x in r)}")  # fmt: skip
+    lines.append("| yes/partly/no | " + " | ".join(totals) + " |")
+    return "\n".join(lines) + "\n"

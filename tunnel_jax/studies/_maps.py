@@ -21,15 +21,15 @@ from ..ground._motion import Record
 from ..model._params import Design, ParameterError, Structure
 from ..runner._axes import Axis, parse_axis, with_fields
 from ..runner._provenance import now, record_attrs, scalar_fields, version
-from ..runner._runner import chunking, grid, label, run_batch, warn_failed
-from ..runner._store import Sidecar, cached, check_out, write_netcdf
-from ..runner._zarr import (
-    ZarrStore,
-    is_zarr_path,
-    wait_complete,
-    write_zarr,
-    zarr_available,
+from ..runner._result import (
+    remove_result,
+    result_stores,
+    stored_result,
+    write_result,
 )
+from ..runner._runner import chunking, grid, label, run_batch, warn_failed
+from ..runner._store import Sidecar, cached, check_out
+from ..runner._zarr import ZarrStore, is_zarr_path, wait_complete
 from ..solve._peaks import check_substeps, peaks
 from ..systems._model import as_system
 
@@ -164,21 +164,11 @@ class _MapPlan:
         return self.x, self.y
 
     def stores(self) -> tuple[Sidecar | None, ZarrStore | None]:
-        """Where the completed chunks go while the map runs: the `.zarr` store
-        itself, else `<out>.partial.zarr` (or a legacy `<out>.partial.npz`
-        sidecar, resumed as before, or where zarr is not installed)."""
-        if self.out is None:
-            return None, None
-        if is_zarr_path(self.out):
-            return None, ZarrStore(self.out, self.fingerprint)
-        sidecar = Sidecar(self.out, self.fingerprint)
-        if sidecar.path.exists() or not zarr_available():
-            return sidecar, None
-        partial = self.out.with_name(self.out.name + ".partial.zarr")
-        return None, ZarrStore(partial, self.fingerprint)
+        """Where the completed chunks go while the map runs (`result_stores`)."""
+        return result_stores(self.out, self.fingerprint)
 
-    def run(self) -> dict[str, np.ndarray] | None:
-        sidecar, store = self.stores()
+    def run(self, sidecar=None, store=None) -> dict[str, np.ndarray] | None:
+        """The flat peaks of the grid, streamed to `sidecar` or `store`."""
         return grid_peaks(
             self.structure, self.design, self.record, self.axes, self.system,
             self.substeps, chunk_size=self.chunk_size, shard=self.shard,
@@ -204,7 +194,7 @@ class _MapPlan:
                     f"{int(failed.sum())} run(s) of the {name!r} reference system "
                     f"failed under {self.record.name!r}; their levels are NaN.",
                     RuntimeWarning,
-                    stacklevel=5,
+                    stacklevel=7,  # the caller of performance_map
                 )
             dims = tuple(a.name for a in axes)
             for k in keys:
@@ -236,50 +226,27 @@ class _MapPlan:
             "n_failed": np.int32(n_failed),
             "fingerprint": json.dumps(self.fingerprint),
         }
+        # stacklevel 7: the caller of performance_map, past execute,
+        # stored_result and compute
         warn_failed(n_failed, ds["failed"].size, "map points",
                     f" under {self.record.name!r} (system {self.system.name!r})",
-                    stacklevel=4)  # fmt: skip
+                    stacklevel=7)  # fmt: skip
         return ds
 
     def execute(self, wait: bool = True) -> xr.Dataset | None:
         """The map: computed (this process's share of it under jax.distributed),
         assembled and written by process 0; other processes wait for it and
-        read it back (or, with `wait=False`, return None)."""
-        hit = cached(self.out, self.fingerprint)
-        if hit is not None:
-            return hit
-        t0 = time.perf_counter()
-        buffers = self.run()
-        if buffers is None:  # not process 0: it writes the result
-            if not wait:
+        read it back (or, with `wait=False`, return None). See
+        `stored_result`."""
+
+        def compute(sidecar, store):
+            t0 = time.perf_counter()
+            buffers = self.run(sidecar, store)
+            if buffers is None:  # not process 0: it writes the result
                 return None
-            wait_complete(self.out, self.fingerprint)
-            return cached(self.out, self.fingerprint)
-        ds = self.assemble(buffers, time.perf_counter() - t0)
-        if self.out is not None:
-            write_result(ds, self.out)
-            sidecar, store = self.stores()
-            for s in (sidecar, store):
-                if s is not None and s.path != self.out:
-                    s.remove()
-        return ds
+            return self.assemble(buffers, time.perf_counter() - t0)
 
-
-def write_result(ds: xr.Dataset, out) -> None:
-    """A finished result to `out`: a `.zarr` store, else one netCDF file."""
-    if is_zarr_path(out):
-        write_zarr(ds, out)
-    else:
-        write_netcdf(ds, out)
-
-
-def remove_result(out) -> None:
-    import shutil
-
-    if out.is_dir():
-        shutil.rmtree(out)
-    else:
-        out.unlink(missing_ok=True)
+        return stored_result(self.out, self.fingerprint, compute, wait=wait)
 
 
 def minima(ds: xr.Dataset, x: str, y: str) -> dict[str, xr.DataArray]:

@@ -32,8 +32,9 @@ from ..ground._spectrum import response_spectra
 from ..model._params import Design, ParameterError, Structure
 from ..runner._axes import parse_axis, with_fields
 from ..runner._provenance import field_attrs, now, scalar_fields, version
+from ..runner._result import stored_result
 from ..runner._runner import chunking, grid, run_batch, warn_failed
-from ..runner._store import check_out, write_netcdf
+from ..runner._store import check_out
 from ..solve._accumulators import RunningMax
 from ..solve._forcing import SampledForcing
 from ..solve._kernel import integrate
@@ -261,6 +262,34 @@ class _IdaPlan:
         chunking(n, chunk_size, shard)
         self.chunk_size, self.shard = chunk_size, shard
         self.out = check_out(out)
+        axes = {a.name for a in self.axes}
+        self.fixed_attrs = {k: v for k, v in {**scalar_fields(design, "design"),
+                            **scalar_fields(structure, "structure")}.items()
+                            if k.split(".", 1)[1] not in axes}  # fmt: skip
+        self.fingerprint = self._fingerprint()
+
+    def _fingerprint(self) -> dict:
+        """Every argument that shapes the result (JSON, compared key by key when
+        a store or file at `out` is reused)."""
+        return {
+            "tunnel_jax_version": version(),
+            "study": "ida",
+            "system": self.system.name,
+            "substeps": self.substeps,
+            "max_dt": float.hex(self.max_dt),
+            "im": self.im,
+            "im_period": None if self.period is None else float.hex(self.period),
+            "im_zeta": float.hex(self.zeta),
+            "levels": [float.hex(float(v)) for v in self.levels],
+            "designs": [
+                [a.name, [float.hex(float(v)) for v in a.values]] for a in self.axes
+            ],  # fmt: skip
+            **{k: float.hex(v) for k, v in self.fixed_attrs.items()},
+            "records": self.names,
+            "record_sha256": [r.sha256() for r in self.records],
+            "record_n": [int(r.n) for r in self.records],
+            "record_dt": [float.hex(float(r.dt)) for r in self.records],
+        }
 
     def values(self, im_values):
         """Flat point values: record index, factor, dt, intervals, design values."""
@@ -324,7 +353,17 @@ def ida(
       more coarsely is refined by linear interpolation (`refine`, the same ground
       motion), since fixed-step RK4 on this model fails at steps above ~0.013 s.
     - `chunk_size`, `shard`, `progress`: as for `performance_map`.
-    - `out`: an optional netCDF path to write the result to.
+    - `out`: a `.zarr` store or a netCDF path, as for `performance_map`: every
+      chunk is written as its own region of a Zarr store (`out` itself, or
+      `<out>.partial.zarr` for netCDF, converted at the end) with a
+      completed-chunk mask, so an interrupted run resumes with nothing
+      recomputed that finished; a rerun with other arguments (levels, records,
+      designs, im, ...) is refused, naming what differs; an `out` that already
+      holds this IDA is read back instead of recomputed. Under
+      `jax.distributed` (see `tunnel_jax.runner.initialize`) every process runs
+      the same call and its share of the chunks; process 0 assembles and writes
+      the result, the others wait for it and return it read back from `out`.
+      Without `out` every process computes the whole IDA.
 
     **Returns:** an `xarray.Dataset` over `(record, level, *design axes)` with the
     peak variables `a_c_max_g`, `u2_norm`, `stroke_max`, `u_h_max`, `a_c_max`,
@@ -333,25 +372,32 @@ def ida(
     `record` (names), `level` (g), `record_sha256`, `record_dt`, `record_n`, and
     attributes `im`, `im_definition`, `im_period`, `im_zeta`, `system`,
     `substeps`, every fixed field, `tunnel_jax_version`, `created`,
-    `wall_time_s`, `n_failed`.
+    `wall_time_s`, `n_failed`, `fingerprint` (the arguments, JSON).
     """
     plan = _IdaPlan(structure, design, records, levels, im, period, zeta, designs,
                     system, substeps, max_dt, chunk_size, shard, out)  # fmt: skip
-    im_values = intensity_measures(plan.records, plan.im, plan.period, plan.zeta)
-    bad = ~(np.isfinite(im_values) & (im_values > 0))
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
-        raise ParameterError(
-            f"record {plan.names[i]!r} has IM = {im_values[i]!r}: it cannot be scaled."
-        )
-    ds = _execute(plan, im_values, progress)
-    if plan.out is not None:
-        write_netcdf(ds, plan.out)
-    return ds
+
+    def compute(sidecar, store):
+        im_values = intensity_measures(plan.records, plan.im, plan.period, plan.zeta)
+        bad = ~(np.isfinite(im_values) & (im_values > 0))
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise ParameterError(
+                f"record {plan.names[i]!r} has IM = {im_values[i]!r}: it cannot be "
+                "scaled."
+            )
+        # the warning's caller: ida's, past stored_result and compute
+        return _execute(plan, im_values, progress, sidecar=sidecar, store=store,
+                        stacklevel=7)  # fmt: skip
+
+    return stored_result(plan.out, plan.fingerprint, compute)
 
 
-def _execute(plan, im_values, progress) -> xr.Dataset:
-    """Run every point of the plan in one runner call; the labelled Dataset."""
+def _execute(plan, im_values, progress, *, sidecar=None, store=None, stacklevel=5):
+    """Run every point of the plan in one runner call (streamed to `sidecar` or
+    `store`); the labelled Dataset, or None on a process other than 0 of a
+    multi-process run with a store. `stacklevel`: of a failure warning, from
+    `warn_failed` (5: the caller of the function that calls `_execute`)."""
     accel, vals, order, _ = plan.values(im_values)
     names = tuple(a.name for a in plan.axes)
     s, d = plan.structure, plan.design
@@ -367,12 +413,16 @@ def _execute(plan, im_values, progress) -> xr.Dataset:
     t0 = time.perf_counter()
     buffers = run_batch(fn, vals, statics=(s, d, accel),
                         config=("ida", names, plan.system, plan.substeps, uniform),
-                        chunk_size=chunk, shard=plan.shard,
-                        progress=progress, desc="ida", order=order)  # fmt: skip
-    return _assemble(plan, buffers, im_values, vals[1], time.perf_counter() - t0)
+                        chunk_size=chunk, shard=plan.shard, sidecar=sidecar,
+                        store=store, progress=progress, desc="ida",
+                        order=order)  # fmt: skip
+    if buffers is None:  # not process 0: it assembles and writes the result
+        return None
+    wall_s = time.perf_counter() - t0
+    return _assemble(plan, buffers, im_values, vals[1], wall_s, stacklevel)
 
 
-def _assemble(plan, buffers, im_values, factor, wall_s) -> xr.Dataset:
+def _assemble(plan, buffers, im_values, factor, wall_s, stacklevel) -> xr.Dataset:
     r, m = len(plan.records), plan.levels.size
     shape = (r, m) + tuple(a.values.size for a in plan.axes)
     dims = ("record", "level") + tuple(a.name for a in plan.axes)
@@ -401,13 +451,9 @@ def _assemble(plan, buffers, im_values, factor, wall_s) -> xr.Dataset:
         **{a.name: (a.name, a.values, field_attrs(a.name)) for a in plan.axes},
     }
     ds = xr.Dataset(data, coords=coords)
-    axes = {a.name for a in plan.axes}
-    fixed = {k: v for k, v in {**scalar_fields(plan.design, "design"),
-             **scalar_fields(plan.structure, "structure")}.items()
-             if k.split(".", 1)[1] not in axes}  # fmt: skip
     n_failed = int(failed.sum())
     ds.attrs = {
-        **fixed,
+        **plan.fixed_attrs,
         "study": "ida",
         "im": plan.im,
         "im_definition": desc,
@@ -421,7 +467,8 @@ def _assemble(plan, buffers, im_values, factor, wall_s) -> xr.Dataset:
         "created": now(),
         "wall_time_s": float(wall_s),
         "n_failed": np.int32(n_failed),
+        "fingerprint": json.dumps(plan.fingerprint),
     }
     warn_failed(n_failed, failed.size, "IDA runs", f" (system {plan.system.name!r})",
-                stacklevel=4)  # fmt: skip
+                stacklevel=stacklevel)  # fmt: skip
     return ds

@@ -24,6 +24,7 @@ from ._common import (
     MissingExtra,
     add_progress,
     common,
+    distributed_args,
     finite_float,
     positive_float,
     positive_int,
@@ -53,22 +54,6 @@ class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
         if action.default is None or action.default is False:
             return action.help
         return super()._get_help_string(action)
-
-
-def distributed_args(sp) -> None:
-    """`--coordinator`, `--num-processes`, `--process-id`: one map over several
-    processes or hosts (jax.distributed); under SLURM or Open MPI, none needed."""
-    g = sp.add_argument_group(
-        "several processes or hosts (jax.distributed; every process runs the same "
-        "command with its own --process-id; needs --out; under SLURM or Open MPI "
-        "none of these is needed)"
-    )
-    g.add_argument("--coordinator", metavar="HOST:PORT",
-                   help="address of process 0's coordination service")  # fmt: skip
-    g.add_argument("--num-processes", type=positive_int, metavar="N",
-                   help="number of processes")  # fmt: skip
-    g.add_argument("--process-id", type=int, metavar="I",
-                   help="this process's id, 0 .. N-1")  # fmt: skip
 
 
 def _add_demo(parser) -> None:

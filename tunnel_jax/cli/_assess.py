@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -14,13 +15,16 @@ from ._common import (
     MissingExtra,
     build_parameters,
     check_output_file,
+    distributed_args,
     finite_float,
+    not_process_zero,
     parse_axis,
     parse_sets,
     positive_float,
     positive_int,
     progress_on,
     stage,
+    start_distributed,
     wrote,
 )
 
@@ -252,6 +256,7 @@ def _period_range(text: str) -> tuple[float, float]:
 def cmd_ida(args) -> int:
     import tunnel_jax as tj
 
+    start_distributed(args)
     structure, design = build_parameters(args.content, parse_sets(args.set))
     levels = parse_values(args.levels, "--levels")
     check_output_file(args.out, "--out")
@@ -268,7 +273,20 @@ def cmd_ida(args) -> int:
                              "given suite")  # fmt: skip
     ds = tj.ida(structure, design, records, levels, im=args.im, period=args.period,
                 zeta=args.zeta, designs=designs, system=args.system,
-                substeps=args.substeps, progress=progress_on(args), out=args.out)  # fmt: skip
+                substeps=args.substeps, chunk_size=args.chunk_size,
+                progress=progress_on(args), out=args.out)  # fmt: skip
+    kind = "Zarr store" if str(args.out).endswith(".zarr") else "netCDF"
+    if not_process_zero():  # process 0 prints the summary and draws the plot
+        import jax
+
+        i, n = jax.process_index(), jax.process_count()
+        if args.json:
+            print(json.dumps({"process": i, "num_processes": n,
+                              "out": os.path.abspath(args.out)}))  # fmt: skip
+        else:
+            print(f"ida: process {i} of {n} done; process 0 wrote the IDA "
+                  f"({kind}) {os.path.abspath(args.out)}")  # fmt: skip
+        return 0
     out = sys.stderr if args.json else sys.stdout
     summary = {
         "records": len(records), "levels": levels.tolist(),
@@ -284,7 +302,7 @@ def cmd_ida(args) -> int:
               f"{ds.attrs['im_definition']}, system {args.system}: "
               f"{ds.attrs['wall_time_s']:.1f} s, {summary['n_failed']} failed")  # fmt: skip
     if args.out:
-        wrote(args.out, "IDA (netCDF)", file=out)
+        wrote(args.out, f"IDA ({kind})", file=out)
     if args.plot:
         import matplotlib.pyplot as plt
 
@@ -299,12 +317,13 @@ def cmd_ida(args) -> int:
 
 def _fragility_of_file(args, path, limits, hazard):
     from tunnel_jax import assess
-    from tunnel_jax.runner import read_netcdf
+    from tunnel_jax.runner import read_netcdf, read_zarr
 
     path = Path(path)
-    if not path.is_file():
+    is_store = path.suffix == ".zarr" and path.is_dir()
+    if not (path.is_file() or is_store):
         raise InputError(f"{path}: no such IDA file")
-    ds = read_netcdf(path)
+    ds = read_zarr(path) if is_store else read_netcdf(path)
     if ds.attrs.get("study") != "ida":
         raise InputError(f"{path}: not an IDA file (written by tunnel-jax ida)")
     for item in args.select or []:
@@ -407,7 +426,13 @@ def register(parser, common, add_progress, systems) -> None:
     i.add_argument("--system", choices=systems, default="hmdi", help="the system")
     i.add_argument("--substeps", type=positive_int, default=1,
                    help="RK4 steps per record sample")  # fmt: skip
-    i.add_argument("--out", metavar="IDA.nc", help="write the IDA (netCDF)")
+    i.add_argument("--chunk-size", type=positive_int,
+                   help="points per compiled call (without it: 128 when the "
+                        "records' lengths differ, else chunks of at most 1024)")  # fmt: skip
+    i.add_argument("--out", metavar="IDA.nc|IDA.zarr",
+                   help="write the IDA: a Zarr store (IDA.zarr) or one netCDF "
+                        "file; written chunk by chunk, an interrupted run resumes")  # fmt: skip
+    distributed_args(i)
     i.add_argument("--plot", metavar="IDA.png", help="draw the IDA curves")
     i.add_argument("--json", action="store_true", help="print a summary as JSON")
     add_progress(i)
@@ -415,9 +440,10 @@ def register(parser, common, add_progress, systems) -> None:
     i.set_defaults(func=cmd_ida)
 
     f = parser("fragility", "lognormal fragilities and risk from an IDA file")
-    f.add_argument("ida", nargs="+", metavar="IDA.nc",
-                   help="files written by tunnel-jax ida; several (e.g. isolated "
-                        "only, map optimum, tuned optimum) are compared on one plot")  # fmt: skip
+    f.add_argument("ida", nargs="+", metavar="IDA.nc|IDA.zarr",
+                   help="files or Zarr stores written by tunnel-jax ida; several "
+                        "(e.g. isolated only, map optimum, tuned optimum) are "
+                        "compared on one plot")  # fmt: skip
     f.add_argument("--limit", action="append", required=True,
                    metavar="QUANTITY=THRESHOLD",
                    help="a limit state, repeatable: a_c_max_g=0.3, u2_norm=0.05, "

@@ -157,6 +157,47 @@ def wrote(path, what: str = "", file=None, note: str = "") -> None:
     print(f"wrote {label}{os.path.abspath(path)}{tail}", file=file or sys.stdout)
 
 
+# ------------------------------------------------------------------ processes
+def distributed_args(sp) -> None:
+    """`--coordinator`, `--num-processes`, `--process-id`: one map, map suite or
+    IDA over several processes or hosts (jax.distributed); under SLURM or Open
+    MPI, none needed (see `start_distributed`)."""
+    g = sp.add_argument_group(
+        "several processes or hosts (jax.distributed; every process runs the same "
+        "command with its own --process-id; needs --out; under SLURM or Open MPI "
+        "none of these is needed)"
+    )
+    g.add_argument("--coordinator", metavar="HOST:PORT",
+                   help="address of process 0's coordination service")  # fmt: skip
+    g.add_argument("--num-processes", type=positive_int, metavar="N",
+                   help="number of processes")  # fmt: skip
+    g.add_argument("--process-id", type=int, metavar="I",
+                   help="this process's id, 0 .. N-1")  # fmt: skip
+
+
+def start_distributed(args) -> None:
+    """Join a multi-process run (`--coordinator`, `--num-processes`,
+    `--process-id`, or SLURM / Open MPI), before any JAX computation. Several
+    processes share their work through the `--out` store, so they need one."""
+    from tunnel_jax.runner import initialize
+
+    if (args.num_processes or 1) > 1 and not args.out:
+        raise InputError(
+            f"--num-processes {args.num_processes}: several processes share "
+            "their chunks through the result store: give --out (a .zarr store, "
+            "or a .nc file, on a file system every process sees)"
+        )
+    initialize(args.coordinator, args.num_processes, args.process_id)
+
+
+def not_process_zero() -> bool:
+    """Whether this is a process other than 0 of a multi-process run (process 0
+    writes the result and draws the plots)."""
+    import jax
+
+    return jax.process_index() != 0
+
+
 # ------------------------------------------------------------------ progress
 def progress_on(args) -> bool:
     """Progress on stderr unless --no-progress or stderr is not a terminal."""

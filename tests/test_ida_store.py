@@ -72,7 +72,9 @@ def test_interrupted_ida_resumes_from_the_chunk_mask(base, tmp_path, monkeypatch
     with pytest.raises(_Stop):
         tj.ida(*ARGS, **KW, out=out, progress=stop_after(8))
     mask = zarr.open_group(str(out / "points"))["chunk_done"][:]
-    assert calls == [4, 4] and mask.tolist() == [True] * 2 + [False] * 4
+    # pipelined writes: chunk 3 was dispatched before chunk 2 was written (and the
+    # interruption came), so it ran but is not marked done
+    assert calls == [4, 4, 4] and mask.tolist() == [True] * 2 + [False] * 4
     calls.clear()
     seen = []
     ds = tj.ida(*ARGS, **KW, out=out, progress=lambda d, t: seen.append(d))

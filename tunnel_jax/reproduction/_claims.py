@@ -162,7 +162,9 @@ def _n_peaks(curve, min_height=0.3):
     c = np.asarray(curve, dtype=float)
     i = np.arange(1, c.size - 1)
     top = np.nanmax(c)
-    return int(np.sum((c[i] > c[i - 1]) & (c[i] >= c[i + 1]) & (c[i] >= min_height * top)))
+    return int(
+        np.sum((c[i] > c[i - 1]) & (c[i] >= c[i + 1]) & (c[i] >= min_height * top))
+    )
 
 
 def _split_peaks(f):
@@ -234,6 +236,15 @@ def _soil(f):
             f"relative to the curves' peak: "
             f"isolated {100 * spread['isolated']:.2f} %, non-isolated "
             f"{100 * spread['fixed']:.0f} %"), _verdict(flags)  # fmt: skip
+
+
+def _fig2(f):
+    b = f["bouc_wen"]
+    h, s = b["-0.75"], b["0.75"]
+    flags = [h["F_peak"] > 2, s["F_peak"] < 2]
+    return (f"F_h/(k_h u_y) at Delta_h = 2 u_y on the first loading: beta -0.75 "
+            f"{h['F_peak']:.2f} (tangent {h['k_t']:.2f} k_h), beta +0.75 "
+            f"{s['F_peak']:.2f} (tangent {s['k_t']:.2f} k_h); linear: 2"), _verdict(flags)  # fmt: skip
 
 
 # ------------------------------------------------------------------------ maps
@@ -424,7 +435,8 @@ def _fig15_two_minima(f):
     g = _grid(_m(f, "15a", "all"), "u")
     k = _local_minima(g)
     return f"local minima of u/(2 l_x) inside the map: {k}", (
-        REP if k >= 2 else PART if k == 1 else NOT)
+        REP if k >= 2 else PART if k == 1 else NOT
+    )
 
 
 @_needs("15b")
@@ -536,7 +548,9 @@ def _T_is_with_hmdi(f):
         a2, a3 = _argmin(m2, "a")[2], _argmin(m3, "a")[2]
         u2, u3 = _argmin(m2, "u")[2], _argmin(m3, "u")[2]
         flags += [a3 < a2, u3 > u2]
-        nums.append(f"{row}: min a_c/g {a2:.4f} -> {a3:.4f}, min u {u2:.4f} -> {u3:.4f}")
+        nums.append(
+            f"{row}: min a_c/g {a2:.4f} -> {a3:.4f}, min u {u2:.4f} -> {u3:.4f}"
+        )
     return "HMDI maps, T_is 2 -> 3 s: " + "; ".join(nums), _verdict(flags)
 
 
@@ -545,7 +559,9 @@ def _wide_range(f):
     nums, shares = [], []
     for row in ("hard", "soft"):
         m = _m(f, "12", row)
-        both = float(np.mean((_grid(m, "a") < m["iso_a"]) & (_grid(m, "u") < m["iso_u"])))
+        both = float(
+            np.mean((_grid(m, "a") < m["iso_a"]) & (_grid(m, "u") < m["iso_u"]))
+        )
         shares.append(both)
         nums.append(f"{row}: {100 * both:.0f} % of the map")
     return ("HMDI below isolation alone in both a_c and u2: " + "; ".join(nums),
@@ -555,136 +571,355 @@ def _wide_range(f):
 # --------------------------------------------------------------------- the table
 _F8 = "Sect. 5.2, Fig. 8a"
 CLAIMS: tuple[Claim, ...] = (
-    Claim("7.1", "Sect. 5.1, Fig. 7", "The isolated system's response hardly depends "
-          "on the soil; the non-isolated one strongly does.", "spread over the three "
-          "soils relative to the peak: isolated < 5 %, non-isolated > 25 %", _soil),
-    Claim("8a.1", _F8, "T_h = 2.0 s: HMD and HMDI both reduce a_c and u2 markedly at "
-          "the isolated resonance.", "all four reductions >= 30 % (partly: > 0)",
-          _both_reduce("8a", 2.0)),
-    Claim("8a.2", _F8, "T_h = 2.0 s: HMD and HMDI reduce a_c by about the same amount.",
-          "HMDI/HMD a_c at the line within 15 % (partly 30 %)",
-          _ratio_claim("8a", 2.0, "a", "equal")),
-    Claim("8a.3", _F8, "T_h = 2.0 s: the HMDI reduces u2 noticeably more than the HMD.",
-          "HMDI/HMD u at the line <= 0.85 (partly < 1)",
-          _ratio_claim("8a", 2.0, "u", "hmdi")),
-    Claim("8a.4", _F8, "T_h = 1.5 s gives the best performance: the HMDI's greatest "
-          "reduction of both a_c and u2.", "HMDI at 1.5 s lowest of the HMDI columns "
-          "and of all HMD/HMDI curves, in a_c and u, at the line",
-          _best_column("8a", 1.5, over_devices=True)),
-    Claim("8a.5", _F8, "T_h = 2.5 s: the HMDI performs worse than the HMD.",
-          "HMDI above HMD in a_c and u at the line", _hmdi_vs_hmd_both("8a", 2.5, "hmd")),
-    Claim("8a.6", _F8, "Nominal tuning (T_h = T_is) is not best; a shorter T_h is.",
-          "best HMDI T_h < T_is, a_c and u", _shorter_than_T_is("8a", 2.0)),
-    Claim("8b.1", "Sect. 5.2, Fig. 8b", "T_is = 3 s: the HMDI with T_h = 2.5 s is best "
-          "in both a_c and u2.", "HMDI at 2.5 s lowest of the HMDI columns, a_c and u",
-          _best_column("8b", 2.5)),
-    Claim("9a.1", "Sect. 5.2, Fig. 9a", "T_h = 2.0 s (nominal): the HMD performs better "
-          "than the HMDI.", "HMD below HMDI in a_c and u at the line",
-          _hmdi_vs_hmd_both("9a", 2.0, "hmd")),
-    Claim("9a.2", "Sect. 5.2, Fig. 9a", "The HMDI is best at T_h = 1.0 s, reducing a_c "
-          "and u2 together.", "HMDI at 1.0 s lowest of the HMDI columns, a_c and u",
-          _best_column("9a", 1.0)),
-    Claim("9b.1", "Sect. 5.2, Fig. 9b", "T_is = 3 s: the HMDI with the shortest T_h "
-          "(2.0 s) is best in both.", "HMDI at 2.0 s lowest of the HMDI columns",
-          _best_column("9b", 2.0)),
-    Claim("5.2.1", "Sect. 5.2, Figs. 8-9", "The devices split the isolated resonance "
-          "peak into two.", "a_c curves with >= 2 peaks at T_h = T_is", _split_peaks),
-    Claim("5.2.2", "Sect. 5.2, Figs. 8-9", "Softening devices need a shorter T_h than "
-          "hardening ones.", "best HMDI T_h softening < hardening (a_c, u; T_is 2, 3)",
-          _soft_shorter),
-    Claim("5.2.3", "Sect. 5.2, Fig. 8", "Nominal tuning, hardening: the HMDI "
-          "outperforms the HMD.", "HMDI below HMD in a_c and u, middle columns",
-          _nominal((("8a", 2.0), ("8b", 3.0)), "hmdi")),
-    Claim("5.2.4", "Sect. 5.2, Fig. 9", "Nominal tuning, softening: the HMD "
-          "outperforms the HMDI.", "HMD below HMDI in a_c and u, right columns",
-          _nominal((("9a", 2.0), ("9b", 3.0)), "hmd")),
-    Claim("10.1", "Sect. 5.2, Fig. 10", "At points A and B, a_c and u2 decrease from "
-          "isolation alone to HMD to HMDI.", "strict order of the three, a_c and u",
-          _points_order),
-    Claim("10.2", "Sect. 5.2, Fig. 10", "At B, the HMD and the HMDI give about the same "
-          "a_c.", "HMDI/HMD within 15 % (partly 30 %)", _point_B_equal),
-    Claim("12.1", "Sect. 6.2, Fig. 12", "A region where a_c is below isolation alone, "
-          "with a distinct absolute minimum.", "share > 0 and the minimum inside, "
-          "both rows", _region_with_min("12")),
-    Claim("12.2", "Sect. 6.2, Fig. 12", "The non-isolated a_c lies above the whole "
-          "map.", "non-isolated level > map max, both rows",
-          _above_all("12", "fixed_a", "a")),
-    Claim("12.3", "Sect. 6.2, Fig. 12", "The isolated-only u2 lies above the whole map.",
-          "isolated level > map max of u, both rows", _above_all("12", "iso_u", "u")),
-    Claim("12.4", "Sect. 6.2, Fig. 12", "The u2 minimum is not at the a_c minimum.",
-          "minima apart by > 10 % of an axis, both rows", _minima_apart("12")),
-    Claim("12.5", "Sect. 6.2, Fig. 12", "Hardening enlarges the region where a_c is "
-          "below isolation alone.", "share hardening > 1.1 x softening",
-          _hard_vs_soft(("12",), "region")),
-    Claim("12.6", "Sect. 6.2, Fig. 12", "Hardening reduces u2 more than softening.",
-          "min u hardening < softening", _hard_vs_soft(("12",), "u")),
-    Claim("12.7", "Sect. 6.2, Fig. 12", "Softening reduces a_c more than hardening.",
-          "min a_c softening < hardening", _hard_vs_soft(("12",), "a")),
-    Claim("12.8", "Sect. 6.2, Fig. 12", "Hardening's optimum lies at a longer T_h than "
-          "softening's.", "T_h of the a_c and u minima, hardening > softening",
-          _hard_vs_soft(("12",), "T_h")),
-    Claim("13.1", "Sect. 6.2, Fig. 13", "T_is = 3 s: the region of a_c below isolation "
-          "alone is smaller than at 2 s.", "share at 3 s < at 2 s, both rows",
-          _smaller_region_T_is3),
-    Claim("13.2", "Sect. 6.2, Fig. 13", "T_is = 3 s: a region below isolation alone "
-          "with a clear a_c minimum.", "share > 0 and the minimum inside",
-          _region_with_min("13")),
-    Claim("13.3", "Sect. 6.2, Fig. 13", "T_is = 3 s: the u2 minimum is not at the a_c "
-          "minimum.", "minima apart by > 10 % of an axis", _minima_apart("13")),
-    Claim("13.4", "Sect. 6.2, Fig. 13", "T_is = 3 s: hardening enlarges the region of "
-          "a_c below isolation alone.", "share hardening > 1.1 x softening",
-          _hard_vs_soft(("13",), "region")),
-    Claim("13.5", "Sect. 6.2, Fig. 13", "T_is = 3 s: hardening better for u2, softening "
-          "for a_c.", "min u hardening < softening and min a_c softening < hardening",
-          lambda f: _join(f, _hard_vs_soft(("13",), "u"), _hard_vs_soft(("13",), "a"))),
-    Claim("13.6", "Sect. 6.2, Fig. 13", "T_is = 3 s: hardening's optimum at a longer "
-          "T_h.", "T_h of the minima, hardening > softening",
-          _hard_vs_soft(("13",), "T_h")),
-    Claim("13.7", "Sect. 6.2, Fig. 13", "Designing for the u2 minimum at T_is = 3 s "
-          "still gives a lower a_c than at T_is = 2 s.", "a_c at the u minimum, 3 s < "
-          "2 s, both rows", _u_optimum_a((("12", "13", "hard"), ("12", "13", "soft")))),
-    Claim("15.1", "Sect. 6.2, Fig. 15", "T_is = 2 s: light regions below isolation "
-          "alone in both maps.", "shares of a_c and u below iso > 0", _fig15_regions),
-    Claim("15.2", "Sect. 6.2, Fig. 15", "The low-u2 valley is inclined: softening "
-          "(beta > 0) at shorter T_h.", "slope of the best T_h over beta < 0",
-          _fig15_inclined),
-    Claim("15.3", "Sect. 6.2, Fig. 15", "Two absolute minima of u2.",
-          "local minima of u inside the map >= 2", _fig15_two_minima),
-    Claim("15.4", "Sect. 6.2, Fig. 15", "T_is = 3 s: a_c above isolation alone over "
-          "most of the plane; u2 below it in a region.", "share a_c < 50 %, share u > 0",
-          _fig15_T_is3_a),
-    Claim("15.5", "Sect. 6.2, Fig. 15", "T_is = 3 s: the u2-optimal design has a lower "
-          "a_c than at T_is = 2 s.", "a_c at the u minimum, 3 s < 2 s",
-          _u_optimum_a((("15a", "15b", "all"),))),
-    Claim("16.1", "Sect. 6.2, Fig. 16", "Regions below isolation alone appear only in "
-          "the u2 maps.", "share a_c < 1 % and share u > 0, both rows", _fig16),
-    Claim("17.1", "Sect. 6.3, Fig. 17", "Christchurch: the region of a_c below "
-          "isolation alone is smaller than under Kobe.", "share 17 < share 12",
-          _fig17_vs_12),
-    Claim("18.1", "Sect. 6.3, Fig. 18", "Parkfield: both a_c maps show the isolated "
-          "and the non-isolated levels.", "both levels inside the map's range",
-          _fig18_levels),
-    Claim("18.2", "Sect. 6.3, Fig. 18", "Parkfield: the light regions of a_c and u2 "
-          "overlap.", "share below iso in both > 0, both rows", _overlap("18")),
-    Claim("C.2", "Sect. 7", "The method significantly reduces a_c even with a short "
-          "isolation period.", "best HMDI a_c < half the non-isolated, T_is 2 s",
-          _reduces_a),
-    Claim("C.3a", "Sect. 7", "A longer isolation period lowers a_c but raises u2 "
-          "(isolation alone).", "a_c falls and u2 rises with T_is, every record",
-          _T_is_trend),
-    Claim("C.3b", "Sect. 7", "A longer isolation period lowers a_c but raises u2 (best "
-          "HMDI designs).", "map minima T_is 2 -> 3 s: a_c lower, u higher",
-          _T_is_with_hmdi),
-    Claim("C.4", "Sect. 7", "The HMDI reduces u2 and further lowers a_c over a wide "
-          "range of parameters.", "share of Fig. 12 with both below isolation alone "
-          ">= 25 %", _wide_range),
-    Claim("C.5", "Sect. 7", "The hysteretic parameters (softening/hardening, u_y) "
-          "play an important role.", "best peaks vary by > 10 % along beta and u_y",
-          _hysteretic_role),
-    Claim("C.6", "Sect. 7", "Softening is better for a_c, hardening for u2.",
-          "Figs. 12, 13, 18: min a_c softening < hardening, min u hardening < "
-          "softening", lambda f: _join(f, _hard_vs_soft(("12", "13", "18"), "a"),
-                                       _hard_vs_soft(("12", "13", "18"), "u"))),
+    Claim(
+        "2.1",
+        "Sect. 2.3.1, Fig. 2",
+        "Eq. 4 with beta = -0.75 gives hardening loops, beta = +0.75 softening ones.",
+        "force at 2 u_y above the linear 2 k_h u_y for beta < 0, below for beta > 0",
+        _fig2,
+    ),
+    Claim(
+        "7.1",
+        "Sect. 5.1, Fig. 7",
+        "The isolated system's response hardly depends "
+        "on the soil; the non-isolated one strongly does.",
+        "spread over the three "
+        "soils relative to the peak: isolated < 5 %, non-isolated > 25 %",
+        _soil,
+    ),
+    Claim(
+        "8a.1",
+        _F8,
+        "T_h = 2.0 s: HMD and HMDI both reduce a_c and u2 markedly at "
+        "the isolated resonance.",
+        "all four reductions >= 30 % (partly: > 0)",
+        _both_reduce("8a", 2.0),
+    ),
+    Claim(
+        "8a.2",
+        _F8,
+        "T_h = 2.0 s: HMD and HMDI reduce a_c by about the same amount.",
+        "HMDI/HMD a_c at the line within 15 % (partly 30 %)",
+        _ratio_claim("8a", 2.0, "a", "equal"),
+    ),
+    Claim(
+        "8a.3",
+        _F8,
+        "T_h = 2.0 s: the HMDI reduces u2 noticeably more than the HMD.",
+        "HMDI/HMD u at the line <= 0.85 (partly < 1)",
+        _ratio_claim("8a", 2.0, "u", "hmdi"),
+    ),
+    Claim(
+        "8a.4",
+        _F8,
+        "T_h = 1.5 s gives the best performance: the HMDI's greatest "
+        "reduction of both a_c and u2.",
+        "HMDI at 1.5 s lowest of the HMDI columns "
+        "and of all HMD/HMDI curves, in a_c and u, at the line",
+        _best_column("8a", 1.5, over_devices=True),
+    ),
+    Claim(
+        "8a.5",
+        _F8,
+        "T_h = 2.5 s: the HMDI performs worse than the HMD.",
+        "HMDI above HMD in a_c and u at the line",
+        _hmdi_vs_hmd_both("8a", 2.5, "hmd"),
+    ),
+    Claim(
+        "8a.6",
+        _F8,
+        "Nominal tuning (T_h = T_is) is not best; a shorter T_h is.",
+        "best HMDI T_h < T_is, a_c and u",
+        _shorter_than_T_is("8a", 2.0),
+    ),
+    Claim(
+        "8b.1",
+        "Sect. 5.2, Fig. 8b",
+        "T_is = 3 s: the HMDI with T_h = 2.5 s is best in both a_c and u2.",
+        "HMDI at 2.5 s lowest of the HMDI columns, a_c and u",
+        _best_column("8b", 2.5),
+    ),
+    Claim(
+        "9a.1",
+        "Sect. 5.2, Fig. 9a",
+        "T_h = 2.0 s (nominal): the HMD performs better than the HMDI.",
+        "HMD below HMDI in a_c and u at the line",
+        _hmdi_vs_hmd_both("9a", 2.0, "hmd"),
+    ),
+    Claim(
+        "9a.2",
+        "Sect. 5.2, Fig. 9a",
+        "The HMDI is best at T_h = 1.0 s, reducing a_c and u2 together.",
+        "HMDI at 1.0 s lowest of the HMDI columns, a_c and u",
+        _best_column("9a", 1.0),
+    ),
+    Claim(
+        "9b.1",
+        "Sect. 5.2, Fig. 9b",
+        "T_is = 3 s: the HMDI with the shortest T_h (2.0 s) is best in both.",
+        "HMDI at 2.0 s lowest of the HMDI columns",
+        _best_column("9b", 2.0),
+    ),
+    Claim(
+        "5.2.1",
+        "Sect. 5.2, Figs. 8-9",
+        "The devices split the isolated resonance peak into two.",
+        "a_c curves with >= 2 peaks at T_h = T_is",
+        _split_peaks,
+    ),
+    Claim(
+        "5.2.2",
+        "Sect. 5.2, Figs. 8-9",
+        "Softening devices need a shorter T_h than hardening ones.",
+        "best HMDI T_h softening < hardening (a_c, u; T_is 2, 3)",
+        _soft_shorter,
+    ),
+    Claim(
+        "5.2.3",
+        "Sect. 5.2, Fig. 8",
+        "Nominal tuning, hardening: the HMDI outperforms the HMD.",
+        "HMDI below HMD in a_c and u, middle columns",
+        _nominal((("8a", 2.0), ("8b", 3.0)), "hmdi"),
+    ),
+    Claim(
+        "5.2.4",
+        "Sect. 5.2, Fig. 9",
+        "Nominal tuning, softening: the HMD outperforms the HMDI.",
+        "HMD below HMDI in a_c and u, right columns",
+        _nominal((("9a", 2.0), ("9b", 3.0)), "hmd"),
+    ),
+    Claim(
+        "10.1",
+        "Sect. 5.2, Fig. 10",
+        "At points A and B, a_c and u2 decrease from isolation alone to HMD to HMDI.",
+        "strict order of the three, a_c and u",
+        _points_order,
+    ),
+    Claim(
+        "10.2",
+        "Sect. 5.2, Fig. 10",
+        "At B, the HMD and the HMDI give about the same a_c.",
+        "HMDI/HMD within 15 % (partly 30 %)",
+        _point_B_equal,
+    ),
+    Claim(
+        "12.1",
+        "Sect. 6.2, Fig. 12",
+        "A region where a_c is below isolation alone, "
+        "with a distinct absolute minimum.",
+        "share > 0 and the minimum inside, both rows",
+        _region_with_min("12"),
+    ),
+    Claim(
+        "12.2",
+        "Sect. 6.2, Fig. 12",
+        "The non-isolated a_c lies above the whole map.",
+        "non-isolated level > map max, both rows",
+        _above_all("12", "fixed_a", "a"),
+    ),
+    Claim(
+        "12.3",
+        "Sect. 6.2, Fig. 12",
+        "The isolated-only u2 lies above the whole map.",
+        "isolated level > map max of u, both rows",
+        _above_all("12", "iso_u", "u"),
+    ),
+    Claim(
+        "12.4",
+        "Sect. 6.2, Fig. 12",
+        "The u2 minimum is not at the a_c minimum.",
+        "minima apart by > 10 % of an axis, both rows",
+        _minima_apart("12"),
+    ),
+    Claim(
+        "12.5",
+        "Sect. 6.2, Fig. 12",
+        "Hardening enlarges the region where a_c is below isolation alone.",
+        "share hardening > 1.1 x softening",
+        _hard_vs_soft(("12",), "region"),
+    ),
+    Claim(
+        "12.6",
+        "Sect. 6.2, Fig. 12",
+        "Hardening reduces u2 more than softening.",
+        "min u hardening < softening",
+        _hard_vs_soft(("12",), "u"),
+    ),
+    Claim(
+        "12.7",
+        "Sect. 6.2, Fig. 12",
+        "Softening reduces a_c more than hardening.",
+        "min a_c softening < hardening",
+        _hard_vs_soft(("12",), "a"),
+    ),
+    Claim(
+        "12.8",
+        "Sect. 6.2, Fig. 12",
+        "Hardening's optimum lies at a longer T_h than softening's.",
+        "T_h of the a_c and u minima, hardening > softening",
+        _hard_vs_soft(("12",), "T_h"),
+    ),
+    Claim(
+        "13.1",
+        "Sect. 6.2, Fig. 13",
+        "T_is = 3 s: the region of a_c below isolation alone is smaller than at 2 s.",
+        "share at 3 s < at 2 s, both rows",
+        _smaller_region_T_is3,
+    ),
+    Claim(
+        "13.2",
+        "Sect. 6.2, Fig. 13",
+        "T_is = 3 s: a region below isolation alone with a clear a_c minimum.",
+        "share > 0 and the minimum inside",
+        _region_with_min("13"),
+    ),
+    Claim(
+        "13.3",
+        "Sect. 6.2, Fig. 13",
+        "T_is = 3 s: the u2 minimum is not at the a_c minimum.",
+        "minima apart by > 10 % of an axis",
+        _minima_apart("13"),
+    ),
+    Claim(
+        "13.4",
+        "Sect. 6.2, Fig. 13",
+        "T_is = 3 s: hardening enlarges the region of a_c below isolation alone.",
+        "share hardening > 1.1 x softening",
+        _hard_vs_soft(("13",), "region"),
+    ),
+    Claim(
+        "13.5",
+        "Sect. 6.2, Fig. 13",
+        "T_is = 3 s: hardening better for u2, softening for a_c.",
+        "min u hardening < softening and min a_c softening < hardening",
+        lambda f: _join(f, _hard_vs_soft(("13",), "u"), _hard_vs_soft(("13",), "a")),
+    ),
+    Claim(
+        "13.6",
+        "Sect. 6.2, Fig. 13",
+        "T_is = 3 s: hardening's optimum at a longer T_h.",
+        "T_h of the minima, hardening > softening",
+        _hard_vs_soft(("13",), "T_h"),
+    ),
+    Claim(
+        "13.7",
+        "Sect. 6.2, Fig. 13",
+        "Designing for the u2 minimum at T_is = 3 s "
+        "still gives a lower a_c than at T_is = 2 s.",
+        "a_c at the u minimum, 3 s < 2 s, both rows",
+        _u_optimum_a((("12", "13", "hard"), ("12", "13", "soft"))),
+    ),
+    Claim(
+        "15.1",
+        "Sect. 6.2, Fig. 15",
+        "T_is = 2 s: light regions below isolation alone in both maps.",
+        "shares of a_c and u below iso > 0",
+        _fig15_regions,
+    ),
+    Claim(
+        "15.2",
+        "Sect. 6.2, Fig. 15",
+        "The low-u2 valley is inclined: softening (beta > 0) at shorter T_h.",
+        "slope of the best T_h over beta < 0",
+        _fig15_inclined,
+    ),
+    Claim(
+        "15.3",
+        "Sect. 6.2, Fig. 15",
+        "Two absolute minima of u2.",
+        "local minima of u inside the map >= 2",
+        _fig15_two_minima,
+    ),
+    Claim(
+        "15.4",
+        "Sect. 6.2, Fig. 15",
+        "T_is = 3 s: a_c above isolation alone over "
+        "most of the plane; u2 below it in a region.",
+        "share a_c < 50 %, share u > 0",
+        _fig15_T_is3_a,
+    ),
+    Claim(
+        "15.5",
+        "Sect. 6.2, Fig. 15",
+        "T_is = 3 s: the u2-optimal design has a lower a_c than at T_is = 2 s.",
+        "a_c at the u minimum, 3 s < 2 s",
+        _u_optimum_a((("15a", "15b", "all"),)),
+    ),
+    Claim(
+        "16.1",
+        "Sect. 6.2, Fig. 16",
+        "Regions below isolation alone appear only in the u2 maps.",
+        "share a_c < 1 % and share u > 0, both rows",
+        _fig16,
+    ),
+    Claim(
+        "17.1",
+        "Sect. 6.3, Fig. 17",
+        "Christchurch: the region of a_c below "
+        "isolation alone is smaller than under Kobe.",
+        "share 17 < share 12",
+        _fig17_vs_12,
+    ),
+    Claim(
+        "18.1",
+        "Sect. 6.3, Fig. 18",
+        "Parkfield: both a_c maps show the isolated and the non-isolated levels.",
+        "both levels inside the map's range",
+        _fig18_levels,
+    ),
+    Claim(
+        "18.2",
+        "Sect. 6.3, Fig. 18",
+        "Parkfield: the light regions of a_c and u2 overlap.",
+        "share below iso in both > 0, both rows",
+        _overlap("18"),
+    ),
+    Claim(
+        "C.2",
+        "Sect. 7",
+        "The method significantly reduces a_c even with a short isolation period.",
+        "best HMDI a_c < half the non-isolated, T_is 2 s",
+        _reduces_a,
+    ),
+    Claim(
+        "C.3a",
+        "Sect. 7",
+        "A longer isolation period lowers a_c but raises u2 (isolation alone).",
+        "a_c falls and u2 rises with T_is, every record",
+        _T_is_trend,
+    ),
+    Claim(
+        "C.3b",
+        "Sect. 7",
+        "A longer isolation period lowers a_c but raises u2 (best HMDI designs).",
+        "map minima T_is 2 -> 3 s: a_c lower, u higher",
+        _T_is_with_hmdi,
+    ),
+    Claim(
+        "C.4",
+        "Sect. 7",
+        "The HMDI reduces u2 and further lowers a_c over a wide range of parameters.",
+        "share of Fig. 12 with both below isolation alone >= 25 %",
+        _wide_range,
+    ),
+    Claim(
+        "C.5",
+        "Sect. 7",
+        "The hysteretic parameters (softening/hardening, u_y) play an important role.",
+        "best peaks vary by > 10 % along beta and u_y",
+        _hysteretic_role,
+    ),
+    Claim(
+        "C.6",
+        "Sect. 7",
+        "Softening is better for a_c, hardening for u2.",
+        "Figs. 12, 13, 18: min a_c softening < hardening, min u hardening < softening",
+        lambda f: _join(
+            f,
+            _hard_vs_soft(("12", "13", "18"), "a"),
+            _hard_vs_soft(("12", "13", "18"), "u"),
+        ),
+    ),
 )
 
 
@@ -695,7 +930,8 @@ def _join(f, *judges):
     flags = [v == REP for _, v in res]
     partly = any(v != NOT for _, v in res)
     return "; ".join(n for n, _ in res), (
-        REP if all(flags) else PART if partly else NOT)
+        REP if all(flags) else PART if partly else NOT
+    )
 
 
 def judge_all(facts: dict) -> list[dict]:

@@ -14,6 +14,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..ground._motion import Record
+from ..model._devices import hysteresis_loop
 from ..model._params import Design, Structure
 from ..solve._peaks import peaks
 from ..studies._frequency import frequency_response
@@ -23,7 +24,15 @@ from ..systems._model import Model
 from ._reading import Reading
 
 
-__all__ = ["FIXED", "MAPS", "frc_facts", "map_facts", "soil_facts", "T_is_facts"]
+__all__ = [
+    "FIXED",
+    "MAPS",
+    "bouc_wen_facts",
+    "frc_facts",
+    "map_facts",
+    "soil_facts",
+    "T_is_facts",
+]
 
 #: The fixed parameters of the parametric study (Sect. 4.2, NOTES.md).
 FIXED = dict(zeta_is=0.1, zeta_h=0.0, psi=0.0, A=1.0, gamma=0.25, n=1.0)
@@ -97,17 +106,18 @@ def _iso_stroke(s, d, record) -> float:
 
 
 def map_facts(reading: Reading, n: int, records: dict[str, Record],
-              stage: Callable = print) -> dict:  # fmt: skip
+              stage: Callable = print, only=None) -> dict:  # fmt: skip
     """Every map of `MAPS` whose record is in `records` on an `n` x `n` grid.
 
     **Returns:** `{map: {row: {"x", "y" (values), "a" (a_c/g, [y][x]), "u"
     (displacement / (2 l_x)), "iso_a", "iso_u", "fixed_a"}}}`; rows `"hard"`,
-    `"soft"`, or `"all"` (beta an axis, with the paper's signs).
+    `"soft"`, or `"all"` (beta an axis, with the paper's signs). `only`: the
+    names of the maps to compute (default all).
     """
     s = Structure.content("c2")
     out = {}
     for name, (rec, T_is, (xn, x0, x1), (yn, y0, y1), eta_I, rows) in MAPS.items():
-        if rec not in records:
+        if rec not in records or (only is not None and name not in only):
             continue
         record = records[rec]
         base = Design(T_is=T_is, eta_I=0.2 if eta_I is None else eta_I, **MAP_DESIGN)
@@ -119,10 +129,13 @@ def map_facts(reading: Reading, n: int, records: dict[str, Record],
             stage(f"map {name} ({row}, {rec}, {reading.name})")
             xv = np.linspace(x0, x1, n)
             yv = np.linspace(y0, y1, n)
-            ya = yv * reading.beta_sign if yn == "beta" else yv
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
-                ds = performance_map(s, d, record, (xn, xv), (yn, ya), progress=False)
+                ds = performance_map(s, d, record, (xn, xv), (yn, yv), progress=False)
+            if yn == "beta" and reading.beta_sign < 0:
+                # the computed beta is minus the paper's: the paper's beta = -y,
+                # increasing once the rows are reversed
+                ds = ds.isel(beta=slice(None, None, -1))
             fac = 1 / (2 * s.l_x)
             if reading.displacement == "stroke":
                 u = np.asarray(ds["stroke_max"]) * fac
@@ -165,4 +178,21 @@ def T_is_facts(records: dict[str, Record], T_is=(1.5, 2.0, 2.5, 3.0)) -> dict:
             pk = peaks(s, Design(T_is=T, **MAP_DESIGN), rec, "isolated")
             rows.append((float(pk.a_c_max_g), float(pk.u2_norm)))
         out[name] = {"a": [r[0] for r in rows], "u": [r[1] for r in rows]}
+    return out
+
+
+def bouc_wen_facts(u_y: float = 0.1) -> dict:
+    """Fig. 2's set-up (Delta_h = 2 u_y sin t, gamma = 0.25, psi = 0, k_h = 1):
+    the force at the first peak Delta_h = 2 u_y, and the tangent stiffness there
+    on the first loading, for beta = -0.75 and +0.75 (Eq. 4 as written).
+
+    **Returns:** `{beta: {"F_peak": F / (k_h u_y), "k_t": tangent / k_h}}`.
+    """
+    out = {}
+    ts = np.linspace(0.0, np.pi / 2, 401)
+    for beta in (-0.75, 0.75):
+        delta, _, F = hysteresis_loop(ts, 2 * u_y, beta=beta, gamma=0.25, u_y=u_y)
+        delta, F = np.asarray(delta), np.asarray(F)
+        k_t = float((F[-1] - F[-11]) / (delta[-1] - delta[-11]))
+        out[str(beta)] = {"F_peak": float(F[-1] / u_y), "k_t": k_t}
     return out

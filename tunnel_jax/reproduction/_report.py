@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from ..figures import RecordNotFound, find_record
+from ..runner._provenance import version
 from ._claims import judge_all
-from ._facts import T_is_facts, frc_facts, map_facts, soil_facts
+from ._facts import T_is_facts, bouc_wen_facts, frc_facts, map_facts, soil_facts
 from ._reading import PAPER, READINGS, Reading
 
 
@@ -32,24 +34,44 @@ class _Cache:
     """Facts computed once per key: readings that differ only in the
     frequency-response options share the maps, and the other way round."""
 
-    def __init__(self, resolution, n_omega, records, stage):
+    def __init__(self, resolution, n_omega, records, stage, folder=None):
+        self.folder = None if folder is None else Path(folder)
+        if self.folder is not None:
+            self.folder.mkdir(parents=True, exist_ok=True)
         self.resolution, self.n_omega = resolution, n_omega
         self.records, self.stage = records, stage
         self.frc, self.maps = {}, {}
         self.soil = self.T_is = None
 
+    def _load(self, kind, key, compute):
+        """Facts from the cache folder if there, else computed (and saved)."""
+        if self.folder is None:
+            return compute()
+        tag = hashlib.sha256(repr((kind, key, self.resolution, self.n_omega,
+                                   sorted(self.records), version())).encode())  # fmt: skip
+        path = self.folder / f"{kind}-{tag.hexdigest()[:16]}.json"
+        if path.exists():
+            return json.loads(path.read_text())
+        facts = compute()
+        path.write_text(json.dumps(facts))
+        return facts
+
     def facts(self, reading: Reading) -> dict:
         if reading.frc_key() not in self.frc:
-            self.frc[reading.frc_key()] = frc_facts(reading, self.n_omega, self.stage)
+            self.frc[reading.frc_key()] = self._load(
+                "frc", reading.frc_key(),
+                lambda: frc_facts(reading, self.n_omega, self.stage))  # fmt: skip
         if reading.map_key() not in self.maps:
-            self.maps[reading.map_key()] = map_facts(
-                reading, self.resolution, self.records, self.stage
-            )
+            self.maps[reading.map_key()] = self._load(
+                "maps", reading.map_key(),
+                lambda: map_facts(reading, self.resolution, self.records, self.stage),
+            )  # fmt: skip
         if self.soil is None:
             self.soil = soil_facts()
             seismic = {k: v for k, v in self.records.items() if k != "christchurch"}
             self.T_is = T_is_facts(seismic)
-        return {"frc": self.frc[reading.frc_key()],
+            self.bouc_wen = bouc_wen_facts()
+        return {"bouc_wen": self.bouc_wen, "frc": self.frc[reading.frc_key()],
                 "maps": self.maps[reading.map_key()], "soil": self.soil,
                 "T_is": self.T_is}  # fmt: skip
 
@@ -62,6 +84,7 @@ def reproduce(
     records=None,
     stage: Callable[[str], None] | None = print,
     out: str | Path | None = None,
+    cache: str | Path | None = None,
 ) -> dict:
     """The claim table of the paper's findings under each reading.
 
@@ -76,6 +99,9 @@ def reproduce(
     - `records`: the records folder (default `figures.records_dir()`).
     - `stage`: called with a line before each computation (None: silent).
     - `out`: a JSON file to write the result to, facts included.
+    - `cache`: a folder where the facts of each reading are kept (JSON, keyed by
+      what they depend on and the tunnel-jax version), so that a rerun or another
+      reading sharing them does not recompute them.
 
     **Returns:** `{"readings": {name: {"reading": description, "rows": [row,
     ...]}}, "facts": {name: facts}, "resolution", "n_omega", "records",
@@ -84,7 +110,7 @@ def reproduce(
     readings = list(READINGS.values()) if readings is None else list(readings)
     t0 = time.perf_counter()
     recs = records_for(records)
-    cache = _Cache(resolution, n_omega, recs, stage or (lambda s: None))
+    cache = _Cache(resolution, n_omega, recs, stage or (lambda s: None), cache)
     result = {"readings": {}, "facts": {}, "resolution": resolution,
               "n_omega": n_omega, "records": {k: r.name for k, r in recs.items()}}  # fmt: skip
     for r in readings:

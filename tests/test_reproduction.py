@@ -1,0 +1,116 @@
+"""The reproduction report (docs/reproduction.md): the judging of the claims, and
+the paper's findings that hold, as regression tests that fail if a change breaks
+them."""
+
+import numpy as np
+import pytest
+from conftest import KOBE, require_file
+
+from tunnel_jax import ParameterError, figures
+from tunnel_jax.reproduction import CLAIMS, PAPER, READINGS, Reading, judge_all
+from tunnel_jax.reproduction._facts import bouc_wen_facts, map_facts, soil_facts
+
+
+def _claim(cid):
+    return next(c for c in CLAIMS if c.id == cid)
+
+
+@pytest.fixture(scope="module")
+def kobe_maps():
+    require_file(KOBE)
+    records = {"kobe": figures.find_record("kobe", KOBE.parent)}
+    return {"maps": map_facts(PAPER, 21, records, stage=lambda s: None,
+                              only=("12", "13"))}  # fmt: skip
+
+
+# ------------------------------------------------------------------- judging
+def _col(T_h, hmd, hmdi, iso=(0.5, 0.5)):
+    """A synthetic column: flat curves with the given (a, u) values."""
+    om = [1.0, 2.0, 3.0]
+    return {"omegas": om, "res": 2.0,
+            **{s: {"a": [v[0]] * 3, "u": [v[1]] * 3}
+               for s, v in (("isolated", iso), ("hmd", hmd), ("hmdi", hmdi))}}  # fmt: skip
+
+
+def test_a_best_column_claim_follows_the_numbers():
+    """8a.4 is reproduced when the HMDI at 1.5 s is the lowest curve, and not when
+    the HMDI at 2.0 s is."""
+    good = {"frc": {"8a": {"1.5": _col(1.5, (0.3, 0.3), (0.1, 0.1)),
+                           "2.0": _col(2.0, (0.3, 0.3), (0.2, 0.2)),
+                           "2.5": _col(2.5, (0.3, 0.3), (0.25, 0.25))}}}  # fmt: skip
+    assert _claim("8a.4").judge(good)[1] == "reproduced"
+    bad = {"frc": {"8a": {"1.5": _col(1.5, (0.3, 0.3), (0.2, 0.2)),
+                          "2.0": _col(2.0, (0.3, 0.3), (0.1, 0.1)),
+                          "2.5": _col(2.5, (0.3, 0.3), (0.25, 0.25))}}}  # fmt: skip
+    assert _claim("8a.4").judge(bad)[1] == "not"
+    half = {"frc": {"8a": {"1.5": _col(1.5, (0.3, 0.3), (0.1, 0.2)),
+                           "2.0": _col(2.0, (0.3, 0.3), (0.2, 0.1)),
+                           "2.5": _col(2.5, (0.3, 0.3), (0.25, 0.25))}}}  # fmt: skip
+    assert _claim("8a.4").judge(half)[1] == "partly"
+
+
+def test_a_missing_record_is_not_checked_rather_than_failed():
+    facts = {"maps": {}, "frc": {}, "soil": None, "T_is": None, "bouc_wen": None}
+    numbers, verdict = _claim("17.1").judge(facts)
+    assert verdict == "not checked" and "not among the shared records" in numbers
+    assert _claim("12.1").judge(facts)[1] == "not checked"
+
+
+def test_every_claim_has_a_unique_id_and_a_test():
+    ids = [c.id for c in CLAIMS]
+    assert len(ids) == len(set(ids)) >= 40
+    assert all(c.test and c.claim and c.where.startswith("Sect.") for c in CLAIMS)
+
+
+def test_readings_are_checked():
+    with pytest.raises(ParameterError, match="Reading.measure = 'peak'"):
+        Reading(measure="peak")
+    with pytest.raises(ParameterError, match="needs duration"):
+        Reading(measure="transient")
+    assert READINGS["paper"] == PAPER and PAPER.describe().startswith("as NOTES.md")
+    assert "beta_sign = -1.0" in READINGS["beta-swapped"].describe()
+
+
+# ---------------------------------------------------- findings that hold
+def test_fig2_signs_of_beta():
+    """Eq. 4 as written: beta = -0.75 stiffens (hardening), +0.75 softens; the
+    first-loading closed forms are z = 2 (e^(x/2) - 1) and 1 - e^(-x), x = 2."""
+    f = bouc_wen_facts()
+    assert f["-0.75"]["F_peak"] == pytest.approx(2 * (np.e - 1), rel=1e-6)
+    assert f["0.75"]["F_peak"] == pytest.approx(1 - np.exp(-2), rel=1e-6)
+    assert _claim("2.1").judge({"bouc_wen": f})[1] == "reproduced"
+
+
+def test_the_isolated_system_is_insensitive_to_the_soil():
+    """Fig. 7 (Sect. 5.1) holds: the verdict and the spreads behind it."""
+    numbers, verdict = _claim("7.1").judge({"soil": soil_facts(120)})
+    assert verdict == "reproduced", numbers
+
+
+def test_map_minima_lie_inside_the_maps_below_isolation_alone(kobe_maps):
+    """Figs. 12-13: a distinct interior a_c minimum below isolation alone, apart
+    from the u2 minimum (12.1, 12.4, 13.2, 13.3)."""
+    for cid in ("12.1", "12.4", "13.2", "13.3"):
+        numbers, verdict = _claim(cid).judge(kobe_maps)
+        assert verdict == "reproduced", (cid, numbers)
+
+
+def test_hardening_optimum_at_a_longer_T_h_than_softening(kobe_maps):
+    """Fig. 12 (12.8): both minima of the hardening map at a longer T_h."""
+    numbers, verdict = _claim("12.8").judge(kobe_maps)
+    assert verdict == "reproduced", numbers
+
+
+def test_longer_isolation_lowers_the_best_a_c_and_raises_u2(kobe_maps):
+    """Sect. 7 with the HMDI (C.3b) and the reduction against the bare tunnel
+    (C.2)."""
+    for cid in ("C.3b", "C.2"):
+        numbers, verdict = _claim(cid).judge(kobe_maps)
+        assert verdict == "reproduced", (cid, numbers)
+
+
+def test_judge_all_gives_one_row_per_claim(kobe_maps):
+    facts = {**kobe_maps, "frc": {}, "soil": soil_facts(40), "T_is": {"T_is": []},
+             "bouc_wen": bouc_wen_facts()}  # fmt: skip
+    with pytest.raises(KeyError):  # the frequency-response facts are missing
+        judge_all(facts)

@@ -1,0 +1,53 @@
+"""Recompute the reproduction report's tables:
+
+    python -m tunnel_jax.reproduction [--resolution 41] [--n-omega 49]
+        [--readings paper,transient-60s,...] [--out docs/reproduction]
+
+writes `claims.md` (the table under the paper's reading), `readings.md` (the
+verdicts under every reading) and `reproduction.json` (every number and the
+facts they were judged on) into `--out`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import warnings
+from pathlib import Path
+
+from . import READINGS, markdown_table, reproduce, verdict_matrix
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(prog="python -m tunnel_jax.reproduction",
+                                description=__doc__.splitlines()[0])  # fmt: skip
+    p.add_argument("--resolution", type=int, default=41, help="map points per axis")
+    p.add_argument("--n-omega", type=int, default=49, help="frequencies per curve")
+    p.add_argument("--readings", default=",".join(READINGS),
+                   help=f"comma-separated, among {', '.join(READINGS)}")  # fmt: skip
+    p.add_argument("--records", help="the records folder (default: shared/records)")
+    p.add_argument("--out", default="docs/reproduction", help="output folder")
+    a = p.parse_args(argv)
+    names = [n.strip() for n in a.readings.split(",") if n.strip()]
+    unknown = [n for n in names if n not in READINGS]
+    if unknown or "paper" not in names:
+        p.error(f"--readings must include 'paper' and name only {', '.join(READINGS)}"
+                f" (unknown: {', '.join(unknown) or 'none'})")  # fmt: skip
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = reproduce([READINGS[n] for n in names], resolution=a.resolution,
+                        n_omega=a.n_omega, records=a.records,
+                        stage=lambda s: print(time.strftime("%X"), s, flush=True),
+                        out=out / "reproduction.json")  # fmt: skip
+    head = (f"<!-- python -m tunnel_jax.reproduction --resolution {a.resolution} "
+            f"--n-omega {a.n_omega}; {res['wall_s']:.0f} s -->\n")  # fmt: skip
+    (out / "claims.md").write_text(head + markdown_table(res))
+    (out / "readings.md").write_text(head + verdict_matrix(res))
+    print(f"wrote {out / 'claims.md'}, {out / 'readings.md'}, "
+          f"{out / 'reproduction.json'} in {res['wall_s']:.0f} s")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

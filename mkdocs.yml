@@ -68,11 +68,15 @@ nav:
   - Home: index.md
   - User guide: guide.md
   - The paper's figures: figures.md
+  - Reproduction report: reproduction.md
+  - Beyond one machine: distributed.md
   - Notebooks:
       - Model and hysteresis: notebooks/1_model_and_hysteresis.ipynb
       - Harmonic response: notebooks/2_harmonic_response.ipynb
       - Seismic maps: notebooks/3_seismic_maps.ipynb
       - Gradient design: notebooks/4_gradient_design.ipynb
+      - Code assessment: notebooks/5_code_assessment.ipynb
+      - Reproduction report: notebooks/6_reproduction.ipynb
   - API reference:
       - tunnel_jax: api/index.md
       - model: api/model.md
@@ -82,6 +86,7 @@ nav:
       - runner: api/runner.md
       - studies: api/studies.md
       - assess: api/assess.md
+      - reproduction: api/reproduction.md
       - plot and figures: api/plot.md
       - validate: api/validate.md
       - command line: api/cli.md

@@ -12,6 +12,7 @@ import warnings
 from collections.abc import Callable
 
 import numpy as np
+import xarray as xr
 
 from ..ground._motion import Record
 from ..model._devices import hysteresis_loop
@@ -80,12 +81,18 @@ def frc_facts(reading: Reading, n_omega: int = 33, stage: Callable = print) -> d
             stage(f"frequency response {fig}, T_h = {T_h:g} s ({reading.name})")
             d = Design(T_is=T_is, T_h=T_h, beta=reading.beta_sign * beta,
                        **FRC_DESIGN)  # fmt: skip
+            if reading.k_h_mass == "M_h":  # k_h = 4 pi^2 M_h / T_h^2 for the HMDI
+                d = d.replace(T_h=T_h * np.sqrt((d.eta_h + d.eta_I) / d.eta_h))
             res = float(isolated_resonance(s, d)[0])
             extra = [res] + [w for f, w, _ in POINTS.values() if f[1] == fig[1]]
             om = np.union1d(np.linspace(0.5, 8.0, n_omega), extra)
             hmd_d = d.replace(eta_I=0.0)
-            if reading.hmd_k_h == "hmdi":  # the same k_h as the HMDI: M_h only
-                hmd_d = hmd_d.replace(T_h=T_h * np.sqrt(d.eta_h / (d.eta_h + d.eta_I)))
+            if reading.hmd_k_h == "hmdi":  # the same k_h as the HMDI's
+                hmd_d = hmd_d.replace(
+                    T_h=d.T_h * np.sqrt(d.eta_h / (d.eta_h + d.eta_I))
+                )
+            else:  # the HMD's own: T_h of the column
+                hmd_d = hmd_d.replace(T_h=T_h)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
                 both = frequency_response(s, d, om, systems=("isolated", "hmdi"), **kw)
@@ -101,8 +108,38 @@ def frc_facts(reading: Reading, n_omega: int = 33, stage: Callable = print) -> d
     return out
 
 
+def _range(reading: Reading, name: str, lo: float, hi: float) -> tuple[float, float]:
+    """An axis' range under the reading: NOTES.md's, or wider (T_h from half the
+    lower end to 4/3 of the upper one, eta_I up to 1)."""
+    if reading.map_ranges == "notes":
+        return lo, hi
+    if name == "T_h":
+        return lo / 2, hi * 4 / 3
+    return (lo, 1.0) if name == "eta_I" else (lo, hi)
+
+
+def _map(reading, s, d, record, x, y):
+    """The map, with the HMDI's k_h from M_h alone if the reading says so: the
+    point (T_h, eta_I) is then Eq. 19's point (T_h sqrt(M / M_h), eta_I), one row
+    of eta_I at a time where eta_I is an axis."""
+    if reading.k_h_mass == "M" or x[0] != "T_h":
+        return performance_map(s, d, record, x, y, progress=False)
+
+    def scaled(eta_I):
+        return x[1] * np.sqrt((d.eta_h + eta_I) / d.eta_h)
+
+    if y[0] != "eta_I":
+        ds = performance_map(s, d, record, ("T_h", scaled(d.eta_I)), y, progress=False)
+        return ds.assign_coords(T_h=x[1])
+    rows = [performance_map(s, d, record, ("T_h", scaled(v)), ("eta_I", [v]),
+                            progress=False).assign_coords(T_h=x[1])
+            for v in y[1]]  # fmt: skip
+    return xr.concat(rows, dim="eta_I", data_vars="minimal", coords="minimal",
+                     compat="override")  # fmt: skip
+
+
 def _iso_stroke(s, d, record) -> float:
-    return float(peaks(s, d, record, "isolated").stroke_max) / (2 * s.l_x)
+    return float(peaks(s, d, record, "isolated").stroke_max / (2 * s.l_x))
 
 
 def map_facts(reading: Reading, n: int, records: dict[str, Record],
@@ -127,18 +164,18 @@ def map_facts(reading: Reading, n: int, records: dict[str, Record],
         out[name] = {}
         for row, d in cases.items():
             stage(f"map {name} ({row}, {rec}, {reading.name})")
-            xv = np.linspace(x0, x1, n)
-            yv = np.linspace(y0, y1, n)
+            xv = np.linspace(*_range(reading, xn, x0, x1), n)
+            yv = np.linspace(*_range(reading, yn, y0, y1), n)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
-                ds = performance_map(s, d, record, (xn, xv), (yn, yv), progress=False)
+                ds = _map(reading, s, d, record, (xn, xv), (yn, yv))
             if yn == "beta" and reading.beta_sign < 0:
                 # the computed beta is minus the paper's: the paper's beta = -y,
                 # increasing once the rows are reversed
                 ds = ds.isel(beta=slice(None, None, -1))
             fac = 1 / (2 * s.l_x)
             if reading.displacement == "stroke":
-                u = np.asarray(ds["stroke_max"]) * fac
+                u = np.asarray(ds["stroke_max"]) * float(fac)
                 iso_u = _iso_stroke(s, d, record)
             else:
                 u = np.asarray(ds["u2_norm"])

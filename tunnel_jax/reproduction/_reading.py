@@ -40,8 +40,13 @@ class Reading(eqx.Module):
     - `hmd_k_h`: `"own"`: the HMD's k_h from its own mass M_h (Eq. 19 with
       eta_I = 0, as the paper writes below Eq. 21); `"hmdi"`: the HMD is the HMDI
       with the inerter taken off, its k_h that of the HMDI.
+    - `k_h_mass`: the mass of the HMDI's period in Eq. 19: `"M"` (M_h + M_I, as
+      written) or `"M_h"` (the HMD mass only, so that k_h = 4 pi^2 M_h / T_h^2:
+      the HMDI's own period is then T_h sqrt(M / M_h)).
     - `columns`: T_h of the frequency-response columns, `((fig, (T_h, ...)), ...)`.
     - `map_beta`: |beta| of the hardening and softening maps (NOTES.md: 0.5).
+    - `map_ranges`: `"notes"` (NOTES.md's axis ranges) or `"wide"` (T_h from
+      half the lower end to 4/3 of the upper one, eta_I up to 1).
     """
 
     name: str = eqx.field(static=True, default="paper")
@@ -52,8 +57,10 @@ class Reading(eqx.Module):
     displacement: str = eqx.field(static=True, default="u2")
     beta_sign: float = eqx.field(static=True, default=1.0)
     hmd_k_h: str = eqx.field(static=True, default="own")
+    k_h_mass: str = eqx.field(static=True, default="M")
     columns: tuple = eqx.field(static=True, default=tuple(COLUMNS.items()))
     map_beta: float = eqx.field(static=True, default=0.5)
+    map_ranges: str = eqx.field(static=True, default="notes")
 
     def __check_init__(self):
         checks = (
@@ -62,6 +69,8 @@ class Reading(eqx.Module):
             ("displacement", self.displacement, ("u2", "stroke")),
             ("beta_sign", self.beta_sign, (1.0, -1.0)),
             ("hmd_k_h", self.hmd_k_h, ("own", "hmdi")),
+            ("k_h_mass", self.k_h_mass, ("M", "M_h")),
+            ("map_ranges", self.map_ranges, ("notes", "wide")),
         )
         for name, value, allowed in checks:
             if value not in allowed:
@@ -79,18 +88,19 @@ class Reading(eqx.Module):
     def frc_key(self) -> tuple:
         """What the frequency-response facts depend on."""
         return (self.measure, self.duration, self.sweep, self.a, self.displacement,
-                self.beta_sign, self.hmd_k_h, self.columns)  # fmt: skip
+                self.beta_sign, self.hmd_k_h, self.k_h_mass, self.columns)  # fmt: skip
 
     def map_key(self) -> tuple:
         """What the seismic facts depend on."""
-        return (self.displacement, self.beta_sign, self.map_beta)
+        return (self.displacement, self.beta_sign, self.map_beta, self.map_ranges,
+                self.k_h_mass)  # fmt: skip
 
     def describe(self) -> str:
         """One line: how this reading differs from the paper's (NOTES.md)."""
         diff = []
         base = PAPER
         for f in ("measure", "duration", "sweep", "a", "displacement", "beta_sign",
-                  "hmd_k_h", "map_beta"):  # fmt: skip
+                  "hmd_k_h", "k_h_mass", "map_beta", "map_ranges"):  # fmt: skip
             if getattr(self, f) != getattr(base, f):
                 diff.append(f"{f} = {getattr(self, f)!r}")
         if self.columns != base.columns:
@@ -103,6 +113,7 @@ PAPER = Reading()
 #: The readings the report tries, each recomputed on the whole claim table.
 READINGS = {
     "paper": PAPER,
+    "transient-10s": Reading(name="transient-10s", measure="transient", duration=10.0),
     "transient-30s": Reading(name="transient-30s", measure="transient", duration=30.0),
     "transient-60s": Reading(name="transient-60s", measure="transient", duration=60.0),
     "sweep-up": Reading(name="sweep-up", sweep="up"),
@@ -112,6 +123,11 @@ READINGS = {
     "stroke": Reading(name="stroke", displacement="stroke"),
     "beta-swapped": Reading(name="beta-swapped", beta_sign=-1.0),
     "hmd-k_h-of-hmdi": Reading(name="hmd-k_h-of-hmdi", hmd_k_h="hmdi"),
+    "T_h-of-M_h": Reading(name="T_h-of-M_h", k_h_mass="M_h"),
+    "transient+a=0.1m/s2": Reading(
+        name="transient+a=0.1m/s2", measure="transient", duration=30.0, a=0.1
+    ),
     "map-beta=0.25": Reading(name="map-beta=0.25", map_beta=0.25),
     "map-beta=0.75": Reading(name="map-beta=0.75", map_beta=0.75),
+    "map-ranges-wide": Reading(name="map-ranges-wide", map_ranges="wide"),
 }

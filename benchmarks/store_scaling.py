@@ -60,8 +60,7 @@ def worker_map(a) -> dict:
     import numpy as np
 
     import tunnel_jax as tj
-    from tunnel_jax.runner import _zarr, initialize
-    from tunnel_jax.studies import _maps
+    from tunnel_jax.runner import _result, _zarr, initialize
 
     if a.coordinator:
         initialize(a.coordinator, a.num_processes, a.process_id)
@@ -83,7 +82,7 @@ def worker_map(a) -> dict:
 
     for name in ("prepare", "write_chunk", "done_chunks", "gather"):
         setattr(_zarr.ZarrStore, name, timed(getattr(_zarr.ZarrStore, name), name))
-    _maps.write_zarr = timed(_maps.write_zarr, "final_write")  # process 0
+    _result.write_zarr = timed(_result.write_zarr, "final_write")  # process 0
     rec = tj.Record(np.loadtxt(a.record) * 0.01, 0.01, name="kobe")
     x = ("T_h", np.linspace(0.5, 3.0, a.n))
     y = ("eta_I", np.linspace(0.0, 0.5, a.n))

@@ -179,3 +179,31 @@ def test_fsal_rk4_is_the_classical_rk4():
         np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-13)
     mid = sol.evaluate(0.255)
     assert np.all(np.isfinite(np.stack(mid)))
+
+
+def test_store_scaling_runs_and_its_store_returns_the_map(tmp_path):
+    """benchmarks/store_scaling.py end to end on a tiny map (parts 1 and 2): it
+    runs, and the map it computes through the store has the same minimum as the
+    one computed in memory (correctness only; the script prints the timings)."""
+    import json
+    import subprocess
+
+    from conftest import KOBE, require_file
+
+    require_file(KOBE)
+    out = tmp_path / "res.json"
+    p = subprocess.run(
+        [sys.executable, str(BENCH / "store_scaling.py"), "--n", "5", "--layout-n",
+         "40", "--parts", "1,2", "--json", str(out)],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr[-2000:]
+    res = json.loads(out.read_text())
+    one = res["part1_one_process_all_cores"]
+    assert one["n_points"] == 25 and one["store_calls"] > 0
+    assert set(one["without_store"]) >= {"wall_s", "store_adds_s", "store_adds_share"}
+    ds = tj.performance_map(tj.Structure(), tj.Design(), tj.Record(np.loadtxt(KOBE) * 0.01,
+                            0.01, name="kobe"), ("T_h", np.linspace(0.5, 3.0, 5)),
+                            ("eta_I", np.linspace(0.0, 0.5, 5)), progress=False)  # fmt: skip
+    assert one["min_a_c_max_g"] == float(ds["min_a_c_max_g"])
+    assert res["part2_store_alone"]["n_chunks"] == 2

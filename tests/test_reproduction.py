@@ -7,7 +7,14 @@ import pytest
 from conftest import KOBE, require_file
 
 from tunnel_jax import ParameterError, figures
-from tunnel_jax.reproduction import CLAIMS, PAPER, READINGS, Reading, judge_all
+from tunnel_jax.reproduction import (
+    CLAIMS,
+    PAPER,
+    READINGS,
+    Reading,
+    judge_all,
+    with_k_h_of_M_h,
+)
 from tunnel_jax.reproduction._facts import bouc_wen_facts, map_facts, soil_facts
 
 
@@ -96,9 +103,26 @@ def test_map_minima_lie_inside_the_maps_below_isolation_alone(kobe_maps):
 
 
 def test_hardening_optimum_at_a_longer_T_h_than_softening(kobe_maps):
-    """Fig. 12 (12.8): both minima of the hardening map at a longer T_h."""
-    numbers, verdict = _claim("12.8").judge(kobe_maps)
-    assert verdict == "reproduced", numbers
+    """Figs. 12-13 (12.8, 13.6): the minima of the hardening maps at a longer T_h."""
+    for cid in ("12.8", "13.6"):
+        numbers, verdict = _claim(cid).judge(kobe_maps)
+        assert verdict == "reproduced", (cid, numbers)
+
+
+def test_softening_reaches_the_lower_a_c_minimum(kobe_maps):
+    """Figs. 12-13 (12.7, 13.5): softening's a_c minimum is the lower; at
+    T_is = 3 s hardening's u2 minimum is the lower."""
+    for cid in ("12.7", "13.5"):
+        numbers, verdict = _claim(cid).judge(kobe_maps)
+        assert verdict == "reproduced", (cid, numbers)
+
+
+def test_a_longer_isolation_period_shrinks_the_region_but_not_the_benefit(kobe_maps):
+    """Fig. 13 (13.1, 13.7): at T_is = 3 s less of the map is below isolation
+    alone, yet the u2-optimal design has a lower a_c than at T_is = 2 s."""
+    for cid in ("13.1", "13.7"):
+        numbers, verdict = _claim(cid).judge(kobe_maps)
+        assert verdict == "reproduced", (cid, numbers)
 
 
 def test_longer_isolation_lowers_the_best_a_c_and_raises_u2(kobe_maps):
@@ -114,3 +138,19 @@ def test_judge_all_gives_one_row_per_claim(kobe_maps):
              "bouc_wen": bouc_wen_facts()}  # fmt: skip
     with pytest.raises(KeyError):  # the frequency-response facts are missing
         judge_all(facts)
+
+
+def test_the_k_h_of_M_h_option_calibrates_with_the_hmd_mass():
+    """Eq. 19 with M_h alone: k_h = 4 pi^2 M_h / T_h^2 for the T_h given, and the
+    HMDI's undamped period on its own, 2 pi sqrt((M_h + M_I) / k_h), is then
+    T_h sqrt(M / M_h); with no inerter nothing changes."""
+    from tunnel_jax import Design, Structure, calibrate
+
+    s, d = Structure.content("c1"), Design(T_h=1.5, eta_h=0.2, eta_I=0.3)
+    c = calibrate(s, with_k_h_of_M_h(d))
+    M_h = 0.2 * (s.m2 + s.m_c)
+    assert float(c.k_h) == pytest.approx(4 * np.pi**2 * M_h / 1.5**2, rel=1e-12)
+    own = 2 * np.pi * np.sqrt(float(c.M_h + c.M_I) / float(c.k_h))
+    assert own == pytest.approx(1.5 * np.sqrt(0.5 / 0.2), rel=1e-12)
+    hmd = Design(T_h=1.5, eta_h=0.2, eta_I=0.0)
+    assert float(with_k_h_of_M_h(hmd).T_h) == pytest.approx(1.5, rel=1e-15)

@@ -1,7 +1,9 @@
 """A reproduction report of the paper's findings, claim by claim (docs/reproduction.md).
 
 - `Reading`: how the points the paper leaves open are read; `PAPER` is NOTES.md's
-  reading, `READINGS` the alternatives tried;
+  reading, `READINGS` the alternatives tried; `with_k_h_of_M_h` applies the
+  reading of Eq. 19 with the HMD mass alone to a design (the option of the
+  reading that explains the most frequency-response findings);
 - `CLAIMS`: every finding of Sects. 5-7 and of the conclusions, each with the test
   that judges it;
 - `reproduce`: the claim table under each reading (facts and verdicts),
@@ -9,7 +11,12 @@
 """
 
 from ._claims import CLAIMS as CLAIMS, Claim as Claim, judge_all as judge_all
-from ._reading import PAPER as PAPER, READINGS as READINGS, Reading as Reading
+from ._reading import (
+    PAPER as PAPER,
+    READINGS as READINGS,
+    Reading as Reading,
+    with_k_h_of_M_h as with_k_h_of_M_h,
+)
 from ._report import (
     claim_table as claim_table,
     markdown_table as markdown_table,

@@ -22,7 +22,7 @@ from ..studies._frequency import frequency_response
 from ..studies._linear import isolated_resonance, transfer
 from ..studies._maps import performance_map
 from ..systems._model import Model
-from ._reading import Reading
+from ._reading import Reading, with_k_h_of_M_h
 
 
 __all__ = [
@@ -82,7 +82,7 @@ def frc_facts(reading: Reading, n_omega: int = 33, stage: Callable = print) -> d
             d = Design(T_is=T_is, T_h=T_h, beta=reading.beta_sign * beta,
                        **FRC_DESIGN)  # fmt: skip
             if reading.k_h_mass == "M_h":  # k_h = 4 pi^2 M_h / T_h^2 for the HMDI
-                d = d.replace(T_h=T_h * np.sqrt((d.eta_h + d.eta_I) / d.eta_h))
+                d = with_k_h_of_M_h(d)
             res = float(isolated_resonance(s, d)[0])
             extra = [res] + [w for f, w, _ in POINTS.values() if f[1] == fig[1]]
             om = np.union1d(np.linspace(0.5, 8.0, n_omega), extra)
@@ -126,7 +126,7 @@ def _map(reading, s, d, record, x, y):
         return performance_map(s, d, record, x, y, progress=False)
 
     def scaled(eta_I):
-        return x[1] * np.sqrt((d.eta_h + eta_I) / d.eta_h)
+        return np.asarray(with_k_h_of_M_h(d.replace(T_h=x[1], eta_I=eta_I)).T_h)
 
     if y[0] != "eta_I":
         ds = performance_map(s, d, record, ("T_h", scaled(d.eta_I)), y, progress=False)

@@ -8,7 +8,7 @@ import equinox as eqx
 from ..model._params import ParameterError
 
 
-__all__ = ["PAPER", "READINGS", "Reading"]
+__all__ = ["PAPER", "READINGS", "Reading", "with_k_h_of_M_h"]
 
 #: The T_h (s) of the columns of the frequency-response figures (NOTES.md).
 COLUMNS = {
@@ -17,6 +17,22 @@ COLUMNS = {
     "9a": (1.0, 1.5, 2.0),
     "9b": (2.0, 2.5, 3.0),
 }
+
+
+def with_k_h_of_M_h(design):
+    """The design whose Eq. 19 stiffness is k_h = 4 pi^2 M_h / T_h^2 for the T_h
+    given, i.e. computed with the HMD mass alone instead of M = M_h + M_I (the
+    reading `k_h_mass="M_h"` of the reproduction report). The HMDI's own period is
+    then T_h sqrt(M / M_h).
+
+    **Arguments:** `design`, a `Design`.
+
+    **Returns:** the `Design` with T_h replaced by T_h sqrt(M / M_h), so that the
+    package's calibration (Eq. 19 as written) gives that k_h.
+    """
+    return design.replace(
+        T_h=design.T_h * ((design.eta_h + design.eta_I) / design.eta_h) ** 0.5
+    )
 
 
 class Reading(eqx.Module):

@@ -150,6 +150,20 @@ def test_frf_json(capsys):
     assert len(got["systems"]["isolated"]["a_c_max_g"]) == 2
 
 
+def test_frf_transient_measure(capsys):
+    """`--measure transient --duration` is frequency_response(measure=...)."""
+    argv = ["frf", "--omega", "2.5:3.5:2", "--system", "isolated", "--content", "c1",
+            "--measure", "transient", "--duration", "4", "--json"]  # fmt: skip
+    assert main(argv) == 0
+    got = json.loads(capsys.readouterr().out)["systems"]["isolated"]["a_c_max_g"]
+    ds = tj.frequency_response(tj.Structure.content("c1"), tj.Design(), [2.5, 3.5],
+                               systems=("isolated",), measure="transient",
+                               duration=4.0)  # fmt: skip
+    assert got == pytest.approx(np.asarray(ds["a_c_max_g"][0]).tolist(), rel=1e-12)
+    assert main(argv[:-3] + ["--json"]) == 2  # transient needs a duration
+    assert "needs the length of the run" in capsys.readouterr().err
+
+
 def test_tune_json(capsys, tmp_path):
     require_file(KOBE)
     path = tmp_path / "kobe8.txt"

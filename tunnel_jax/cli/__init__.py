@@ -146,6 +146,12 @@ def _add_frf(parser) -> None:
                     help="ground acceleration amplitude (m/s2; 0.981 = 0.1 g)")  # fmt: skip
     fr.add_argument("--sweep", choices=["none", "up", "down"], default="none",
                     help="continue each run from the previous frequency's state")  # fmt: skip
+    fr.add_argument("--measure", choices=["steady", "transient"], default="steady",
+                    help="steady-state peaks (the paper's reading), or the maxima of "
+                         "a run of --duration s from rest (docs: Reproduction "
+                         "report)")  # fmt: skip
+    fr.add_argument("--duration", type=finite_float, metavar="S",
+                    help="run length of --measure transient (s)")  # fmt: skip
     fr.add_argument("--out", metavar="FRF.nc", help="write the curves (netCDF)")
     fr.add_argument("--plot", metavar="FRF.png", help="draw the curves to this PNG")
     fr.add_argument("--json", action="store_true", help="print the curves as JSON")

@@ -183,7 +183,8 @@ def cmd_frf(args) -> int:
                 f"({', '.join(systems)}), each run until it settles ...")  # fmt: skip
     t0 = time.perf_counter()
     ds = tj.frequency_response(structure, design, omegas, systems=systems,
-                               a=args.amplitude, sweep=args.sweep)  # fmt: skip
+                               a=args.amplitude, sweep=args.sweep,
+                               measure=args.measure, duration=args.duration)  # fmt: skip
     stage(args, f"frf: done in {time.perf_counter() - t0:.1f} s")
     if args.out:
         ds.to_netcdf(args.out)

@@ -154,3 +154,29 @@ def test_the_k_h_of_M_h_option_calibrates_with_the_hmd_mass():
     assert own == pytest.approx(1.5 * np.sqrt(0.5 / 0.2), rel=1e-12)
     hmd = Design(T_h=1.5, eta_h=0.2, eta_I=0.0)
     assert float(with_k_h_of_M_h(hmd).T_h) == pytest.approx(1.5, rel=1e-15)
+
+
+def test_the_linear_tuning_is_the_small_amplitude_limit_of_the_curves():
+    """`linear_tuning` (exact transfer function of the linearised HMDI) against
+    the kernel's steady-state peaks at a tiny amplitude, where the Bouc-Wen link
+    stays on its initial stiffness: the same a_c and u2 at the resonance line, and
+    so the same best T_h (1.7 s for a_c, 2.2 s for u2 at T_is = 2 s)."""
+    from tunnel_jax import Design, Structure, frequency_response
+    from tunnel_jax.reproduction._facts import FRC_DESIGN, linear_tuning
+
+    T_hs = [1.5, 1.7, 1.9, 2.2, 2.5]
+    lin = linear_tuning(2.0, T_hs)
+    assert (lin["best_a"], lin["best_u"]) == (1.7, 2.2)
+    s, a = Structure.content("c1"), 1e-4
+    for T_h, a_lin, u_lin in zip(T_hs, lin["a"], lin["u"], strict=True):
+        d = Design(T_is=2.0, T_h=T_h, beta=-0.5, **FRC_DESIGN)
+        ds = frequency_response(s, d, [float(ds_res(s, d))], systems=("hmdi",), a=a)
+        assert float(ds["a_c_max"][0, 0]) / a == pytest.approx(a_lin * 9.81 / 0.981,
+                                                                 rel=2e-3)  # fmt: skip
+        assert float(ds["u2_max"][0, 0]) / a == pytest.approx(u_lin / 0.981, rel=2e-3)
+
+
+def ds_res(s, d):
+    from tunnel_jax.studies._linear import isolated_resonance
+
+    return isolated_resonance(s, d)[0]

@@ -30,6 +30,7 @@ __all__ = [
     "MAPS",
     "bouc_wen_facts",
     "frc_facts",
+    "linear_tuning",
     "map_facts",
     "soil_facts",
     "T_is_facts",
@@ -233,3 +234,26 @@ def bouc_wen_facts(u_y: float = 0.1) -> dict:
         k_t = float((F[-1] - F[-11]) / (delta[-1] - delta[-11]))
         out[str(beta)] = {"F_peak": float(F[-1] / u_y), "k_t": k_t}
     return out
+
+
+def linear_tuning(T_is: float, T_hs, eta_I: float = 0.3) -> dict:
+    """The small-amplitude limit of Figs. 8-9: the exact steady-state a_c and u2
+    of the linearised HMDI (the link's initial stiffness, `transfer`) at the
+    isolated-only resonance, for each T_h, under 0.1 g.
+
+    **Returns:** `{"T_h": [...], "a": a_c/g, "u": u2 (m), "best_a": T_h,
+    "best_u": T_h}`.
+    """
+    s = Structure.content("c1")
+    a, u = [], []
+    for T_h in T_hs:
+        d = Design(
+            T_is=T_is, T_h=float(T_h), beta=-0.5, **{**FRC_DESIGN, "eta_I": eta_I}
+        )
+        res = float(isolated_resonance(s, d)[0])
+        amps = transfer(Model(s, d, "hmdi"), np.array([res]), 0.981)
+        a.append(float(np.abs(amps["a_c"][0])) / 9.81)
+        u.append(float(np.abs(amps["u2"][0])))
+    T = [float(t) for t in T_hs]
+    return {"T_h": T, "a": a, "u": u, "best_a": T[int(np.argmin(a))],
+            "best_u": T[int(np.argmin(u))]}  # fmt: skip

@@ -27,6 +27,9 @@ def main(argv=None) -> None:
                    help=f"comma-separated, among {', '.join(READINGS)}")  # fmt: skip
     p.add_argument("--records", help="the records folder (default: shared/records)")
     p.add_argument("--out", default="docs/reproduction", help="output folder")
+    p.add_argument("--cache", metavar="DIR",
+                   help="keep each reading's facts here (JSON), so that a rerun "
+                        "recomputes only what changed")  # fmt: skip
     a = p.parse_args(argv)
     names = [n.strip() for n in a.readings.split(",") if n.strip()]
     unknown = [n for n in names if n not in READINGS]
@@ -40,7 +43,7 @@ def main(argv=None) -> None:
         res = reproduce([READINGS[n] for n in names], resolution=a.resolution,
                         n_omega=a.n_omega, records=a.records,
                         stage=lambda s: print(time.strftime("%X"), s, flush=True),
-                        out=out / "reproduction.json")  # fmt: skip
+                        out=out / "reproduction.json", cache=a.cache)  # fmt: skip
     head = (f"<!-- python -m tunnel_jax.reproduction --resolution {a.resolution} "
             f"--n-omega {a.n_omega}; {res['wall_s']:.0f} s -->\n")  # fmt: skip
     (out / "claims.md").write_text(head + markdown_table(res))

@@ -227,6 +227,16 @@ def _point_B_equal(f):
     return f"B: a_c HMDI/HMD = {r:.2f}", v
 
 
+def _phases(f):
+    p = f["frc"].get("points")
+    if p is None:
+        return "no time histories", NA
+    a, b = p["A"]["phase_u_h_u2"], p["B"]["phase_u_h_u2"]
+    flags = [45 <= abs(a) <= 180, abs(b) >= 150]
+    return (f"steady-state phase of u_h against u2: A {a:+.0f} deg, B {b:+.0f} deg "
+            "(0: in phase, 180: counter-phase)"), _verdict(flags)  # fmt: skip
+
+
 def _soil(f):
     s = f["soil"]
     spread = {k: float(np.max(np.max(s[k], 0) - np.min(s[k], 0)) / np.max(s[k]))
@@ -365,6 +375,32 @@ def _hard_vs_soft(names, what):
         return "; ".join(nums), _verdict(flags)
 
     return judge
+
+
+@_needs("12")
+def _fig14_phase(f):
+    flags, nums = [], []
+    for row, names in (("hard", "AB"), ("soft", "CD")):
+        pts = _m(f, "12", row)["points"]
+        for q, nm in zip(("a", "u"), names, strict=True):
+            r = pts[q]["u_h_u2"]
+            flags.append(r < 0.5)
+            nums.append(f"{nm} (T_h {pts[q]['T_h']:.2f}, eta_I {pts[q]['eta_I']:.2f}): "
+                        f"corr(u_h, u2) {r:+.2f}, corr(a_h, a_c) {pts[q]['a_h_a_c']:+.2f}")  # fmt: skip
+    return "first 10 s under Kobe: " + "; ".join(nums), _verdict(flags)
+
+
+@_needs("12")
+def _fig14_loops(f):
+    flags, nums = [], []
+    for row, names in (("hard", "AB"), ("soft", "CD")):
+        pts = _m(f, "12", row)["points"]
+        for q, nm in zip(("a", "u"), names, strict=True):
+            k = pts[q]["secant_over_k_h"]
+            flags.append(k > 1 if row == "hard" else k < 1)
+            nums.append(f"{nm} {k:.2f}")
+    return ("secant stiffness of the HMDI link at its largest stroke over k_h: "
+            + ", ".join(nums)), _verdict(flags)  # fmt: skip
 
 
 @_needs("12", "13")
@@ -701,6 +737,29 @@ CLAIMS: tuple[Claim, ...] = (
         "At B, the HMD and the HMDI give about the same a_c.",
         "HMDI/HMD within 15 % (partly 30 %)",
         _point_B_equal,
+    ),
+    Claim(
+        "10.3",
+        "Sect. 5.2, Fig. 10",
+        "The HMDI oscillates out of phase with the frame at A and in near-perfect "
+        "counter-phase at B.",
+        "steady-state phase of u_h against u2: |A| >= 45 deg, |B| >= 150 deg",
+        _phases,
+    ),
+    Claim(
+        "14.1",
+        "Sect. 6.2, Fig. 14",
+        "At the map minima A-D the HMDI moves out of phase with the frame, above all "
+        "in the first oscillations.",
+        "correlation of u_h with u2 over the first 10 s < 0.5",
+        _fig14_phase,
+    ),
+    Claim(
+        "14.2",
+        "Sect. 6.2, Fig. 14",
+        "The HMDI's loops at A-D confirm hardening (A, B) and softening (C, D).",
+        "secant stiffness at the largest stroke > k_h (hardening), < k_h (softening)",
+        _fig14_loops,
     ),
     Claim(
         "12.1",

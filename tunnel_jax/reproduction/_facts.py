@@ -14,9 +14,10 @@ from collections.abc import Callable
 import numpy as np
 import xarray as xr
 
-from ..ground._motion import Record
+from ..ground._motion import Harmonic, Record
 from ..model._devices import hysteresis_loop
-from ..model._params import Design, Structure
+from ..model._params import Design, Structure, calibrate
+from ..solve._adaptive import simulate
 from ..solve._peaks import peaks
 from ..studies._frequency import frequency_response
 from ..studies._linear import isolated_resonance, transfer
@@ -106,6 +107,32 @@ def frc_facts(reading: Reading, n_omega: int = 33, stage: Callable = print) -> d
                              "u": np.asarray(sub[disp]).tolist(),
                              "unsettled": int(np.asarray(sub["unsettled"]).sum())}  # fmt: skip
             out[fig][str(T_h)] = col
+    out["points"] = _point_phases(reading)
+    return out
+
+
+def _phase_deg(x, ts, omega) -> float:
+    return float(np.angle(np.sum(np.asarray(x) * np.exp(-1j * omega * ts)), deg=True))
+
+
+def _point_phases(reading: Reading) -> dict:
+    """Fig. 10: the phase of u_h against u2 (degrees, in (-180, 180]) in the
+    steady state at points A and B, from the adaptive solve over 4 periods after
+    100."""
+    s = Structure.content("c1")
+    out = {}
+    for name, (fig, omega, T_h) in POINTS.items():
+        _, beta = _panel(fig)
+        d = Design(T_is=2.0, T_h=T_h, beta=reading.beta_sign * beta, **FRC_DESIGN)
+        if reading.k_h_mass == "M_h":
+            d = with_k_h_of_M_h(d)
+        period = 2 * np.pi / omega
+        ts = np.linspace(100 * period, 104 * period, 801)
+        th = simulate(s, d, Harmonic(omega, reading.a), "hmdi", t_end=float(ts[-1]),
+                      ts=ts)  # fmt: skip
+        lag = _phase_deg(th["u_h"], ts, omega) - _phase_deg(th["u2"], ts, omega)
+        out[name] = {"omega": omega, "T_h": T_h,
+                     "phase_u_h_u2": float((lag + 180) % 360 - 180)}  # fmt: skip
     return out
 
 
@@ -188,6 +215,35 @@ def map_facts(reading: Reading, n: int, records: dict[str, Record],
                 "iso_u": iso_u,
                 "fixed_a": float(np.max(ds["ref_fixed_a_c_max_g"])),
             }  # fmt: skip
+            if name == "12":
+                out[name][row]["points"] = _map_points(reading, s, d, record,
+                                                       out[name][row])  # fmt: skip
+    return out
+
+
+def _map_points(reading, s, d, record, m) -> dict:
+    """Fig. 14: at the a_c and u2 minima of a Fig. 12 map, the correlation of u_h
+    with u2 and of a_h with a_c over the first 10 s, and the HMDI's secant
+    stiffness at its largest stroke |Delta_h| over its initial k_h (> 1:
+    hardening loops)."""
+    out = {}
+    for q in ("a", "u"):
+        g = np.asarray(m[q])
+        j, i = np.unravel_index(np.nanargmin(g), g.shape)
+        dd = d.replace(T_h=m["x"][i], eta_I=m["y"][j])
+        if reading.k_h_mass == "M_h":
+            dd = with_k_h_of_M_h(dd)
+        th = simulate(s, dd, record, "hmdi")
+        t = np.asarray(th.t)
+        first = t <= t[0] + 10.0
+        rho = {f"{x}_{y}": float(np.corrcoef(np.asarray(th[x])[first],
+                                             np.asarray(th[y])[first])[0, 1])
+               for x, y in (("u_h", "u2"), ("a_h", "a_c"))}  # fmt: skip
+        delta, F = np.asarray(th["Delta_h"]), np.asarray(th["F_h"])
+        k = int(np.argmax(np.abs(delta)))
+        k_h = float(calibrate(s, dd).k_h)
+        out[q] = {"T_h": float(m["x"][i]), "eta_I": float(m["y"][j]), **rho,
+                  "secant_over_k_h": float(F[k] / delta[k] / k_h)}  # fmt: skip
     return out
 
 

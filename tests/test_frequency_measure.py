@@ -41,7 +41,9 @@ def test_a_long_transient_run_reaches_the_steady_state_peak():
     gives; below resonance a short run has not grown to it."""
     d = Design(T_is=2.0, zeta_is=0.1)
     w = np.array([1.0, np.pi, 6.0])
-    exact = np.abs(np.asarray(tj.transfer(tj.Model(S1, d, "isolated"), w, 0.981)["a_c"]))
+    exact = np.abs(
+        np.asarray(tj.transfer(tj.Model(S1, d, "isolated"), w, 0.981)["a_c"])
+    )
     long = frequency_response(S1, d, w, systems=("isolated",), measure="transient",
                               duration=80.0)  # fmt: skip
     got = np.asarray(long["a_c_max"][0])

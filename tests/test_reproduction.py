@@ -148,7 +148,7 @@ def test_the_k_h_of_M_h_option_calibrates_with_the_hmd_mass():
 
     s, d = Structure.content("c1"), Design(T_h=1.5, eta_h=0.2, eta_I=0.3)
     c = calibrate(s, with_k_h_of_M_h(d))
-    M_h = 0.2 * (s.m2 + s.m_c)
+    M_h = 0.2 * float(s.m2 + s.m_c)
     assert float(c.k_h) == pytest.approx(4 * np.pi**2 * M_h / 1.5**2, rel=1e-12)
     own = 2 * np.pi * np.sqrt(float(c.M_h + c.M_I) / float(c.k_h))
     assert own == pytest.approx(1.5 * np.sqrt(0.5 / 0.2), rel=1e-12)

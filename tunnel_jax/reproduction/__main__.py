@@ -4,13 +4,15 @@
         [--readings paper,transient-60s,...] [--out docs/reproduction]
 
 writes `claims.md` (the table under the paper's reading), `readings.md` (the
-verdicts under every reading) and `reproduction.json` (every number and the
-facts they were judged on) into `--out`.
+verdicts under every reading) and `reproduction.json` (every row of every
+reading, with the numbers) into `--out`; `--facts FILE` also writes every fact
+the claims were judged on (curves and maps, some 13 MB at resolution 41).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 import warnings
 from pathlib import Path
@@ -27,6 +29,7 @@ def main(argv=None) -> None:
                    help=f"comma-separated, among {', '.join(READINGS)}")  # fmt: skip
     p.add_argument("--records", help="the records folder (default: shared/records)")
     p.add_argument("--out", default="docs/reproduction", help="output folder")
+    p.add_argument("--facts", metavar="FILE.json", help="also write every fact")
     p.add_argument("--cache", metavar="DIR",
                    help="keep each reading's facts here (JSON), so that a rerun "
                         "recomputes only what changed")  # fmt: skip
@@ -43,7 +46,9 @@ def main(argv=None) -> None:
         res = reproduce([READINGS[n] for n in names], resolution=a.resolution,
                         n_omega=a.n_omega, records=a.records,
                         stage=lambda s: print(time.strftime("%X"), s, flush=True),
-                        out=out / "reproduction.json", cache=a.cache)  # fmt: skip
+                        out=a.facts, cache=a.cache)  # fmt: skip
+    rows = {k: v for k, v in res.items() if k != "facts"}
+    (out / "reproduction.json").write_text(json.dumps(rows, indent=1) + "\n")
     head = (f"<!-- python -m tunnel_jax.reproduction --resolution {a.resolution} "
             f"--n-omega {a.n_omega}; {res['wall_s']:.0f} s -->\n")  # fmt: skip
     (out / "claims.md").write_text(head + markdown_table(res))

@@ -456,23 +456,35 @@ def _fig15_inclined(f):
         REP if slope < 0 else NOT)  # fmt: skip
 
 
-def _local_minima(g, depth=0.01):
-    """Interior grid points lower than their 8 neighbours by `depth` (relative)."""
-    n = 0
+def _basins(m, q, within=0.1, apart=0.15):
+    """Distinct low basins of a map: interior local minima (lower than their 8
+    neighbours) within `within` of the global minimum, those closer than `apart`
+    of both axis ranges to a lower one merged into it. **Returns:** their
+    (x, y, value), lowest first."""
+    g = _grid(m, q)
+    x, y = np.asarray(m["x"]), np.asarray(m["y"])
+    top = np.nanmin(g) * (1 + within)
+    cand = []
     for j in range(1, g.shape[0] - 1):
         for i in range(1, g.shape[1] - 1):
             nb = np.delete(g[j - 1 : j + 2, i - 1 : i + 2].ravel(), 4)
-            n += bool(np.all(g[j, i] < nb * (1 - depth / 10)))
-    return n
+            if g[j, i] <= top and np.all(g[j, i] < nb):
+                cand.append((float(x[i]), float(y[j]), float(g[j, i])))
+    kept = []
+    for c in sorted(cand, key=lambda c: c[2]):
+        near = any(abs(c[0] - k[0]) < apart * np.ptp(x) and abs(c[1] - k[1])
+                   < apart * np.ptp(y) for k in kept)  # fmt: skip
+        if not near:
+            kept.append(c)
+    return kept
 
 
 @_needs("15a")
 def _fig15_two_minima(f):
-    g = _grid(_m(f, "15a", "all"), "u")
-    k = _local_minima(g)
-    return f"local minima of u/(2 l_x) inside the map: {k}", (
-        REP if k >= 2 else PART if k == 1 else NOT
-    )
+    b = _basins(_m(f, "15a", "all"), "u")
+    where = "; ".join(f"{v:.4f} at T_h {x:.2f} s, beta {y:+.2f}" for x, y, v in b)
+    return (f"distinct u/(2 l_x) minima within 10 % of the lowest: {len(b)} ({where})",
+            REP if len(b) >= 2 else NOT)  # fmt: skip
 
 
 @_needs("15b")
@@ -886,7 +898,8 @@ CLAIMS: tuple[Claim, ...] = (
         "15.3",
         "Sect. 6.2, Fig. 15",
         "Two absolute minima of u2.",
-        "local minima of u inside the map >= 2",
+        "distinct interior minima within 10 % of the lowest, apart by 15 % of the "
+        "axes: >= 2",
         _fig15_two_minima,
     ),
     Claim(

@@ -141,3 +141,30 @@ def pytest_make_collect_report(collector):
         report.longrepr = (
             f"CI: {collector.nodeid} was skipped ({reason}); CI must not skip."
         )
+
+
+def count_chunk_calls(monkeypatch, keep) -> list[int]:
+    """The sizes of the runner's compiled chunk calls whose `config` passes
+    `keep(config)`, in call order (the list fills as the study runs)."""
+    from tunnel_jax.runner import _runner
+
+    real, calls = _runner._compiled, []
+
+    def compiled(point_fn, statics, config, n_shared=0, shard=False):
+        fn = real(point_fn, statics, config, n_shared, shard)
+        if not keep(config):
+            return fn
+
+        def chunk(*values):
+            calls.append(values[0].shape[0])
+            return fn(*values)
+
+        return chunk
+
+    monkeypatch.setattr(_runner, "_compiled", compiled)
+    return calls
+
+
+def is_hmdi_map(config) -> bool:
+    """A map's own chunks (not its reference systems')."""
+    return any(getattr(c, "name", None) == "hmdi" for c in config)

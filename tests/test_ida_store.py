@@ -13,10 +13,10 @@ import pytest
 import xarray as xr
 import zarr
 from _distributed_driver import digest, ida_case
+from conftest import count_chunk_calls
 from test_distributed import DRIVER, env, finish, free_port, start_all
 
 import tunnel_jax as tj
-from tunnel_jax.runner import _runner
 
 
 # 2 records x 3 levels x 2 x 2 designs = 24 points in 6 chunks of 4
@@ -31,21 +31,7 @@ def base():
 
 def counting(monkeypatch):
     """The sizes of the IDA's chunk calls."""
-    real, calls = _runner._compiled, []
-
-    def compiled(point_fn, statics, config, n_shared=0, shard=False):
-        fn = real(point_fn, statics, config, n_shared, shard)
-        if config[:1] != ("ida",):
-            return fn
-
-        def chunk(*values):
-            calls.append(values[0].shape[0])
-            return fn(*values)
-
-        return chunk
-
-    monkeypatch.setattr(_runner, "_compiled", compiled)
-    return calls
+    return count_chunk_calls(monkeypatch, lambda config: config[:1] == ("ida",))
 
 
 def same(a, b):

@@ -11,10 +11,11 @@ from pathlib import Path
 import jax
 import numpy as np
 import pytest
+from conftest import count_chunk_calls, is_hmdi_map
 
 import tunnel_jax as tj
 from tunnel_jax import frequency_response, performance_map, performance_map_suite
-from tunnel_jax.runner import _runner, read_netcdf
+from tunnel_jax.runner import read_netcdf
 
 
 S2 = tj.Structure.content("c2")
@@ -108,21 +109,7 @@ class _Interrupt(Exception):
 def test_resume_after_interruption(base_map, rec, tmp_path, monkeypatch):
     out = tmp_path / "map.nc"
     partial = tmp_path / "map.nc.partial.zarr"
-    real = _runner._compiled
-    computed = []
-
-    def counting(point_fn, statics, config, n_shared=0, shard=False):
-        fn = real(point_fn, statics, config, n_shared, shard)
-        if not any(getattr(c, "name", None) == "hmdi" for c in config):
-            return fn
-
-        def chunk(*values):
-            computed.append(values[0].shape[0])
-            return fn(*values)
-
-        return chunk
-
-    monkeypatch.setattr(_runner, "_compiled", counting)
+    computed = count_chunk_calls(monkeypatch, is_hmdi_map)
 
     def stop(done, total):
         if done > 0:
@@ -130,7 +117,9 @@ def test_resume_after_interruption(base_map, rec, tmp_path, monkeypatch):
 
     with pytest.raises(_Interrupt):
         performance_map(S2, D, rec, X, Y, chunk_size=5, out=out, progress=stop)
-    assert computed == [5] and partial.exists() and not out.exists()
+    # pipelined writes: the second chunk was dispatched before the first was
+    # written (and the interruption came), so it ran but is not marked done
+    assert computed == [5, 5] and partial.exists() and not out.exists()
     # Different arguments do not resume someone else's map.
     with pytest.raises(tj.ParameterError, match=r"differ in: y\)"):
         performance_map(S2, D, rec, X, ("eta_I", Y[1] + 0.01), chunk_size=5,

@@ -3,7 +3,7 @@ resume, refusal of other arguments, netCDF through the store, suites."""
 
 import numpy as np
 import pytest
-from conftest import require_module
+from conftest import count_chunk_calls, is_hmdi_map, require_module
 
 import tunnel_jax as tj
 from tunnel_jax.runner import ZarrStore, _runner, initialize
@@ -31,21 +31,7 @@ def base(rec):
 
 def counting(monkeypatch):
     """The chunk calls of the map (not of its reference systems)."""
-    real, calls = _runner._compiled, []
-
-    def compiled(point_fn, statics, config, n_shared=0, shard=False):
-        fn = real(point_fn, statics, config, n_shared, shard)
-        if not any(getattr(c, "name", None) == "hmdi" for c in config):
-            return fn
-
-        def chunk(*values):
-            calls.append(values[0].shape[0])
-            return fn(*values)
-
-        return chunk
-
-    monkeypatch.setattr(_runner, "_compiled", compiled)
-    return calls
+    return count_chunk_calls(monkeypatch, is_hmdi_map)
 
 
 def same(a, b):

@@ -1,0 +1,365 @@
+"""Judges of the seismic claims (Sect. 6, Figs. 12-18) and of the conclusions
+(Sect. 7): each takes the facts and returns `(numbers, verdict)`."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._verdict import NA, NOT, PART, REP, verdict as _verdict
+
+
+def _m(f, name, row):
+    return f["maps"].get(name, {}).get(row)
+
+
+def _grid(m, q):
+    return np.asarray(m[q], dtype=float)  # [y][x]
+
+
+def _argmin(m, q):
+    g = _grid(m, q)
+    j, i = np.unravel_index(np.nanargmin(g), g.shape)
+    edge = i in (0, g.shape[1] - 1) or j in (0, g.shape[0] - 1)
+    return float(m["x"][i]), float(m["y"][j]), float(g[j, i]), edge
+
+
+def _share(m, q):
+    g = _grid(m, q)
+    return float(np.mean(g < m[f"iso_{q}"]))
+
+
+def _fmt_min(m, q):
+    x, y, v, edge = _argmin(m, q)
+    what = "a_c/g" if q == "a" else "u/(2 l_x)"
+    return (f"min {what} {v:.4f} at {m['x_name']} {x:.2f}, {m['y_name']} {y:.2f}"
+            f"{' (on the edge)' if edge else ''}")  # fmt: skip
+
+
+def _needs(*maps):
+    def wrap(judge):
+        def inner(f):
+            for name in maps:
+                if name not in f["maps"]:
+                    return f"map {name} not computed (its record is not shared)", NA
+            return judge(f)
+
+        return inner
+
+    return wrap
+
+
+def _region_with_min(name):
+    @_needs(name)
+    def judge(f):
+        flags, nums = [], []
+        for row in ("hard", "soft"):
+            m = _m(f, name, row)
+            share = _share(m, "a")
+            edge = _argmin(m, "a")[3]
+            flags.append(share > 0 and not edge)
+            nums.append(f"{row}: a_c below isolation alone on {100 * share:.0f} % of "
+                        f"the map (iso {m['iso_a']:.4f}), {_fmt_min(m, 'a')}")  # fmt: skip
+        return "; ".join(nums), _verdict(flags)
+
+    return judge
+
+
+def _above_all(name, level, q):
+    @_needs(name)
+    def judge(f):
+        flags, nums = [], []
+        for row in ("hard", "soft"):
+            m = _m(f, name, row)
+            top = float(np.nanmax(_grid(m, q)))
+            flags.append(m[level] > top)
+            nums.append(f"{row}: {level.replace('_', ' ')} {m[level]:.4f} vs map max "
+                        f"{top:.4f}")  # fmt: skip
+        return "; ".join(nums), _verdict(flags)
+
+    return judge
+
+
+def _minima_apart(name):
+    @_needs(name)
+    def judge(f):
+        flags, nums = [], []
+        for row in ("hard", "soft"):
+            m = _m(f, name, row)
+            xa, ya, *_ = _argmin(m, "a")
+            xu, yu, *_ = _argmin(m, "u")
+            dx = abs(xa - xu) / (m["x"][-1] - m["x"][0])
+            dy = abs(ya - yu) / (m["y"][-1] - m["y"][0])
+            flags.append(max(dx, dy) > 0.1)
+            nums.append(f"{row}: a_c min at ({xa:.2f}, {ya:.2f}), u min at "
+                        f"({xu:.2f}, {yu:.2f})")  # fmt: skip
+        return "; ".join(nums), _verdict(flags)
+
+    return judge
+
+
+def _hard_vs_soft(names, what):
+    """what: "region" (share a_c < iso larger for hardening), "u" (hardening lower
+    u min), "a" (softening lower a_c min), "T_h" (hardening optima at longer T_h)."""
+
+    @_needs(*names)
+    def judge(f):
+        flags, nums = [], []
+        for name in names:
+            h, s = _m(f, name, "hard"), _m(f, name, "soft")
+            if what == "region":
+                sh, ss = _share(h, "a"), _share(s, "a")
+                flags.append(sh > 1.1 * ss)
+                nums.append(f"Fig. {name}: a_c below iso on {100 * sh:.0f} % "
+                            f"(hardening) vs {100 * ss:.0f} % (softening)")  # fmt: skip
+            elif what in ("u", "a"):
+                vh, vs = _argmin(h, what)[2], _argmin(s, what)[2]
+                flags.append(vh < vs if what == "u" else vs < vh)
+                nums.append(f"Fig. {name}: min {'u/(2 l_x)' if what == 'u' else 'a_c/g'}"
+                            f" hardening {vh:.4f}, softening {vs:.4f}")  # fmt: skip
+            else:
+                for q in ("a", "u"):
+                    th, ts = _argmin(h, q)[0], _argmin(s, q)[0]
+                    flags.append(th > ts)
+                    nums.append(f"Fig. {name} {q}: T_h of the min hardening {th:.2f},"
+                                f" softening {ts:.2f} s")  # fmt: skip
+        return "; ".join(nums), _verdict(flags)
+
+    return judge
+
+
+@_needs("12")
+def _fig14_phase(f):
+    flags, nums = [], []
+    for row, names in (("hard", "AB"), ("soft", "CD")):
+        pts = _m(f, "12", row)["points"]
+        for q, nm in zip(("a", "u"), names, strict=True):
+            r = pts[q]["u_h_u2"]
+            flags.append(r < 0.5)
+            nums.append(f"{nm} (T_h {pts[q]['T_h']:.2f}, eta_I {pts[q]['eta_I']:.2f}): "
+                        f"corr(u_h, u2) {r:+.2f}, corr(a_h, a_c) {pts[q]['a_h_a_c']:+.2f}")  # fmt: skip
+    return "first 10 s under Kobe: " + "; ".join(nums), _verdict(flags)
+
+
+@_needs("12")
+def _fig14_loops(f):
+    flags, nums = [], []
+    for row, names in (("hard", "AB"), ("soft", "CD")):
+        pts = _m(f, "12", row)["points"]
+        for q, nm in zip(("a", "u"), names, strict=True):
+            k = pts[q]["secant_over_k_h"]
+            flags.append(k > 1 if row == "hard" else k < 1)
+            nums.append(f"{nm} {k:.2f}")
+    return ("secant stiffness of the HMDI link at its largest stroke over k_h: "
+            + ", ".join(nums)), _verdict(flags)  # fmt: skip
+
+
+@_needs("12", "13")
+def _smaller_region_T_is3(f):
+    flags, nums = [], []
+    for row in ("hard", "soft"):
+        s2, s3 = _share(_m(f, "12", row), "a"), _share(_m(f, "13", row), "a")
+        flags.append(s3 < s2)
+        nums.append(f"{row}: {100 * s3:.0f} % at T_is 3 vs {100 * s2:.0f} % at 2 s")
+    return "; ".join(nums), _verdict(flags)
+
+
+def _u_optimum_a(pairs):
+    @_needs(*{p for pair in pairs for p in pair[:2]})
+    def judge(f):
+        flags, nums = [], []
+        for n2, n3, row in pairs:
+            m2, m3 = _m(f, n2, row), _m(f, n3, row)
+
+            def a_at_u_min(m):
+                x, y, *_ = _argmin(m, "u")
+                i = int(np.argmin(abs(np.asarray(m["x"]) - x)))
+                j = int(np.argmin(abs(np.asarray(m["y"]) - y)))
+                return float(_grid(m, "a")[j, i])
+
+            a2, a3 = a_at_u_min(m2), a_at_u_min(m3)
+            flags.append(a3 < a2)
+            nums.append(f"{row}: a_c/g at the u optimum {a3:.4f} (T_is 3, iso "
+                        f"{m3['iso_a']:.4f}) vs {a2:.4f} (T_is 2)")  # fmt: skip
+        return "; ".join(nums), _verdict(flags)
+
+    return judge
+
+
+@_needs("15a")
+def _fig15_regions(f):
+    m = _m(f, "15a", "all")
+    sa, su = _share(m, "a"), _share(m, "u")
+    return (f"a_c below iso on {100 * sa:.0f} %, u below iso on {100 * su:.0f} % of "
+            f"the map; {_fmt_min(m, 'a')}"), _verdict([sa > 0, su > 0])  # fmt: skip
+
+
+@_needs("15a")
+def _fig15_inclined(f):
+    m = _m(f, "15a", "all")
+    g = _grid(m, "u")
+    T = np.asarray(m["x"])[np.nanargmin(g, axis=1)]
+    beta = np.asarray(m["y"])
+    slope = float(np.polyfit(beta, T, 1)[0])
+    return (f"T_h of the lowest u at each beta: {T[0]:.2f} s at beta {beta[0]:g}, "
+            f"{T[len(T) // 2]:.2f} s at {beta[len(T) // 2]:g}, {T[-1]:.2f} s at "
+            f"{beta[-1]:g} (slope {slope:.2f} s per unit beta)"), (
+        REP if slope < 0 else NOT)  # fmt: skip
+
+
+def _basins(m, q, within=0.1, apart=0.15):
+    """Distinct low basins of a map: interior local minima (lower than their 8
+    neighbours) within `within` of the global minimum, those closer than `apart`
+    of both axis ranges to a lower one merged into it. **Returns:** their
+    (x, y, value), lowest first."""
+    g = _grid(m, q)
+    x, y = np.asarray(m["x"]), np.asarray(m["y"])
+    top = np.nanmin(g) * (1 + within)
+    cand = []
+    for j in range(1, g.shape[0] - 1):
+        for i in range(1, g.shape[1] - 1):
+            nb = np.delete(g[j - 1 : j + 2, i - 1 : i + 2].ravel(), 4)
+            if g[j, i] <= top and np.all(g[j, i] < nb):
+                cand.append((float(x[i]), float(y[j]), float(g[j, i])))
+    kept = []
+    for c in sorted(cand, key=lambda c: c[2]):
+        near = any(abs(c[0] - k[0]) < apart * np.ptp(x) and abs(c[1] - k[1])
+                   < apart * np.ptp(y) for k in kept)  # fmt: skip
+        if not near:
+            kept.append(c)
+    return kept
+
+
+@_needs("15a")
+def _fig15_two_minima(f):
+    b = _basins(_m(f, "15a", "all"), "u")
+    where = "; ".join(f"{v:.4f} at T_h {x:.2f} s, beta {y:+.2f}" for x, y, v in b)
+    return (f"distinct u/(2 l_x) minima within 10 % of the lowest: {len(b)} ({where})",
+            REP if len(b) >= 2 else NOT)  # fmt: skip
+
+
+@_needs("15b")
+def _fig15_T_is3_a(f):
+    m = _m(f, "15b", "all")
+    sa, su = _share(m, "a"), _share(m, "u")
+    return (f"T_is 3: a_c below iso on {100 * sa:.0f} %, u below iso on "
+            f"{100 * su:.0f} %"), _verdict([sa < 0.5, su > 0])  # fmt: skip
+
+
+@_needs("16")
+def _fig16(f):
+    flags, nums = [], []
+    for row in ("hard", "soft"):
+        m = _m(f, "16", row)
+        sa, su = _share(m, "a"), _share(m, "u")
+        flags.append(sa < 0.01 and su > 0)
+        nums.append(f"{row}: a_c below iso on {100 * sa:.1f} %, u below iso on "
+                    f"{100 * su:.0f} %")  # fmt: skip
+    return "; ".join(nums), _verdict(flags)
+
+
+@_needs("16", "15a")
+def _hysteretic_role(f):
+    nums, flags = [], []
+    for name, row, axis in (("15a", "all", "beta"), ("16", "hard", "u_y"),
+                            ("16", "soft", "u_y")):  # fmt: skip
+        m = _m(f, name, row)
+        for q in ("a", "u"):
+            best = np.nanmin(_grid(m, q), axis=1)  # the best T_h at each y
+            change = float((best.max() - best.min()) / best.min())
+            flags.append(change > 0.1)
+            nums.append(f"Fig. {name} {row} {q}: best over T_h varies by "
+                        f"{100 * change:.0f} % along {axis}")  # fmt: skip
+    return "; ".join(nums), _verdict(flags)
+
+
+@_needs("18")
+def _fig18_levels(f):
+    flags, nums = [], []
+    for row in ("hard", "soft"):
+        m = _m(f, "18", row)
+        g = _grid(m, "a")
+        lo, hi = float(np.nanmin(g)), float(np.nanmax(g))
+        for lev in ("iso_a", "fixed_a"):
+            flags.append(lo < m[lev] < hi)
+        nums.append(f"{row}: map a_c/g {lo:.3f}..{hi:.3f}, iso {m['iso_a']:.3f}, "
+                    f"non-isolated {m['fixed_a']:.3f}")  # fmt: skip
+    return "; ".join(nums), _verdict(flags)
+
+
+def _overlap(name):
+    @_needs(name)
+    def judge(f):
+        flags, nums = [], []
+        for row in ("hard", "soft"):
+            m = _m(f, name, row)
+            both = float(np.mean((_grid(m, "a") < m["iso_a"])
+                                 & (_grid(m, "u") < m["iso_u"])))  # fmt: skip
+            flags.append(both > 0)
+            nums.append(f"{row}: both below isolation alone on {100 * both:.0f} %")
+        return "; ".join(nums), _verdict(flags)
+
+    return judge
+
+
+def _fig17_vs_12(f):
+    if "17" not in f["maps"]:
+        return ("the Christchurch 2011 REHS record is not among the shared records "
+                "(PROVENANCE.md)"), NA  # fmt: skip
+    flags, nums = [], []
+    for row in ("hard", "soft"):
+        s17, s12 = _share(_m(f, "17", row), "a"), _share(_m(f, "12", row), "a")
+        flags.append(s17 < s12)
+        nums.append(f"{row}: {100 * s17:.0f} % vs {100 * s12:.0f} % (Kobe)")
+    return "; ".join(nums), _verdict(flags)
+
+
+@_needs("12")
+def _reduces_a(f):
+    nums, flags = [], []
+    for row in ("hard", "soft"):
+        m = _m(f, "12", row)
+        lo = _argmin(m, "a")[2]
+        flags.append(lo < 0.5 * m["fixed_a"])
+        nums.append(f"{row}: non-isolated {m['fixed_a']:.3f}, isolation alone "
+                    f"{m['iso_a']:.3f}, best HMDI {lo:.3f} a_c/g")  # fmt: skip
+    return "Kobe, T_is 2 s: " + "; ".join(nums), _verdict(flags)
+
+
+def _T_is_trend(f):
+    t = f["T_is"]
+    flags, nums = [], []
+    for rec in [k for k in t if k != "T_is"]:
+        a, u = np.asarray(t[rec]["a"]), np.asarray(t[rec]["u"])
+        flags += [bool(np.all(np.diff(a) < 0)), bool(np.all(np.diff(u) > 0))]
+        nums.append(f"{rec}: a_c/g " + ", ".join(f"{v:.3f}" for v in a)
+                    + "; u2/(2 l_x) " + ", ".join(f"{v:.4f}" for v in u))  # fmt: skip
+    return (f"isolated only, T_is = {', '.join(f'{v:g}' for v in t['T_is'])} s: "
+            + "; ".join(nums)), _verdict(flags)  # fmt: skip
+
+
+@_needs("12", "13")
+def _T_is_with_hmdi(f):
+    flags, nums = [], []
+    for row in ("hard", "soft"):
+        m2, m3 = _m(f, "12", row), _m(f, "13", row)
+        a2, a3 = _argmin(m2, "a")[2], _argmin(m3, "a")[2]
+        u2, u3 = _argmin(m2, "u")[2], _argmin(m3, "u")[2]
+        flags += [a3 < a2, u3 > u2]
+        nums.append(
+            f"{row}: min a_c/g {a2:.4f} -> {a3:.4f}, min u {u2:.4f} -> {u3:.4f}"
+        )
+    return "HMDI maps, T_is 2 -> 3 s: " + "; ".join(nums), _verdict(flags)
+
+
+@_needs("12")
+def _wide_range(f):
+    nums, shares = [], []
+    for row in ("hard", "soft"):
+        m = _m(f, "12", row)
+        both = float(
+            np.mean((_grid(m, "a") < m["iso_a"]) & (_grid(m, "u") < m["iso_u"]))
+        )
+        shares.append(both)
+        nums.append(f"{row}: {100 * both:.0f} % of the map")
+    return ("HMDI below isolation alone in both a_c and u2: " + "; ".join(nums),
+            REP if min(shares) >= 0.25 else PART if max(shares) > 0 else NOT)  # fmt: skip

@@ -48,53 +48,49 @@ def _needs(*maps):
     return wrap
 
 
-def _region_with_min(name):
+def _rows(name, one, prefix=""):
+    """A judge of map `name` that asks `one(m, row)` for `(holds, numbers)` on the
+    hardening and the softening rows (`holds`: a flag or a list of them, one a
+    case); reproduced where every case holds."""
+
     @_needs(name)
     def judge(f):
-        flags, nums = [], []
-        for row in ("hard", "soft"):
-            m = _m(f, name, row)
-            share = _share(m, "a")
-            edge = _argmin(m, "a")[3]
-            flags.append(share > 0 and not edge)
-            nums.append(f"{row}: a_c below isolation alone on {100 * share:.0f} % of "
-                        f"the map (iso {m['iso_a']:.4f}), {_fmt_min(m, 'a')}")  # fmt: skip
-        return "; ".join(nums), _verdict(flags)
+        res = [one(_m(f, name, row), row) for row in ("hard", "soft")]
+        flags = [x for ok, _ in res for x in (ok if isinstance(ok, list) else [ok])]
+        return prefix + "; ".join(t for _, t in res), _verdict(flags)
 
     return judge
+
+
+def _region_with_min(name):
+    def one(m, row):
+        share, edge = _share(m, "a"), _argmin(m, "a")[3]
+        return share > 0 and not edge, (
+            f"{row}: a_c below isolation alone on {100 * share:.0f} % of the map (iso "
+            f"{m['iso_a']:.4f}), {_fmt_min(m, 'a')}")  # fmt: skip
+
+    return _rows(name, one)
 
 
 def _above_all(name, level, q):
-    @_needs(name)
-    def judge(f):
-        flags, nums = [], []
-        for row in ("hard", "soft"):
-            m = _m(f, name, row)
-            top = float(np.nanmax(_grid(m, q)))
-            flags.append(m[level] > top)
-            nums.append(f"{row}: {level.replace('_', ' ')} {m[level]:.4f} vs map max "
-                        f"{top:.4f}")  # fmt: skip
-        return "; ".join(nums), _verdict(flags)
+    def one(m, row):
+        top = float(np.nanmax(_grid(m, q)))
+        return m[level] > top, (f"{row}: {level.replace('_', ' ')} {m[level]:.4f} vs "
+                                f"map max {top:.4f}")  # fmt: skip
 
-    return judge
+    return _rows(name, one)
 
 
 def _minima_apart(name):
-    @_needs(name)
-    def judge(f):
-        flags, nums = [], []
-        for row in ("hard", "soft"):
-            m = _m(f, name, row)
-            xa, ya, *_ = _argmin(m, "a")
-            xu, yu, *_ = _argmin(m, "u")
-            dx = abs(xa - xu) / (m["x"][-1] - m["x"][0])
-            dy = abs(ya - yu) / (m["y"][-1] - m["y"][0])
-            flags.append(max(dx, dy) > 0.1)
-            nums.append(f"{row}: a_c min at ({xa:.2f}, {ya:.2f}), u min at "
-                        f"({xu:.2f}, {yu:.2f})")  # fmt: skip
-        return "; ".join(nums), _verdict(flags)
+    def one(m, row):
+        xa, ya, *_ = _argmin(m, "a")
+        xu, yu, *_ = _argmin(m, "u")
+        dx = abs(xa - xu) / (m["x"][-1] - m["x"][0])
+        dy = abs(ya - yu) / (m["y"][-1] - m["y"][0])
+        return max(dx, dy) > 0.1, (f"{row}: a_c min at ({xa:.2f}, {ya:.2f}), u min "
+                                   f"at ({xu:.2f}, {yu:.2f})")  # fmt: skip
 
-    return judge
+    return _rows(name, one)
 
 
 def _hard_vs_soft(names, what):
@@ -245,16 +241,13 @@ def _fig15_T_is3_a(f):
             f"{100 * su:.0f} %"), _verdict([sa < 0.5, su > 0])  # fmt: skip
 
 
-@_needs("16")
-def _fig16(f):
-    flags, nums = [], []
-    for row in ("hard", "soft"):
-        m = _m(f, "16", row)
-        sa, su = _share(m, "a"), _share(m, "u")
-        flags.append(sa < 0.01 and su > 0)
-        nums.append(f"{row}: a_c below iso on {100 * sa:.1f} %, u below iso on "
-                    f"{100 * su:.0f} %")  # fmt: skip
-    return "; ".join(nums), _verdict(flags)
+def _fig16_one(m, row):
+    sa, su = _share(m, "a"), _share(m, "u")
+    return sa < 0.01 and su > 0, (f"{row}: a_c below iso on {100 * sa:.1f} %, u below "
+                                  f"iso on {100 * su:.0f} %")  # fmt: skip
+
+
+_fig16 = _rows("16", _fig16_one)
 
 
 @_needs("16", "15a")
@@ -272,33 +265,25 @@ def _hysteretic_role(f):
     return "; ".join(nums), _verdict(flags)
 
 
-@_needs("18")
-def _fig18_levels(f):
-    flags, nums = [], []
-    for row in ("hard", "soft"):
-        m = _m(f, "18", row)
-        g = _grid(m, "a")
-        lo, hi = float(np.nanmin(g)), float(np.nanmax(g))
-        for lev in ("iso_a", "fixed_a"):
-            flags.append(lo < m[lev] < hi)
-        nums.append(f"{row}: map a_c/g {lo:.3f}..{hi:.3f}, iso {m['iso_a']:.3f}, "
-                    f"non-isolated {m['fixed_a']:.3f}")  # fmt: skip
-    return "; ".join(nums), _verdict(flags)
+def _fig18_one(m, row):
+    g = _grid(m, "a")
+    lo, hi = float(np.nanmin(g)), float(np.nanmax(g))
+    return [lo < m[lev] < hi for lev in ("iso_a", "fixed_a")], (
+        f"{row}: map a_c/g {lo:.3f}..{hi:.3f}, iso {m['iso_a']:.3f}, non-isolated "
+        f"{m['fixed_a']:.3f}")  # fmt: skip
+
+
+_fig18_levels = _rows("18", _fig18_one)
 
 
 def _overlap(name):
-    @_needs(name)
-    def judge(f):
-        flags, nums = [], []
-        for row in ("hard", "soft"):
-            m = _m(f, name, row)
-            both = float(np.mean((_grid(m, "a") < m["iso_a"])
-                                 & (_grid(m, "u") < m["iso_u"])))  # fmt: skip
-            flags.append(both > 0)
-            nums.append(f"{row}: both below isolation alone on {100 * both:.0f} %")
-        return "; ".join(nums), _verdict(flags)
+    def one(m, row):
+        both = float(
+            np.mean((_grid(m, "a") < m["iso_a"]) & (_grid(m, "u") < m["iso_u"]))
+        )
+        return both > 0, f"{row}: both below isolation alone on {100 * both:.0f} %"
 
-    return judge
+    return _rows(name, one)
 
 
 def _fig17_vs_12(f):
@@ -313,16 +298,14 @@ def _fig17_vs_12(f):
     return "; ".join(nums), _verdict(flags)
 
 
-@_needs("12")
-def _reduces_a(f):
-    nums, flags = [], []
-    for row in ("hard", "soft"):
-        m = _m(f, "12", row)
-        lo = _argmin(m, "a")[2]
-        flags.append(lo < 0.5 * m["fixed_a"])
-        nums.append(f"{row}: non-isolated {m['fixed_a']:.3f}, isolation alone "
-                    f"{m['iso_a']:.3f}, best HMDI {lo:.3f} a_c/g")  # fmt: skip
-    return "Kobe, T_is 2 s: " + "; ".join(nums), _verdict(flags)
+def _reduces_a_one(m, row):
+    lo = _argmin(m, "a")[2]
+    return lo < 0.5 * m["fixed_a"], (f"{row}: non-isolated {m['fixed_a']:.3f}, "
+                                     f"isolation alone {m['iso_a']:.3f}, best HMDI "
+                                     f"{lo:.3f} a_c/g")  # fmt: skip
+
+
+_reduces_a = _rows("12", _reduces_a_one, prefix="Kobe, T_is 2 s: ")
 
 
 def _T_is_trend(f):

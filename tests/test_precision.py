@@ -10,7 +10,9 @@ case) a run under `jax.numpy_dtype_promotion("strict")`, which refuses to mix
 float32 with float64.
 """
 
-import equinox as eqx
+import sys
+from pathlib import Path
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -19,21 +21,14 @@ import pytest
 import tunnel_jax as tj
 
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+from map_throughput import cast  # noqa: E402  (the benchmark's float32 inputs)
+
+
 RTOL = 1e-5
 S = tj.Structure.content("c2")
 D = tj.Design(T_h=1.5, u_y=0.05, eta_I=0.2, beta=-0.5)
 PEAK_FIELDS = ("a_c_max", "a_c_max_g", "u2_max", "u2_norm", "stroke_max", "u_h_max")
-
-
-def cast(tree, dtype):
-    """Every floating leaf of `tree` in `dtype` (benchmarks/map_throughput.py)."""
-
-    def one(x):
-        if eqx.is_array(x) and jnp.issubdtype(x.dtype, jnp.floating):
-            return x.astype(dtype)
-        return x
-
-    return jax.tree.map(one, tree)
 
 
 @pytest.fixture(scope="module")

@@ -322,6 +322,17 @@ class Coefficients(eqx.Module):
     c_h: Float[Array, "*b"]
 
 
+def check_parameters(structure, design) -> None:
+    """Raise a `ParameterError` unless `structure` is a `Structure` and `design` a
+    `Design` (the one type check of every study's parameters)."""
+    if not isinstance(structure, Structure):
+        raise ParameterError(
+            f"structure must be a Structure, got {type(structure).__name__}."
+        )
+    if not isinstance(design, Design):
+        raise ParameterError(f"design must be a Design, got {type(design).__name__}.")
+
+
 def calibrate(structure: Structure, design: Design) -> Coefficients:
     """Device coefficients from target periods and damping ratios.
 

@@ -75,7 +75,7 @@ def frc_facts(reading: Reading, n_omega: int = 33, stage: Callable = print) -> d
     kw = {"a": reading.a, "measure": reading.measure, "sweep": reading.sweep}
     if reading.measure == "transient":
         kw["duration"] = reading.duration
-    out = {}
+    out, isolated = {}, {}
     for fig, T_hs in reading.columns:
         T_is, beta = _panel(fig)
         out[fig] = {}
@@ -97,11 +97,16 @@ def frc_facts(reading: Reading, n_omega: int = 33, stage: Callable = print) -> d
                 hmd_d = hmd_d.replace(T_h=T_h)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
-                both = frequency_response(s, d, om, systems=("isolated", "hmdi"), **kw)
+                # the isolated frame depends on T_is alone: once per panel grid
+                key = (T_is, om.tobytes())
+                if key not in isolated:
+                    isolated[key] = frequency_response(s, d, om, systems=("isolated",),
+                                                       **kw)  # fmt: skip
+                hmdi = frequency_response(s, d, om, systems=("hmdi",), **kw)
                 hmd = frequency_response(s, hmd_d, om, systems=("hmdi",), **kw)
             col = {"omegas": om.tolist(), "res": res}
-            for name, ds, system in (("isolated", both, "isolated"),
-                                     ("hmdi", both, "hmdi"), ("hmd", hmd, "hmdi")):  # fmt: skip
+            for name, ds, system in (("isolated", isolated[key], "isolated"),
+                                     ("hmdi", hmdi, "hmdi"), ("hmd", hmd, "hmdi")):  # fmt: skip
                 sub = ds.sel(system=system)
                 col[name] = {"a": (np.asarray(sub["a_c_max"]) / 9.81).tolist(),
                              "u": np.asarray(sub[disp]).tolist(),

@@ -19,7 +19,7 @@ import numpy as np
 import xarray as xr
 from jaxtyping import ArrayLike, Float
 
-from ..model._params import Design, ParameterError, Structure
+from ..model._params import Design, ParameterError, Structure, check_parameters
 from ..runner._provenance import now, scalar_fields, version
 from ..runner._runner import run_batch
 from ..solve._accumulators import RunningMax, Windowed
@@ -64,13 +64,12 @@ def _point(Omega, n, p, model, a, m):
 
 
 def _transient_point(Omega, n, p, model, a, m):
-    """The maxima over a whole run of `p` periods from rest (`measure="transient"`):
-    one window, reported as both (nothing to settle)."""
+    """The maxima over a whole run of `p` periods from rest (`measure="transient"`),
+    as the second window (there is no first: nothing to settle)."""
     keys = model.system.peak_outputs
     run = integrate(model, HarmonicForcing(Omega, a, n), RunningMax(keys),
                     y0=model.equilibrium(), n_steps=p * n)  # fmt: skip
-    out = {f"{i}:{k}": v for i in (1, 2) for k, v in run.result.items()}
-    return {**out, "failed": run.failed}
+    return {**{f"2:{k}": v for k, v in run.result.items()}, "failed": run.failed}
 
 
 @eqx.filter_jit
@@ -118,10 +117,7 @@ def _check_measure(measure, sweep, duration, settle_time):
 
 
 def _check(structure, design, omegas, systems, sweep, a, floats, ints, settle_time):
-    if not isinstance(structure, Structure):
-        raise ParameterError(f"structure must be a Structure, got {type(structure)}.")
-    if not isinstance(design, Design):
-        raise ParameterError(f"design must be a Design, got {type(design)}.")
+    check_parameters(structure, design)
     try:
         w = np.asarray(omegas, dtype=np.float64)
     except (TypeError, ValueError) as e:
@@ -262,8 +258,8 @@ def frequency_response(
         settle[i] = periods * period
         res = _runs(model, w, n_per, periods, a, m, sweep, progress, transient)
         fl = np.asarray(res["failed"])
-        p1 = make_peaks(model, _window(res, 1), fl)
         p2 = make_peaks(model, _window(res, 2), fl)
+        p1 = p2 if transient else make_peaks(model, _window(res, 1), fl)
         for k in _KEYS:
             v2, v1 = getattr(p2, k), getattr(p1, k)
             if v2 is None:

@@ -29,7 +29,7 @@ from jaxtyping import ArrayLike, Float, Int
 
 from ..ground._motion import G_RECORD, Record
 from ..ground._spectrum import response_spectra
-from ..model._params import Design, ParameterError, Structure
+from ..model._params import Design, ParameterError, Structure, check_parameters
 from ..runner._axes import parse_axis, with_fields
 from ..runner._provenance import field_attrs, now, scalar_fields, version
 from ..runner._result import stored_result
@@ -222,12 +222,7 @@ class _IdaPlan:
 
     def __init__(self, structure, design, records, levels, im, period, zeta,
                  designs, system, substeps, max_dt, chunk_size, shard, out):  # fmt: skip
-        if not isinstance(structure, Structure):
-            raise ParameterError(
-                f"structure must be a Structure, got {type(structure)}."
-            )
-        if not isinstance(design, Design):
-            raise ParameterError(f"design must be a Design, got {type(design)}.")
+        check_parameters(structure, design)
         self.names = _check_records(records)
         self.records = list(records)
         self.levels = _check_levels(levels)

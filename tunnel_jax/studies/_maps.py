@@ -18,7 +18,7 @@ import xarray as xr
 from jaxtyping import ArrayLike, Float
 
 from ..ground._motion import Record
-from ..model._params import Design, ParameterError, Structure
+from ..model._params import Design, ParameterError, Structure, check_parameters
 from ..runner._axes import Axis, parse_axis, with_fields
 from ..runner._provenance import now, record_attrs, scalar_fields, version
 from ..runner._result import (
@@ -111,12 +111,7 @@ class _MapPlan:
 
     def __init__(self, structure, design, record, x, y, *, system, substeps,
                  chunk_size, out, progress, shard, max_points):  # fmt: skip
-        if not isinstance(structure, Structure):
-            raise ParameterError(
-                f"structure must be a Structure, got {type(structure)}."
-            )
-        if not isinstance(design, Design):
-            raise ParameterError(f"design must be a Design, got {type(design)}.")
+        check_parameters(structure, design)
         self.record = _check_record(record)
         self.system = as_system(system)
         self.substeps = check_substeps(substeps)

@@ -10,7 +10,14 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from ..model._params import Coefficients, Design, ParameterError, Structure, calibrate
+from ..model._params import (
+    Coefficients,
+    Design,
+    ParameterError,
+    Structure,
+    calibrate,
+    check_parameters,
+)
 from ._base import AbstractSystem
 from ._frame import HMDIFrame, IsolatedFrame
 from ._tunnel import NonIsolatedTunnel
@@ -62,14 +69,7 @@ class Model(eqx.Module):
     system: AbstractSystem = eqx.field(static=True)
 
     def __init__(self, structure, design, system="hmdi"):
-        if not isinstance(structure, Structure):
-            raise ParameterError(
-                f"structure must be a Structure, got {type(structure).__name__}."
-            )
-        if not isinstance(design, Design):
-            raise ParameterError(
-                f"design must be a Design, got {type(design).__name__}."
-            )
+        check_parameters(structure, design)
         self.structure = structure
         self.design = design
         self.system = as_system(system)

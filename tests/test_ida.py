@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import tunnel_jax as tj
-from tunnel_jax.studies._ida import intensity_measures, refine
+from tunnel_jax.studies._ida import intensity_measures
 
 
 def _records():
@@ -14,7 +14,7 @@ def _records():
     return [
         tj.Record(a[:400], rec.dt, name="short"),
         tj.Record(0.7 * a[150:750], rec.dt, name="long"),
-        tj.Record(a[100:500:2], 2 * rec.dt, name="coarse"),  # dt 0.02: refined
+        tj.Record(a[100:500:2], 2 * rec.dt, name="coarse"),  # dt 0.02: 2 substeps
     ]
 
 
@@ -58,8 +58,8 @@ def test_padded_records_give_the_peaks_of_each_record_alone():
     d = tj.Design()
     recs = _records()
     ds = tj.ida(S, d, recs, [0.1], progress=False)
+    assert list(ds["substeps"].values) == [1, 1, 2]
     for i, r in enumerate(recs):
-        r = refine(r, 0.01)
         pk = tj.peaks(S, d, r, scale=float(ds["factor"][i, 0]))
         for k in ("a_c_max_g", "u2_norm", "stroke_max", "u_h_max"):
             np.testing.assert_allclose(
@@ -67,11 +67,20 @@ def test_padded_records_give_the_peaks_of_each_record_alone():
             )
 
 
-def test_refine_keeps_the_ground_motion():
-    r = _records()[2]
-    f = refine(r, 0.01)
-    assert float(f.dt) == pytest.approx(0.01) and f.n == 2 * r.n - 1
-    np.testing.assert_allclose(np.asarray(f.accel)[::2], np.asarray(r.accel))
+def test_ida_honours_an_explicit_substeps():
+    """ida(..., substeps=2) equals peaks(..., substeps=2) record by record, and
+    differs from the default (1 substep on the dt = 0.01 s records)."""
+    d = tj.Design()
+    recs = _records()
+    ds = tj.ida(S, d, recs, [0.1], substeps=2, progress=False)
+    auto = tj.ida(S, d, recs, [0.1], progress=False)
+    assert list(ds["substeps"].values) == [2, 2, 2]
+    for i, r in enumerate(recs):
+        pk = tj.peaks(S, d, r, substeps=2, scale=float(ds["factor"][i, 0]))
+        np.testing.assert_allclose(
+            float(ds["a_c_max_g"][i, 0]), float(pk.a_c_max_g), rtol=1e-12
+        )
+    assert float(ds["a_c_max_g"][0, 0]) != float(auto["a_c_max_g"][0, 0])
 
 
 def test_design_grid_and_pga(linear):
@@ -100,7 +109,8 @@ def test_design_grid_and_pga(linear):
         (dict(levels=[0.0, 0.1]), "levels\\[0\\]"),
         (dict(period=-1.0), "period = -1.0"),
         (dict(designs=[("nope", [1.0, 2.0])]), "nope"),
-        (dict(max_dt=0.0), "max_dt"),
+        (dict(substeps=1), "substeps = 1 is unstable for record 'coarse'"),
+        (dict(substeps="many"), "substeps = 'many'"),
     ],
 )
 def test_bad_input(kwargs, match):
@@ -116,7 +126,7 @@ def test_scaled_map_is_one_call_over_records_and_grid():
                        ("eta_I", [0.1, 0.3]), progress=False)  # fmt: skip
     assert ds["a_c_max_g"].dims == ("record", "T_h", "eta_I")
     np.testing.assert_allclose(ds["factor"].values, f)
-    pk = tj.peaks(S, tj.Design(T_h=1.5, eta_I=0.3), refine(recs[2], 0.01), scale=2.0)
+    pk = tj.peaks(S, tj.Design(T_h=1.5, eta_I=0.3), recs[2], scale=2.0)
     np.testing.assert_allclose(
         float(ds["a_c_max_g"].sel(T_h=1.5, eta_I=0.3)[2]), float(pk.a_c_max_g),
         rtol=1e-12,
@@ -140,15 +150,21 @@ def test_blocked_loop_equals_the_plain_loop(n):
     ref = tj.integrate(model, forcing, acc, n_steps=n)
     run = jax.jit(lambda k: tj.integrate(model, forcing, acc, n_steps=k, block=16))
     got = run(jnp.asarray(n))
+    # rounding differences of the two loops are last bits, relative to the largest
+    # value of the run (a state component near 0 differs by 1e-23 on 6.8e-11)
+    scale = max(float(np.max(np.abs(x))) for x in jax.tree.leaves(ref))
     for a, b in zip(jax.tree.leaves(ref), jax.tree.leaves(got), strict=True):
-        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-13, atol=0)
+        np.testing.assert_allclose(
+            np.asarray(a), np.asarray(b), rtol=1e-13, atol=1e-15 * scale
+        )
 
 
 def test_records_of_different_sample_intervals_in_one_call():
     """dt 0.01 and 0.005 s in one batch (a traced dt), each as `peaks` alone."""
     rec = tj.synthetic_record(seed=1)
     a = np.asarray(rec.accel)
-    fine = refine(tj.Record(a[:300], rec.dt, name="x"), 0.005)
+    t = np.arange(300) * float(rec.dt)
+    fine = tj.Record(np.interp(np.arange(599) * 0.005, t, a[:300]), 0.005, name="x")
     recs = [
         tj.Record(a[:500], rec.dt, name="a"),
         tj.Record(fine.accel, 0.005, name="b"),

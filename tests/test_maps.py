@@ -76,9 +76,11 @@ def test_map_cells_equal_single_peaks(base_map, rec):
 
 
 def test_reference_levels_and_minima(base_map, rec):
-    fixed = PEAKS(S2, D, rec, "fixed", substeps=2)
-    iso = PEAKS(S2, D, rec, "isolated", substeps=2)
     ds = base_map
+    # the references take their own system's auto count (3 and 1 for dt = 0.01 s)
+    assert (ds.attrs["ref_fixed_substeps"], ds.attrs["ref_isolated_substeps"]) == (3, 1)
+    fixed = PEAKS(S2, D, rec, "fixed", substeps=3)
+    iso = PEAKS(S2, D, rec, "isolated", substeps=1)
     assert ds["ref_fixed_a_c_max_g"].dims == ()
     assert rel(ds["ref_fixed_a_c_max_g"], fixed.a_c_max_g) < 1e-12
     assert rel(ds["ref_isolated_a_c_max_g"], iso.a_c_max_g) < 1e-12
@@ -208,8 +210,10 @@ def test_references_vary_along_axes_that_enter_them(rec):
                 substeps=2,
             )
             assert rel(ds["ref_isolated_a_c_max_g"].values[i, j], iso.a_c_max_g) < 1e-12
+    k_fixed = int(ds.attrs["ref_fixed_substeps"])  # auto over the K axis, >= 2
+    assert k_fixed == 3
     for j, K in enumerate(y[1]):
-        fixed = PEAKS(S2.replace(K=float(K)), D, rec, "fixed", substeps=2)
+        fixed = PEAKS(S2.replace(K=float(K)), D, rec, "fixed", substeps=k_fixed)
         assert rel(ds["ref_fixed_a_c_max_g"].values[j], fixed.a_c_max_g) < 1e-12
     assert "design.T_is" not in ds.attrs and "structure.K" not in ds.attrs
 

@@ -138,14 +138,13 @@ def test_resumed_suite_equals_uninterrupted(rec, tmp_path):
     recs = [rec, rec.scaled(0.5)]
     full = performance_map_suite(S2, D, recs, X, Y, chunk_size=4, progress=False)
     out = tmp_path / "suite.nc"
-    # 9 points in chunks of 4: 3 chunks per record; stop after the 4th chunk, the
-    # first of the second record.
+    # 2 records x 9 points in chunks of 4: 5 chunks in one store; stop after the
+    # 3rd chunk.
     with pytest.raises(_Interrupt):
         performance_map_suite(S2, D, recs, X, Y, chunk_size=4, out=out,
-                              progress=_stop_after(4))  # fmt: skip
+                              progress=_stop_after(3))  # fmt: skip
     assert not out.exists()
-    assert (tmp_path / "suite.nc.0.nc").exists()  # the first record's map is done
-    assert (tmp_path / "suite.nc.1.nc.partial.zarr").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["suite.nc.partial.zarr"]
     resumed = performance_map_suite(S2, D, recs, X, Y, chunk_size=4, out=out,
                                     progress=False)  # fmt: skip
     assert sorted(p.name for p in tmp_path.iterdir()) == ["suite.nc"]

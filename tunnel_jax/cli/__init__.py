@@ -29,6 +29,7 @@ from ._common import (
     positive_float,
     positive_int,
     record_args,
+    substeps_arg,
 )
 
 
@@ -113,9 +114,14 @@ def _add_map(parser) -> None:
                    help="first axis, e.g. T_h=0.5:3.0:41")  # fmt: skip
     m.add_argument("--y", required=True, metavar="NAME=START:STOP:COUNT",
                    help="second axis, e.g. eta_I=0:0.5:41")  # fmt: skip
+    m.add_argument("--window", type=positive_float, metavar="T_END",
+                   help="map on the first T_END seconds of every record; the "
+                        "minimum's design is then rerun on the full records")  # fmt: skip
     m.add_argument("--system", choices=_SYSTEMS, default="hmdi", help="the system")
-    m.add_argument("--substeps", type=positive_int, default=1,
-                   help="RK4 steps per record sample")  # fmt: skip
+    m.add_argument("--substeps", type=substeps_arg, default="auto",
+                   help="RK4 steps per record sample: auto (default: the fewest "
+                        "that the model's spectrum allows for each record's dt) "
+                        "or an integer")  # fmt: skip
     m.add_argument("--chunk-size", type=positive_int,
                    help="points per compiled call (without it: chunks of at most "
                         "1024)")  # fmt: skip

@@ -25,6 +25,7 @@ from ._common import (
     progress_on,
     stage,
     start_distributed,
+    substeps_arg,
     wrote,
 )
 
@@ -156,10 +157,8 @@ def combination_rule(suite) -> tuple[str, str]:
 
 def scaled_records(args):
     """The records of `--scaled SUITE.nc`, scaled, from `--suite`/`--records-dir`
-    (default: the FEMA P-695 suite when the names are its own), each refined to
-    dt <= 0.01 s (the same ground motion, `studies._ida.refine`); and the suite."""
+    (default: the FEMA P-695 suite when the names are its own); and the suite."""
     from tunnel_jax.ground import ScaledSuite
-    from tunnel_jax.studies._ida import refine
 
     suite = ScaledSuite.load(args.scaled)
     if not getattr(args, "suite", None) and not getattr(args, "records_dir", None):
@@ -174,7 +173,7 @@ def scaled_records(args):
         if not hasattr(args, k):
             setattr(args, k, v)
     records = suite.scaled_records(load_records(args))
-    return [refine(r, 0.01) for r in records], suite
+    return records, suite
 
 
 # ------------------------------------------------------------------ commands
@@ -424,8 +423,10 @@ def register(parser, common, add_progress, systems) -> None:
     i.add_argument("--design", action="append", metavar="NAME=START:STOP:COUNT",
                    help="a design axis, repeatable (without it: one design)")  # fmt: skip
     i.add_argument("--system", choices=systems, default="hmdi", help="the system")
-    i.add_argument("--substeps", type=positive_int, default=1,
-                   help="RK4 steps per record sample")  # fmt: skip
+    i.add_argument("--substeps", type=substeps_arg, default="auto",
+                   help="RK4 steps per record sample: auto (default: the fewest "
+                        "that the model's spectrum allows for each record's dt) "
+                        "or an integer")  # fmt: skip
     i.add_argument("--chunk-size", type=positive_int,
                    help="points per compiled call (without it: 128 when the "
                         "records' lengths differ, else chunks of at most 1024)")  # fmt: skip

@@ -42,6 +42,18 @@ def positive_float(text: str) -> float:
     return value
 
 
+def substeps_arg(text: str) -> int | str:
+    """`auto` or an integer >= 1 (`--substeps`)."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        return positive_int(text)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not 'auto' or an integer >= 1"
+        ) from None
+
+
 def positive_int(text: str) -> int:
     try:
         value = int(text)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import sys
 import time
+import warnings
 
 import numpy as np
 
@@ -53,16 +54,18 @@ def cmd_map(args) -> int:
     kw = dict(system=args.system, substeps=args.substeps, chunk_size=args.chunk_size,
               progress=progress_on(args), shard=None if args.shard else False)  # fmt: skip
     rule = None
+    window = getattr(args, "window", None)
+    cut = (lambda rs: [r.window(window) for r in rs]) if window else (lambda rs: rs)
     if args.scaled:
         from ._assess import combination_rule, scaled_records
 
-        records, scaled = scaled_records(args)
+        args.window = None
+        full, scaled = scaled_records(args)
+        args.window = window
         rule = combination_rule(scaled)
-        stage(args, f"map: {len(records)} scaled records; {rule[1]}")
+        stage(args, f"map: {len(full)} scaled records; {rule[1]}")
         t0 = time.perf_counter()
-        ds = tj.performance_map_suite(
-            structure, design, records, x, y, out=args.out, **kw
-        )
+        ds = _suite(tj, structure, design, cut(full), x, y, args.out, kw)
     elif args.suite:
         from tunnel_jax.ground import suites
 
@@ -73,19 +76,24 @@ def cmd_map(args) -> int:
             )
         _need_fema()
         stage(args, f"map: loading the suite {args.suite}")
-        records = suites.load_suite(args.suite)
+        full = suites.load_suite(args.suite)
         t0 = time.perf_counter()
-        ds = tj.performance_map_suite(
-            structure, design, records, x, y, out=args.out, **kw
-        )
+        ds = _suite(tj, structure, design, cut(full), x, y, args.out, kw)
     else:
-        rec = load_record(args)
+        full = [load_record(args)]
         t0 = time.perf_counter()
-        ds = tj.performance_map(structure, design, rec, x, y, out=args.out, **kw)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", RuntimeWarning)
+            ds = tj.performance_map(structure, design, cut(full)[0], x, y,
+                                    out=args.out, **kw)  # fmt: skip
+        _one_line(caught)
     elapsed = time.perf_counter() - t0
     summary = _map_summary(ds, x[0], y[0])
     if rule is not None:
         summary.update(_combined(ds, x[0], y[0], rule))
+    if window:
+        summary["full_records"] = _window_check(args, ds, structure, design, full,
+                                                x[0], y[0], rule)  # fmt: skip
     if not_process_zero():  # several processes: process 0 draws the plot
         args.plot = None
     if args.plot:
@@ -115,14 +123,51 @@ def cmd_map(args) -> int:
         label = args.suite or ds.attrs.get("record_name", "")
         print(f"map {x[0]} x {y[0]} ({len(x[1])} x {len(y[1])}), system {args.system}, "
               f"content {args.content}, {label}: {elapsed:.1f} s")  # fmt: skip
-        for k, v in summary.items():
-            print(f"  {k:32s} {v}")
+        print_summary(summary)
     if args.out:
         kind = "Zarr store" if str(args.out).endswith(".zarr") else "netCDF"
         wrote(args.out, f"map ({kind})", file=out)
     if args.plot:
         wrote(args.plot, "map plot", file=out)
     return 0
+
+
+def _one_line(caught) -> None:
+    """The study's warnings, one line each on stderr (no source lines)."""
+    for w in caught:
+        print(f"tunnel-jax map: warning: {w.message}", file=sys.stderr)
+
+
+def _suite(tj, structure, design, records, x, y, out, kw):
+    """The map over records, its failures reported in one line."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", RuntimeWarning)
+        ds = tj.performance_map_suite(structure, design, records, x, y, out=out, **kw)
+    _one_line(caught)
+    return ds
+
+
+def _window_check(args, ds, structure, design, full, xname, yname, rule) -> dict:
+    """The design of the windowed map's minimum (of the combined or the envelope
+    a_c/g for several records), rerun on the full records (`tune`'s check)."""
+    from ._tune import window_check
+
+    if "record" in ds.dims:
+        how = "max" if rule is None or rule[0] == "worst" else "mean"
+        var = f"a_c_max_g_{how}_over_records"
+    else:
+        how, var = "max", "a_c_max_g"
+    m = _minimum(ds, var, xname, yname)
+    if m[f"min_{var}"] is None:
+        return {}
+    from tunnel_jax.runner import with_fields
+
+    s, d = with_fields(structure, design, {xname: m[f"argmin_{var}_{xname}"],
+                                           yname: m[f"argmin_{var}_{yname}"]})  # fmt: skip
+    res = window_check(args, s, d, full, "worst" if how == "max" else "mean",
+                       m[f"min_{var}"], "map")  # fmt: skip
+    res.update({xname: m[f"argmin_{var}_{xname}"], yname: m[f"argmin_{var}_{yname}"]})
+    return res
 
 
 def _combined(ds, xname, yname, rule) -> dict:
@@ -138,37 +183,91 @@ def _combined(ds, xname, yname, rule) -> dict:
     return out
 
 
-def _number_or_list(da):
-    v = np.asarray(da)
-    return float(v) if v.ndim == 0 else [float(a) for a in v.ravel()]
+def _sig(v, digits: int = 4):
+    """A number rounded to `digits` significant digits (text output)."""
+    if v is None or not np.isfinite(v):
+        return v
+    return float(f"{v:.{digits}g}")
+
+
+def record_label(name: str) -> dict:
+    """The RSN and the component of a record name such as 'FEMA-P695-FF 11a
+    LANDERS/YER270 (RSN 900, ...)' (None where the name does not say)."""
+    import re
+
+    rsn = re.search(r"RSN\s*(\d+)", name)
+    comp = re.search(r"\S+/(\S+)", name)
+    return {"rsn": int(rsn.group(1)) if rsn else None,
+            "component": comp.group(1) if comp else None}  # fmt: skip
+
+
+def _minimum(ds, var, xname, yname) -> dict:
+    z = np.asarray(ds[var].transpose(xname, yname))
+    if not np.isfinite(z).any():
+        return {f"min_{var}": None}
+    i, j = np.unravel_index(np.nanargmin(z), z.shape)
+    return {f"min_{var}": float(z[i, j]), f"argmin_{var}_{xname}": float(ds[xname][i]),
+            f"argmin_{var}_{yname}": float(ds[yname][j])}  # fmt: skip
 
 
 def _map_summary(ds, xname, yname) -> dict:
-    """Minima, their coordinates and the reference levels; per record (lists) for
-    a suite, plus the minimum of the envelope (max over the records)."""
+    """Minima, their coordinates and the reference levels; for a map over records,
+    one labelled row per record (name, RSN, component, dt, substeps, failed points,
+    minima, references) and the minima of the envelopes."""
+    refs = ("ref_fixed_a_c_max_g", "ref_isolated_a_c_max_g", "ref_isolated_u2_norm")
     out = {}
+    if "record" not in ds.dims:
+        for var in ("a_c_max_g", "u2_norm"):
+            out.update(_minimum(ds, var, xname, yname))
+        for ref in refs:
+            if ref in ds and ds[ref].ndim == 0:
+                out[ref] = float(ds[ref])
+        out["substeps"] = int(ds.attrs.get("substeps", 0))
+        out["failed_points"] = int(np.asarray(ds["failed"]).sum())
+        return out
     for var in ("a_c_max_g", "u2_norm"):
-        env = f"{var}_max_over_records"
-        if env in ds:
-            z = np.asarray(ds[env].transpose(xname, yname))
-            if np.isfinite(z).any():
-                i, j = np.unravel_index(np.nanargmin(z), z.shape)
-                out[f"min_{env}"] = float(z[i, j])
-                out[f"argmin_{env}_{xname}"] = float(ds[xname][i])
-                out[f"argmin_{env}_{yname}"] = float(ds[yname][j])
-        if f"min_{var}" in ds:
-            out[f"min_{var}"] = _number_or_list(ds[f"min_{var}"])
-            out[f"argmin_{var}_{xname}"] = _number_or_list(ds[f"argmin_{var}_{xname}"])
-            out[f"argmin_{var}_{yname}"] = _number_or_list(ds[f"argmin_{var}_{yname}"])
-    for ref in (
-        "ref_fixed_a_c_max_g",
-        "ref_isolated_a_c_max_g",
-        "ref_isolated_u2_norm",
-    ):
-        if ref in ds:
-            out[ref] = _number_or_list(ds[ref])
-    out["failed_points"] = int(np.asarray(ds["failed"]).sum()) if "failed" in ds else 0
+        for how in ("max", "mean"):
+            out.update(_minimum(ds, f"{var}_{how}_over_records", xname, yname))
+    rows = []
+    for i, name in enumerate(ds["record"].values.tolist()):
+        one = ds.isel(record=i)
+        row = {"record": name, **record_label(name),
+               "dt": float(one["record_dt"]), "substeps": int(one["substeps"]),
+               "failed_points": int(one["failed"].sum())}  # fmt: skip
+        for var in ("a_c_max_g", "u2_norm"):
+            row.update(_minimum(one, var, xname, yname))
+        for ref in refs:
+            if ref in one and one[ref].ndim == 0:
+                row[ref] = float(one[ref])
+        rows.append(row)
+    out["records"] = rows
+    out["failed_points"] = int(np.asarray(ds["failed"]).sum())
+    out["failed_records"] = [r["record"] for r in rows if r["failed_points"]]
     return out
+
+
+def print_summary(summary: dict, file=None) -> None:
+    """The summary as text, numbers to 4 significant digits; the records as a
+    table."""
+    for k, v in summary.items():
+        if k == "records":
+            continue
+        if isinstance(v, float):
+            v = _sig(v)
+        print(f"  {k:32s} {v}", file=file)
+    rows = summary.get("records")
+    if not rows:
+        return
+    cols = [c for c in rows[0] if c not in ("record",) and not c.startswith("argmin")]
+    print("  per record:", file=file)
+    head = ["RSN", "component", *[c for c in cols if c not in ("rsn", "component")]]
+    print("    " + "  ".join(f"{h:>12s}" for h in head), file=file)
+    for r in rows:
+        vals = [r["rsn"], r["component"] or r["record"][:12]]
+        vals += [r[c] for c in cols if c not in ("rsn", "component")]
+        txt = ["-" if v is None else f"{_sig(v):12g}" if isinstance(v, float)
+               else f"{v!s:>12s}" for v in vals]  # fmt: skip
+        print("    " + "  ".join(txt), file=file)
 
 
 def cmd_frf(args) -> int:

@@ -30,7 +30,7 @@ def cmd_tune(args) -> int:
         sets.setdefault(name, 0.5 * (lo + hi))  # start mid-box unless --set says
     structure, design = build_parameters(args.content, sets)
     vary = _check_args(args)
-    records, rule = _records(args)
+    records, rule, full = _records(args)
     objective = rule[0] if rule else (
         args.objective or ("single" if len(records) == 1 else "mean"))  # fmt: skip
     kw = dict(system=args.system, starts=args.starts)
@@ -44,6 +44,11 @@ def cmd_tune(args) -> int:
     if rule is not None:
         out["combination_rule"] = rule[1]
         stage(args, f"tune: {rule[1]}")
+    if full is not None:
+        out["full_records"] = window_check(
+            args, result.structure, result.design, full, objective,
+            out["a_c_max_g"], "tune",
+        )  # fmt: skip
     written = []
     if args.pareto:
         out["pareto"] = _pareto(args, structure, design, records, objective, vary,
@@ -88,21 +93,46 @@ def _records(args):
             raise InputError("give either --record or --scaled, not both")
         window = args.window
         args.window = None
-        records, scaled = scaled_records(args)
-        if window:
-            records = [r.window(window) for r in records]
+        full, scaled = scaled_records(args)
+        args.window = window
+        records = [r.window(window) for r in full] if window else full
         rule = combination_rule(scaled)
         if args.objective and args.objective != rule[0]:
             raise InputError(f"--objective {args.objective}: the scaled suite asks "
                              f"for {rule[0]} ({rule[1]})")  # fmt: skip
-        return records, rule
+        return records, rule, (full if window else None)
     if not args.record:
         raise InputError("give --record PATH (repeatable) or --scaled SUITE.nc")
-    records = []
-    for path in args.record:
-        rec = load_record(args, path)
-        records.append(rec.window(args.window) if args.window else rec)
-    return records, None
+    full = [load_record(args, path) for path in args.record]
+    records = [r.window(args.window) for r in full] if args.window else full
+    return records, None, (full if args.window else None)
+
+
+#: The largest relative difference between the windowed objective and the same
+#: design on the full records before `--window` warns.
+WINDOW_TOLERANCE = 0.05
+
+
+def window_check(args, structure, design, full, objective, windowed, what) -> dict:
+    """The chosen design's peaks on the full records, beside the windowed value;
+    a warning (stderr) when they differ by more than 5 %."""
+    import tunnel_jax as tj
+
+    pks = [tj.peaks(structure, design, r, args.system) for r in full]
+    a = np.array([float(p.a_c_max_g) for p in pks])
+    u = np.array([np.nan if p.u2_norm is None else float(p.u2_norm) for p in pks])
+    a_full = float(a.max() if objective == "worst" else a.mean())
+    diff = (a_full - windowed) / windowed
+    res = {"window_s": float(args.window), "a_c_max_g": a_full,
+           "a_c_max_g_windowed": float(windowed), "relative_difference": float(diff),
+           "u2_norm": float(np.nanmax(u)) if np.isfinite(u).any() else None,
+           "a_c_max_g_records": a.tolist()}  # fmt: skip
+    if abs(diff) > WINDOW_TOLERANCE:
+        print(f"tunnel-jax {what}: warning: on the full records the chosen design "
+              f"gives a_c/g = {a_full:.4g}, {100 * diff:+.1f} % from the "
+              f"{args.window:g} s windows' {windowed:.4g}: the window changes the "
+              "answer; drop --window or lengthen it", file=sys.stderr)  # fmt: skip
+    return res
 
 
 def _pareto(args, structure, design, records, objective, vary, bounds, result, kw,
@@ -148,6 +178,11 @@ def _print_result(args, out, records, vary, objective, rule, elapsed) -> None:
         print(f"  {k:10s} = {v:.5g}   (bounds {lo:g} .. {hi:g})")
     lim = "" if args.limit_u2 is None else f" (limit {args.limit_u2:g})"
     print(f"  a_c/g = {out['a_c_max_g']:.4f}, u2/(2 l_x) = {out['u2_norm']:.5f}{lim}")
+    if "full_records" in out:
+        f = out["full_records"]
+        print(f"  on the full records: a_c/g = {f['a_c_max_g']:.4f} "
+              f"({100 * f['relative_difference']:+.1f} % from the {f['window_s']:g} s "
+              "windows)")  # fmt: skip
     print(f"  active: {', '.join(out['active']) or 'none'}; converged: "
           f"{out['converged']}; feasible: {out['feasible']} ({elapsed:.1f} s)")  # fmt: skip
 

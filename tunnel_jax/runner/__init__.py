@@ -4,7 +4,7 @@ batch, labelled results, the store and the provenance attributes."""
 from ._axes import Axis, parse_axis, with_fields
 from ._distributed import initialize
 from ._provenance import now, record_attrs, scalar_fields, version
-from ._runner import grid, label, run_batch
+from ._runner import cache_info, clear_cache, grid, label, run_batch
 from ._store import Sidecar, cached, read_netcdf, write_netcdf
 from ._zarr import ZarrStore, read_zarr, write_zarr
 
@@ -13,7 +13,9 @@ __all__ = [
     "Axis",
     "Sidecar",
     "ZarrStore",
+    "cache_info",
     "cached",
+    "clear_cache",
     "grid",
     "initialize",
     "label",

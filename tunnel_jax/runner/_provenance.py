@@ -28,7 +28,10 @@ def version() -> str:
 
 
 def field_attrs(name: str) -> dict[str, str]:
-    """`long_name` and `units` of a Design or Structure field (for coordinates)."""
+    """`long_name` and `units` of a Design or Structure field (for coordinates);
+    empty for another name (e.g. `record`)."""
+    if name not in Design.field_names() and name not in Structure.field_names():
+        return {}
     cls = Design if name in Design.field_names() else Structure
     doc = {f.name: f.metadata.get("doc", name) for f in dataclasses.fields(cls)}[name]
     unit = _UNITS.get(name, "").strip() or "1"

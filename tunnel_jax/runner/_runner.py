@@ -28,12 +28,30 @@ from ._store import Sidecar
 from ._zarr import ZarrStore
 
 
-__all__ = ["grid", "label", "run_batch"]
+__all__ = ["cache_info", "clear_cache", "grid", "label", "run_batch"]
 
 _TARGET_CHUNK = 1024  # points per device and call: larger chunks fall out of the
 # CPU caches (measured)
 _COMPILED: dict = {}
 _COMPILED_MAX = 16
+_STATS = {"hits": 0, "misses": 0}
+
+
+def cache_info() -> dict[str, int]:
+    """The runner's cache of compiled chunk functions, as `functools.lru_cache`
+    reports it: `hits`, `misses` (a new chunk function was built; it compiles at
+    its first call) and `size`. A study over a whole suite of records adds one
+    miss per system it runs (the map and its two references: 3).
+
+    **Returns:** a dict of ints.
+    """
+    return {**_STATS, "size": len(_COMPILED)}
+
+
+def clear_cache() -> None:
+    """Empty the runner's cache of compiled chunk functions and its counters."""
+    _COMPILED.clear()
+    _STATS.update(hits=0, misses=0)
 
 
 def content_key(tree) -> str:
@@ -61,6 +79,7 @@ def _compiled(point_fn, statics: tuple, config: tuple, n_shared: int = 0,
     one device)."""
     key = (content_key(statics), config, n_shared, shard)
     hit = _COMPILED.get(key)
+    _STATS["hits" if hit is not None else "misses"] += 1
     if hit is None:
         while len(_COMPILED) >= _COMPILED_MAX:
             _COMPILED.pop(next(iter(_COMPILED)))

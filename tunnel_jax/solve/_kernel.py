@@ -21,7 +21,7 @@ import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Bool
+from jaxtyping import Array, ArrayLike, Bool, Int
 
 from ..systems._model import Model
 from ._accumulators import AbstractAccumulator
@@ -79,7 +79,7 @@ def integrate(
     y0: tuple | None = None,
     n_steps=None,
     first=0,
-    substeps: int = 1,
+    substeps: int | Int[ArrayLike, ""] = 1,
     block: int = 1,
 ) -> Integration:
     """Integrate one configuration over the forcing's intervals.
@@ -93,7 +93,11 @@ def integrate(
     - `n_steps`: how many intervals; default `forcing.n_intervals`. A Python int
       gives a `lax.scan` (reverse-mode differentiable); a traced one a while loop.
     - `first`: the index of the first interval (to continue a run).
-    - `substeps`: solver steps per interval (static), >= 1.
+    - `substeps`: solver steps per interval, >= 1: a Python int (unrolled, the
+      fast path of a single record) or an integer array (traced: an inner loop of
+      that many steps, e.g. a different count per record of a stacked suite; under
+      `vmap` the points of a chunk then step until their largest count is done,
+      each frozen after its own).
     - `block`: with a traced `n_steps`, run the intervals in blocks of `block`
       (static) and the last `n_steps % block` one by one, masked. Under `vmap`
       with a different `n_steps` per point, a finished point is then frozen once
@@ -128,8 +132,21 @@ def integrate(
         y, dy, state = carry
         i = first + k
         args = forcing.interval(i)
-        for j in range(substeps):
-            y, _, _, dy, _ = solver.step(term, j * h, (j + 1) * h, y, args, dy, False)
+        if isinstance(substeps, int):
+            for j in range(substeps):
+                y, _, _, dy, _ = solver.step(
+                    term, j * h, (j + 1) * h, y, args, dy, False
+                )
+        else:
+
+            def substep(j, c):
+                yj, dyj = c
+                yj, _, _, dyj, _ = solver.step(
+                    term, j * h, (j + 1) * h, yj, args, dyj, False
+                )
+                return yj, dyj
+
+            y, dy = jax.lax.fori_loop(0, substeps, substep, (y, dy))
         out = outputs(y, dy, forcing.end(args))
         t = (i + 1) * forcing.dt
         state = jax.tree.map(

@@ -14,9 +14,17 @@ from ..systems._model import Model
 from ._accumulators import RunningMax
 from ._forcing import HarmonicForcing, SampledForcing
 from ._kernel import integrate
+from ._step import check_substeps, model_substeps
 
 
-__all__ = ["Peaks", "SolverError", "make_peaks", "peaks", "steady_state"]
+__all__ = [
+    "Peaks",
+    "SolverError",
+    "check_substeps",
+    "make_peaks",
+    "peaks",
+    "steady_state",
+]
 
 
 class SolverError(RuntimeError):
@@ -69,19 +77,13 @@ def make_peaks(model: Model, running: dict, failed) -> Peaks:
     )
 
 
-def check_substeps(substeps) -> int:
-    if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
-        raise ParameterError(f"substeps = {substeps!r} must be an integer >= 1.")
-    return int(substeps)
-
-
 def peaks(
     structure: Structure,
     design: Design,
     record: Record,
     system="hmdi",
     *,
-    substeps: int = 1,
+    substeps: int | str = "auto",
     scale: float = 1.0,
 ) -> Peaks:
     """Peak responses under a record by fixed-step RK4 with running peaks.
@@ -99,7 +101,10 @@ def peaks(
     - `structure`, `design`: the parameters (any field may be batched by vmap).
     - `record`: a `Record`.
     - `system`: `"fixed"`, `"isolated"`, `"hmdi"` or an `AbstractSystem`.
-    - `substeps`: integer subdivision of the record's dt (static), >= 1.
+    - `substeps`: RK4 steps per record sample: `"auto"` (default), the smallest
+      count that the model's spectrum allows for the record's dt (`solve._step`:
+      a dt = 0.02 s record takes 2 under Table 1); or an integer >= 1, refused when
+      it is unstable for the record.
     - `scale`: a factor on the record's amplitude (batchable; IDA scales by it).
 
     **Returns:** a `Peaks`.
@@ -107,13 +112,15 @@ def peaks(
     if not isinstance(record, Record):
         raise ParameterError("peaks() needs a sampled Record; for harmonic input use "
                              "steady_state().")  # fmt: skip
-    substeps = check_substeps(substeps)
     model = Model(structure, design, system)
+    k, unstable = model_substeps(substeps, structure, design, model.system, record)
     forcing = SampledForcing.from_record(record, scale)
-    run = integrate(
-        model, forcing, RunningMax(model.system.peak_outputs), substeps=substeps
-    )
-    return make_peaks(model, run.result, run.failed)
+    run = integrate(model, forcing, RunningMax(model.system.peak_outputs), substeps=k)
+    result, failed = run.result, run.failed
+    if unstable is not None:
+        failed = failed | unstable
+        result = {key: jnp.where(unstable, jnp.nan, v) for key, v in result.items()}
+    return make_peaks(model, result, failed)
 
 
 # ------------------------------------------------------------------ harmonic

@@ -1,15 +1,8 @@
 """Incremental dynamic analysis (multiple-stripe analysis): every record of a suite
 scaled to a ladder of intensity levels, peaks for one design or a grid of designs,
-in one batched call on the runner.
-
-The points are records x levels x designs. The record axis holds records of
-different lengths (and sample intervals): they are stacked, zero-padded to the
-longest, and each point carries its record index, its sample interval and its own
-number of intervals `n_steps`. The kernel's loop then runs exactly the record's
-intervals (a traced trip count: under `vmap` the loop runs until the longest point
-of the chunk is done, and a finished point's state and running peaks are frozen),
-so the padded tail never enters the peaks. The points are ordered by record
-length, so the points of one chunk take equally long and little work is wasted.
+in one batched call on the runner, with the records as an axis
+(`studies._record_axis`: records of any lengths and sample intervals, each with the
+RK4 substeps that the model's spectrum asks for its dt).
 
 The intensity measure (IM) of a record is Sa(T, zeta) (5 %-damped
 pseudo-acceleration in g at the period T, by default the isolation period T_is)
@@ -25,22 +18,20 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 import xarray as xr
-from jaxtyping import ArrayLike, Float, Int
+from jaxtyping import ArrayLike, Float
 
 from ..ground._motion import G_RECORD, Record
 from ..ground._spectrum import response_spectra
 from ..model._params import Design, ParameterError, Structure, check_parameters
-from ..runner._axes import parse_axis, with_fields
+from ..runner._axes import parse_axis
 from ..runner._provenance import field_attrs, now, scalar_fields, version
 from ..runner._result import stored_result
-from ..runner._runner import chunking, grid, run_batch, warn_failed
+from ..runner._runner import chunking, warn_failed
 from ..runner._store import check_out
-from ..solve._accumulators import RunningMax
-from ..solve._forcing import SampledForcing
-from ..solve._kernel import integrate
-from ..solve._peaks import check_substeps, make_peaks
-from ..systems._model import Model, as_system
-from ._maps import MAP_VARIABLES, VAR_ATTRS, _check_records, peak_dict
+from ..solve._step import check_substeps
+from ..systems._model import as_system
+from ._maps import MAP_VARIABLES, VAR_ATTRS
+from ._record_axis import check_records, resolve_substeps, run_records
 
 
 __all__ = ["IM_KINDS", "ida", "intensity_measures"]
@@ -48,13 +39,6 @@ __all__ = ["IM_KINDS", "ida", "intensity_measures"]
 #: The intensity measures: Sa(T, zeta) in g, or the peak ground acceleration in g.
 IM_KINDS = ("sa", "pga")
 MAX_POINTS = 4_000_000
-#: Intervals per block of the kernel's loop (`integrate(block=...)`): a point that
-#: has finished is frozen once per block, not once per interval.
-BLOCK = 64
-#: Points per runner call when the records' lengths differ (see `_execute`).
-VARIED_CHUNK = 128
-
-
 def _check_im(im: str, period, zeta) -> tuple[str, float | None, float]:
     key = str(im).lower()
     if key not in IM_KINDS:
@@ -138,105 +122,19 @@ def _check_levels(levels) -> np.ndarray:
     return v
 
 
-def refine(record: Record, max_dt: float) -> Record:
-    """The record with k - 1 linearly interpolated samples inserted in every
-    interval, k = ceil(dt / max_dt): the same piecewise-linear ground motion (the
-    kernel interpolates linearly), on steps <= max_dt."""
-    dt = float(record.dt)
-    k = math.ceil(dt / max_dt - 1e-9)
-    if k <= 1:
-        return record
-    a = np.asarray(record.accel, dtype=float)
-    t = np.arange(a.size)
-    fine = np.interp(np.arange((a.size - 1) * k + 1) / k, t, a)
-    return Record(fine, dt / k, name=record.name)
-
-
-_STACKS: dict = {}
-
-
-def stack_records(records: Sequence[Record], max_dt: float):
-    """(accel (r, n_max, 2): samples and slopes, zero-padded; dt (r,); intervals
-    (r,)) of the records,
-    each refined to a sample interval <= max_dt (`refine`). The same records give
-    the same arrays (the runner then reuses its compiled function)."""
-    key = (tuple(id(r) for r in records), float(max_dt))
-    hit = _STACKS.get(key)
-    if hit is not None and all(a is b for a, b in zip(hit[0], records, strict=True)):
-        return hit[1]
-    while len(_STACKS) >= 4:
-        _STACKS.pop(next(iter(_STACKS)))
-    out = _stack(records, max_dt)
-    _STACKS[key] = (tuple(records), out)
-    return out
-
-
-def _stack(records, max_dt):
-    records = [refine(r, max_dt) for r in records]
-    n_max = max(int(r.n) for r in records)
-    accel = np.zeros((len(records), n_max, 2))
-    for i, r in enumerate(records):
-        a = np.asarray(r.accel, dtype=float)
-        accel[i, : r.n, 0] = a
-        accel[i, : r.n - 1, 1] = np.diff(a) / float(r.dt)
-    dt = np.array([float(r.dt) for r in records])
-    steps = np.array([int(r.n) - 1 for r in records], dtype=np.int64)
-    return accel, dt, steps
-
-
-class RowForcing(SampledForcing):
-    """Row `row` of a stack of zero-padded records, scaled by `scale`. `accel`
-    has shape (r, n_max, 2): per interval the sample a_i and the slope
-    (a_i+1 - a_i) / dt, so each interval reads one pair and a batch of points
-    never copies a whole record."""
-
-    row: Int[ArrayLike, ""] = 0
-
-    def interval(self, i):
-        pair = self.accel[self.row, i]  # (a_i, (a_i+1 - a_i) / dt): one gather
-        return self.scale * pair[0], self.scale * pair[1]
-
-
-def _point_fn(structure, design, accel, names, system, substeps, uniform_dt=None):
-    """The point function: the peaks of record `k` times `factor` for `n` intervals
-    of length `dt` (or `uniform_dt`, if all records share it), with the design
-    fields `names` set."""
-    import jax.numpy as jnp
-
-    def one(k, factor, dt, n, *vals):
-        s, d = with_fields(structure, design, dict(zip(names, vals, strict=True)))
-        model = Model(s, d, system)
-        # one sample interval for all records: a constant of the compiled loop
-        # (measured ~30 % faster per step than a traced one)
-        dt = dt if uniform_dt is None else uniform_dt
-        forcing = RowForcing(jnp.asarray(accel), dt, factor, k)
-        run = integrate(model, forcing, RunningMax(model.system.peak_outputs),
-                        n_steps=n, substeps=substeps, block=BLOCK)  # fmt: skip
-        return peak_dict(make_peaks(model, run.result, run.failed))
-
-    return one
-
-
 class _IdaPlan:
     """The checked inputs of `ida` and its flat points."""
 
     def __init__(self, structure, design, records, levels, im, period, zeta,
-                 designs, system, substeps, max_dt, chunk_size, shard, out):  # fmt: skip
+                 designs, system, substeps, chunk_size, shard, out):  # fmt: skip
         check_parameters(structure, design)
-        self.names = _check_records(records)
+        self.names = check_records(records)
         self.records = list(records)
         self.levels = _check_levels(levels)
         period = float(design.T_is) if period is None else period
         self.im, self.period, self.zeta = _check_im(im, period, zeta)
         self.system = as_system(system)
-        self.substeps = check_substeps(substeps)
-        if not (
-            isinstance(max_dt, int | float) and math.isfinite(max_dt) and max_dt > 0
-        ):
-            raise ParameterError(
-                f"max_dt = {max_dt!r} s is out of range: it must be > 0."
-            )
-        self.max_dt = float(max_dt)
+        self.substeps_arg = check_substeps(substeps)
         if (
             isinstance(designs, tuple)
             and len(designs) == 2
@@ -261,6 +159,8 @@ class _IdaPlan:
         self.fixed_attrs = {k: v for k, v in {**scalar_fields(design, "design"),
                             **scalar_fields(structure, "structure")}.items()
                             if k.split(".", 1)[1] not in axes}  # fmt: skip
+        self.substeps = resolve_substeps(structure, design, self.records, self.axes,
+                                         self.system, self.substeps_arg)  # fmt: skip
         self.fingerprint = self._fingerprint()
 
     def _fingerprint(self) -> dict:
@@ -270,8 +170,7 @@ class _IdaPlan:
             "tunnel_jax_version": version(),
             "study": "ida",
             "system": self.system.name,
-            "substeps": self.substeps,
-            "max_dt": float.hex(self.max_dt),
+            "substeps": [int(k) for k in self.substeps],
             "im": self.im,
             "im_period": None if self.period is None else float.hex(self.period),
             "im_zeta": float.hex(self.zeta),
@@ -286,25 +185,6 @@ class _IdaPlan:
             "record_dt": [float.hex(float(r.dt)) for r in self.records],
         }
 
-    def values(self, im_values):
-        """Flat point values: record index, factor, dt, intervals, design values."""
-        accel, dt, steps = stack_records(self.records, self.max_dt)
-        r, m = len(self.records), self.levels.size
-        rec = np.arange(r)
-        lev = np.arange(m)
-        flat = grid([_Ax(rec), _Ax(lev), *self.axes])
-        k, j = flat[0].astype(np.int32), flat[1]
-        factor = self.levels[j] / im_values[k]
-        vals = (k, factor, dt[k], steps[k].astype(np.int32), *flat[2:])
-        order = np.argsort(-steps[k], kind="stable")  # longest first, grouped
-        return accel, vals, order, steps
-
-
-class _Ax:
-    def __init__(self, values):
-        self.values = values
-
-
 def ida(
     structure: Structure,
     design: Design,
@@ -316,8 +196,7 @@ def ida(
     zeta: float = 0.05,
     designs: Sequence[tuple[str, Float[ArrayLike, " k"]]] | None = None,
     system="hmdi",
-    substeps: int = 1,
-    max_dt: float = 0.01,
+    substeps: int | str = "auto",
     chunk_size: int | None = None,
     shard: bool | None = None,
     progress: bool | Callable[[int, int], None] = True,
@@ -343,10 +222,9 @@ def ida(
       or `Structure`, e.g. `[("T_h", [1.5, 2.0]), ("eta_I", [0.1, 0.3])]`); the
       peaks are computed on their grid.
     - `system`: `"hmdi"`, `"isolated"`, `"fixed"` or an `AbstractSystem`.
-    - `substeps`: RK4 steps per record sample (see `peaks`).
-    - `max_dt`: the largest sample interval (s, default 0.01): a record sampled
-      more coarsely is refined by linear interpolation (`refine`, the same ground
-      motion), since fixed-step RK4 on this model fails at steps above ~0.013 s.
+    - `substeps`: RK4 steps per record sample: `"auto"` (default) per record,
+      from its dt and the model's spectrum over the design points; or an integer,
+      refused where it is unstable (see `peaks`).
     - `chunk_size`, `shard`, `progress`: as for `performance_map`.
     - `out`: a `.zarr` store or a netCDF path, as for `performance_map`: every
       chunk is written as its own region of a Zarr store (`out` itself, or
@@ -370,7 +248,7 @@ def ida(
     `wall_time_s`, `n_failed`, `fingerprint` (the arguments, JSON).
     """
     plan = _IdaPlan(structure, design, records, levels, im, period, zeta, designs,
-                    system, substeps, max_dt, chunk_size, shard, out)  # fmt: skip
+                    system, substeps, chunk_size, shard, out)  # fmt: skip
 
     def compute(sidecar, store):
         im_values = intensity_measures(plan.records, plan.im, plan.period, plan.zeta)
@@ -393,28 +271,17 @@ def _execute(plan, im_values, progress, *, sidecar=None, store=None, stacklevel=
     `store`); the labelled Dataset, or None on a process other than 0 of a
     multi-process run with a store. `stacklevel`: of a failure warning, from
     `warn_failed` (5: the caller of the function that calls `_execute`)."""
-    accel, vals, order, _ = plan.values(im_values)
-    names = tuple(a.name for a in plan.axes)
-    s, d = plan.structure, plan.design
-    dts = np.unique(vals[2])
-    uniform = float(dts[0]) if dts.size == 1 else None
-    fn = _point_fn(s, d, accel, names, plan.system, plan.substeps, uniform)
-    chunk = plan.chunk_size
-    if chunk is None and np.unique(vals[3]).size > 1:
-        # records of different lengths: smaller chunks (longest first) waste
-        # fewer frozen lanes (44 FEMA records x 20 levels: 1.06 s at 1024, 0.95 s
-        # at 128 on a shared 2-core CPU)
-        chunk = VARIED_CHUNK
+    factors = plan.levels[None, :] / np.asarray(im_values, dtype=float)[:, None]
     t0 = time.perf_counter()
-    buffers = run_batch(fn, vals, statics=(s, d, accel),
-                        config=("ida", names, plan.system, plan.substeps, uniform),
-                        chunk_size=chunk, shard=plan.shard, sidecar=sidecar,
-                        store=store, progress=progress, desc="ida",
-                        order=order)  # fmt: skip
+    buffers = run_records(plan.structure, plan.design, plan.records, factors,
+                          plan.axes, plan.system, plan.substeps,
+                          chunk_size=plan.chunk_size, shard=plan.shard,
+                          progress=progress, desc="ida", sidecar=sidecar,
+                          store=store)  # fmt: skip
     if buffers is None:  # not process 0: it assembles and writes the result
         return None
     wall_s = time.perf_counter() - t0
-    return _assemble(plan, buffers, im_values, vals[1], wall_s, stacklevel)
+    return _assemble(plan, buffers, im_values, factors, wall_s, stacklevel)
 
 
 def _assemble(plan, buffers, im_values, factor, wall_s, stacklevel) -> xr.Dataset:
@@ -431,8 +298,7 @@ def _assemble(plan, buffers, im_values, factor, wall_s, stacklevel) -> xr.Datase
             data[k] = (dims, np.full(shape, np.nan), {**VAR_ATTRS[k], "note":
                        f"not applicable to system {plan.system.name!r}"})  # fmt: skip
     data["failed"] = (dims, failed, {"long_name": "the run failed (values are NaN)"})
-    f = factor.reshape(shape)[(slice(None), slice(None)) + (0,) * len(plan.axes)]
-    data["factor"] = (("record", "level"), f,
+    data["factor"] = (("record", "level"), factor,
                       {"long_name": "amplitude factor level / IM(record)", "units": "1"})  # fmt: skip
     desc = im_description(plan.im, plan.period, plan.zeta)
     data["im_record"] = ("record", im_values,
@@ -443,6 +309,8 @@ def _assemble(plan, buffers, im_values, factor, wall_s, stacklevel) -> xr.Datase
         "record_sha256": ("record", [r.sha256() for r in plan.records]),
         "record_dt": ("record", [float(r.dt) for r in plan.records], {"units": "s"}),
         "record_n": ("record", [int(r.n) for r in plan.records]),
+        "substeps": ("record", np.asarray(plan.substeps, dtype=np.int32),
+                     {"long_name": "RK4 steps per record sample"}),
         **{a.name: (a.name, a.values, field_attrs(a.name)) for a in plan.axes},
     }
     ds = xr.Dataset(data, coords=coords)
@@ -455,8 +323,7 @@ def _assemble(plan, buffers, im_values, factor, wall_s, stacklevel) -> xr.Datase
         "im_period": np.nan if plan.period is None else float(plan.period),
         "im_zeta": float(plan.zeta),
         "system": plan.system.name,
-        "substeps": np.int32(plan.substeps),
-        "max_dt": plan.max_dt,
+        "substeps_rule": str(plan.substeps_arg),
         "records": json.dumps(plan.names),
         "tunnel_jax_version": version(),
         "created": now(),

@@ -58,7 +58,8 @@ from ..runner._axes import DESIGN_FIELDS, STRUCTURE_FIELDS, known_fields
 from ..solve._accumulators import RunningMax, SmoothMax
 from ..solve._forcing import SampledForcing
 from ..solve._kernel import _finite, integrate
-from ..solve._peaks import SolverError, check_substeps
+from ..solve._peaks import SolverError
+from ..solve._step import check_substeps, record_substeps, spectral_bound
 from ..systems._model import Model, as_system
 from ._linear import transfer
 
@@ -347,6 +348,10 @@ def _check_inputs(structure, design, record, fields, system, output, smooth,
     record = _check_record(record)
     _check_modules(structure, design)
     _check_linear(record, structure, design, system, fields)
+    if isinstance(record, Record):
+        bound = spectral_bound(structure, design, system)
+        substeps = int(record_substeps(substeps, [float(record.dt)], [record.name],
+                                       bound, system)[0])  # fmt: skip
     return system, output, smooth, substeps, fields, record
 
 
@@ -359,7 +364,7 @@ def peak_function(
     system="hmdi",
     output: str = "a_c_max_g",
     smooth: float | None = None,
-    substeps: int = 1,
+    substeps: int | str = "auto",
     mode: Literal["fwd", "rev"] = "fwd",
 ) -> Callable[[Float[Array, " k"]], Float[Array, ""]]:
     """A pure peak response `f(theta)` of some fields of `Design` or `Structure`.
@@ -382,7 +387,9 @@ def peak_function(
       `"stroke_max"` or `"u_h_max"`.
     - `smooth`: None for the true running max (as `tunnel_jax.peaks`), or the
       exponent p >= 2 of the smooth peak (sum_i |x_i|^p)^(1/p) over the samples.
-    - `substeps`: RK4 steps per record sample (static), as in `peaks`.
+    - `substeps`: RK4 steps per record sample, as in `peaks`: `"auto"` (default)
+      from the record's dt and the spectrum at the current `structure` and
+      `design`, or an integer (refused where unstable there).
     - `mode`: `"fwd"` (default): a `custom_jvp` computes the gradient by forward
       mode, whatever transformation asks for it (cheapest for a few fields, no
       per-step storage). `"rev"`: the plain scan, every transformation applied
@@ -442,7 +449,7 @@ def sensitivities(
     system="hmdi",
     output: str = "a_c_max_g",
     smooth: float | None = None,
-    substeps: int = 1,
+    substeps: int | str = "auto",
     mode: Literal["auto", "fwd", "rev"] = "auto",
 ) -> tuple[Float[Array, ""], dict[str, Float[Array, ""]]]:
     """A peak response and its gradient with respect to some fields, at the current

@@ -18,7 +18,7 @@ from ..model._params import _UNITS, Design, ParameterError, Structure
 from ..runner._axes import Axis, parse_axis
 from ..runner._provenance import field_attrs, now, scalar_fields, version
 from ..runner._runner import grid, run_batch
-from ..solve._peaks import check_substeps
+from ..solve._step import check_substeps, record_substeps, spectral_bound
 from ._objective import (
     FrequencyBand,
     _anonymous,
@@ -91,7 +91,7 @@ def sensitivity_map(
     *,
     system="hmdi",
     smooth: float | None = None,
-    substeps: int = 1,
+    substeps: int | str = "auto",
     progress: bool = False,
 ):
     """Peak responses and their gradients over a grid of two fields.
@@ -137,6 +137,14 @@ def sensitivity_map(
     base = tuple(current(structure, design, fields).tolist())
     wrt_idx = tuple(fields.index(f) for f in wrt)
     anon = _anonymous(record)
+    if isinstance(record, Record):
+        values = dict(zip((xname, yname), grid((Axis(xname, xv), Axis(yname, yv))),
+                          strict=True))  # fmt: skip
+        bound = spectral_bound(structure, design, system, values)
+        substeps = int(record_substeps(substeps, [float(record.dt)], [record.name],
+                                       bound, system)[0])  # fmt: skip
+    else:
+        substeps = 1
     t0 = time.perf_counter()
     fn = _point_fn(structure, design, anon, fields, base, wrt_idx, system, substeps,
                    smooth, outputs)  # fmt: skip

@@ -46,15 +46,15 @@ class _Problem(eqx.Module):
     hi: Array
     vary: tuple = eqx.field(static=True)
     system: AbstractSystem = eqx.field(static=True)
-    substeps: int = eqx.field(static=True)
+    substeps: tuple[int, ...] = eqx.field(static=True)  # one count per record
     objective: str = eqx.field(static=True)
 
     def responses(self, theta, p):
         """Smooth peaks [a_c/g of each record, u2/(2 l_x) of each record]."""
         outs = []
-        for rec in self.records:
+        for rec, k in zip(self.records, self.substeps, strict=True):
             v, _ = values(theta, self.structure, self.design, rec, self.vary,
-                           self.system, self.substeps, p, ("a_c_max_g", "u2_norm"))  # fmt: skip
+                           self.system, k, p, ("a_c_max_g", "u2_norm"))  # fmt: skip
             outs.append(v)
         v = jnp.stack(outs)
         return jnp.concatenate([v[:, 0], v[:, 1]])
@@ -309,7 +309,7 @@ def _true_objective(thetas, structure, design, records, vary, system, substeps,
     u_true = np.empty((n_starts, n_rec))
     for j, rec in enumerate(records):
         a, u, failed = _true_peaks(jnp.asarray(thetas), structure, design,
-                                   _anonymous(rec), vary, system, substeps)  # fmt: skip
+                                   _anonymous(rec), vary, system, substeps[j])  # fmt: skip
         a, u = np.asarray(a), np.asarray(u)
         bad = np.asarray(failed) | ~np.isfinite(a) | ~np.isfinite(u)
         a_true[:, j] = np.where(bad, np.inf, a)

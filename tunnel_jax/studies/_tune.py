@@ -18,7 +18,8 @@ from jaxtyping import ArrayLike, Float
 
 from ..ground._motion import Record
 from ..model._params import Design, ParameterError, Structure
-from ..solve._peaks import SolverError, check_substeps
+from ..solve._peaks import SolverError
+from ..solve._step import check_substeps, record_substeps, spectral_bound
 from ._bounds import DEFAULT_BOUNDS, _check_bounds, _check_starts, parse_bounds
 from ._objective import (
     FrequencyBand,
@@ -120,7 +121,7 @@ def tune(
     *,
     system="hmdi",
     smooth: float | Sequence[float] = (64.0, 256.0, 1024.0),
-    substeps: int = 1,
+    substeps: int | str = "auto",
     max_steps: int = 200,
     max_outer: int = 8,
     rtol: float = 1e-6,
@@ -172,7 +173,9 @@ def tune(
     - `system`: `"hmdi"` (or `"isolated"` when only T_is, zeta_is or Structure
       fields vary).
     - `smooth`: the exponent p of the smooth peak, or an increasing schedule.
-    - `substeps`: RK4 steps per record sample.
+    - `substeps`: RK4 steps per record sample: `"auto"` (default), per record
+      from its dt and the model's spectrum over the bounds (`box_substeps`), or an
+      integer, refused where it is unstable.
     - `max_steps`: BFGS steps per solve; `max_outer`: multiplier updates per p.
     - `rtol`, `atol`: BFGS tolerances (on phi and the objective).
     - `feas_tol`: relative tolerance of the u2 limit.
@@ -187,6 +190,8 @@ def tune(
                        atol=atol, feas_tol=feas_tol),
     )  # fmt: skip
     lo, hi = _check_bounds(bounds, vary, structure, design)
+    substeps = box_substeps(substeps, structure, design, records, vary, lo, hi,
+                            system)  # fmt: skip
     theta0 = _check_starts(starts, structure, design, vary, lo, hi)
     problem = _Problem(
         structure, design, tuple(_anonymous(r) for r in records), jnp.asarray(lo),
@@ -313,6 +318,29 @@ def _check_tune(structure, design, records, objective, vary, system, smooth,
         if not ok:
             raise ParameterError(f"{name} = {n[name]!r} is out of range.")
     return system, records, vary, schedule, substeps, limit
+
+
+def box_substeps(substeps, structure, design, records, vary, lo, hi, system):
+    """Substeps per record for a search inside the box [lo, hi] of the `vary`
+    fields: the spectral bound (`solve._step`) over 5 points per field (3 for 4
+    fields, the corners and the centre for more), which brackets the extremes of
+    the modes that the tuned fields move."""
+    k = len(vary)
+    per = 5 if k <= 3 else 3 if k == 4 else 2
+    axes = [np.linspace(a, b, per) for a, b in zip(lo, hi, strict=True)]
+    pts = np.stack([m.ravel() for m in np.meshgrid(*axes, indexing="ij")], axis=1)
+    if per == 2:
+        pts = np.vstack([pts, 0.5 * (np.asarray(lo) + np.asarray(hi))])
+    values = {f: pts[:, i] for i, f in enumerate(vary)}
+    bound = spectral_bound(structure, design, system, values)
+    out = []
+    for r in records:
+        if isinstance(r, FrequencyBand):
+            out.append(1)
+        else:
+            out.append(int(record_substeps(substeps, [float(r.dt)], [r.name], bound,
+                                           system)[0]))  # fmt: skip
+    return tuple(out)
 
 
 def _polish(theta, a, u, obj, lo, hi, true, u_max, rounds=3):

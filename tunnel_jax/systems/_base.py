@@ -34,6 +34,10 @@ class AbstractSystem(eqx.Module):
     - `peak_outputs`: the outputs whose peaks `peaks` reports.
     - `unread_fields`: `Design`/`Structure` fields that the system does not read
       (an axis over one of them gives a constant map).
+    - `outputs_filter_stiff_mode`: True where the outputs (a_c, u2) are filtered
+      from the stiffest (soil) mode by the isolators, so that a step needs only to be
+      stable for it; False where an output is that mode itself (the non-isolated
+      tunnel), so that the step must also resolve it (`solve._step`).
     """
 
     name: AbstractClassVar[str]
@@ -42,6 +46,7 @@ class AbstractSystem(eqx.Module):
     n_hysteretic: AbstractClassVar[int]
     peak_outputs: AbstractClassVar[tuple[str, ...]]
     unread_fields: AbstractClassVar[frozenset[str]]
+    outputs_filter_stiff_mode: AbstractClassVar[bool]
 
     # ------------------------------------------------------------ structure
     @property

@@ -112,6 +112,7 @@ class IsolatedFrame(AbstractSystem):
     """The frame on its visco-elastic isolators, without HMDI."""
 
     name = "isolated"
+    outputs_filter_stiff_mode = True
     label = "isolated frame"
     dofs = ("u1", "v1", "phi1", "u2")
     n_hysteretic = 0
@@ -160,6 +161,7 @@ class HMDIFrame(AbstractSystem):
     frame corner (Delta_h = u2 + phi1 l_y* - u_h) and a grounded inerter M_I."""
 
     name = "hmdi"
+    outputs_filter_stiff_mode = True
     label = "isolated frame with HMDI"
     dofs = ("u1", "v1", "phi1", "u2", "u_h")
     n_hysteretic = 1

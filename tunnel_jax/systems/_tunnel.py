@@ -20,6 +20,7 @@ class NonIsolatedTunnel(AbstractSystem):
     """The tunnel carrying its content directly (no frame, no isolators)."""
 
     name = "fixed"
+    outputs_filter_stiff_mode = False
     label = "non-isolated tunnel"
     dofs = ("u1", "v1", "phi1")
     n_hysteretic = 0

@@ -111,3 +111,15 @@ def test_cli_examples_name_files_a_user_has():
     assert named, "the CLI examples name no shared record"
     for name in set(named):
         require_file(RECORDS / name)
+
+
+def test_functions_the_readme_names_are_at_the_top_level():
+    """Every `name(` of the README that `tunnel_jax.ground` or `tunnel_jax.assess`
+    defines is also `tj.name` (e.g. `tj.response_spectra`)."""
+    from tunnel_jax import assess, ground
+
+    names = set(re.findall(r"`(?:tj\.)?([A-Za-z_]\w*)\(", TEXT))
+    sub = {n for n in names if hasattr(ground, n) or hasattr(assess, n)}
+    assert {"response_spectra", "scale_records", "fit_fragility"} <= sub
+    missing = sorted(n for n in sub if not hasattr(tj, n))
+    assert not missing, f"README names {missing}, which are not tj.<name>"

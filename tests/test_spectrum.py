@@ -241,7 +241,9 @@ def test_against_solve_ivp_random_record(zeta):
     periods = np.array([0.1, 0.5, 2.0])  # omega dt = 1.26, 0.25, 0.063
     u_ref = _ivp_response(a, dt, periods, zeta)
     sd_ref = np.abs(u_ref).max(axis=1)
-    sp = response_spectrum(a, periods, zeta, dt=dt)
+    # the sample peaks of both (the continuous peak is tested in
+    # test_spectrum_short_periods)
+    sp = response_spectrum(a, periods, zeta, dt=dt, points_per_period=None)
     np.testing.assert_allclose(np.asarray(sp.Sd), sd_ref, rtol=1e-6)
     for k, T in enumerate(periods):
         u = np.asarray(sdof_response(a, dt, T, zeta)[0])
@@ -269,12 +271,19 @@ def test_short_period_limit_is_pga():
 def test_vmap_equals_loop():
     a, dt = _random_record(seed=1)
     periods = np.geomspace(0.02, 10.0, 25)
-    sp = response_spectrum(a, periods, 0.05, dt=dt)
+    sp = response_spectrum(a, periods, 0.05, dt=dt, points_per_period=None)
     loop_hist = np.array(
         [np.abs(np.asarray(sdof_response(a, dt, T, 0.05)[0])).max() for T in periods]
     )
     loop_spec = np.array(
-        [float(response_spectrum(a, np.array([T]), 0.05, dt=dt).Sd[0]) for T in periods]
+        [
+            float(
+                response_spectrum(
+                    a, np.array([T]), 0.05, dt=dt, points_per_period=None
+                ).Sd[0]
+            )
+            for T in periods
+        ]  # fmt: skip
     )
     np.testing.assert_allclose(np.asarray(sp.Sd), loop_hist, rtol=1e-12)
     np.testing.assert_allclose(np.asarray(sp.Sd), loop_spec, rtol=1e-12)
@@ -345,7 +354,8 @@ def test_kobe_spectrum_against_solve_ivp():
     dt = 0.01
     assert accel.shape == (4096,)
     periods = np.array([0.2, 1.0, 3.0])
-    sp = response_spectrum(Record(accel, dt, name=KOBE.name), periods, zeta=0.05)
+    sp = response_spectrum(Record(accel, dt, name=KOBE.name), periods, zeta=0.05,
+                           points_per_period=None)  # fmt: skip
     sd_ref = np.abs(_ivp_response(accel, dt, periods, 0.05, rtol=1e-10)).max(axis=1)
     np.testing.assert_allclose(np.asarray(sp.Sd), sd_ref, rtol=1e-4)
     np.testing.assert_allclose(

@@ -87,7 +87,11 @@ def test_kobe_short_periods_against_continuous_peak(kobe_12s):
     fixed = np.asarray(
         response_spectrum(kobe_12s, PERIODS, 0.05, dt=0.01, points_per_period=100).Sd
     )
-    samples = np.asarray(response_spectrum(kobe_12s, PERIODS, 0.05, dt=0.01).Sd)
+    samples = np.asarray(response_spectrum(kobe_12s, PERIODS, 0.05, dt=0.01,
+                                           points_per_period=None).Sd)  # fmt: skip
+    # the default is the sub-stepped peak (100 points per period)
+    default = np.asarray(response_spectrum(kobe_12s, PERIODS, 0.05, dt=0.01).Sd)
+    np.testing.assert_array_equal(default, fixed)
     # sub-stepped: within 2e-5 of the continuous peak (and never above it)
     np.testing.assert_allclose(fixed, ref, rtol=2e-5)
     assert np.all(fixed <= ref * (1 + 1e-9))
@@ -111,7 +115,7 @@ def test_step_response_peak_closed_form(T):
     sd = float(response_spectrum(accel, [T], 0.0, dt=dt, points_per_period=100).Sd[0])
     # worst case for 100 points per period: 1 - cos(pi / 100) = 4.9e-4
     assert exact * (1 - 4.9e-4) <= sd <= exact * (1 + 1e-12)
-    sd0 = float(response_spectrum(accel, [T], 0.0, dt=dt).Sd[0])
+    sd0 = float(response_spectrum(accel, [T], 0.0, dt=dt, points_per_period=None).Sd[0])
     assert sd0 < sd
 
 
@@ -130,7 +134,9 @@ def test_batched_equals_single_and_long_periods_unchanged():
         one = np.asarray(response_spectrum(r, periods, 0.05, points_per_period=50).Sd)
         np.testing.assert_allclose(batch[i], one, rtol=1e-12)
         # periods with >= 50 samples per period are not sub-stepped
-        plain = np.asarray(response_spectrum(r, periods, 0.05).Sd)
+        plain = np.asarray(
+            response_spectrum(r, periods, 0.05, points_per_period=None).Sd
+        )
         long = periods >= 50 * float(r.dt)
         np.testing.assert_allclose(one[long], plain[long], rtol=1e-12)
         assert np.all(one >= plain * (1 - 1e-12))
@@ -140,7 +146,15 @@ def test_batched_equals_single_and_long_periods_unchanged():
     )
     for i, r in enumerate(recs):
         np.testing.assert_allclose(
-            batch0[i], np.asarray(response_spectrum(r, periods, 0.05).Sd), rtol=1e-12
+            batch0[i],
+            np.asarray(response_spectrum(r, periods, 0.05, points_per_period=None).Sd),
+            rtol=1e-12,
+        )
+    # the defaults agree: both sub-stepped (100 points per period)
+    default = np.asarray(response_spectra(recs, periods, 0.05).Sd)
+    for i, r in enumerate(recs):
+        np.testing.assert_allclose(
+            default[i], np.asarray(response_spectrum(r, periods, 0.05).Sd), rtol=1e-12
         )
 
 

@@ -68,17 +68,71 @@ def test_ec8_hand_numbers():
         [0.345 * (1 + 0.5 * 1.5), 0.8625, 0.5175, 0.0646875],
         rtol=1e-14,
     )
-    # importance factor and damping: gamma_I = 1.2, xi = 10 % -> a_g = 0.36 g,
-    # eta = sqrt(10/15) = 0.81650; plateau = 2.5 * 0.36 * 1.15 * 0.81650 = 0.845076
-    sp = EC8Spectrum(a_gR=0.30, importance=1.2, ground="C", xi=10.0)
+    # importance factor and damping: gamma_I = 1.2, damping 0.10 (xi = 10 %) ->
+    # a_g = 0.36 g, eta = sqrt(10/15) = 0.81650; plateau = 2.5 * 0.36 * 1.15 *
+    # 0.81650 = 0.845076
+    sp = EC8Spectrum(a_gR=0.30, importance=1.2, ground="C", damping=0.10)
     assert sp.a_g == pytest.approx(0.36)
     assert sp.eta == pytest.approx(math.sqrt(10 / 15))
     assert _f(sp, 0.3) == pytest.approx(0.845076, rel=1e-5)
     # eta floor 0.55 (xi >= 28.06 %)
-    assert EC8Spectrum(a_gR=0.3, xi=40.0).eta == 0.55
-    # a_g may be given instead of a_gR
-    sp = target_spectrum("EC8", a_g=0.36, importance=1.2, ground="C")
-    assert sp.a_gR == pytest.approx(0.30)
+    assert EC8Spectrum(a_gR=0.3, damping=0.40).eta == 0.55
+    # a_g may be given instead of a_gR (gamma_I = 1 then)
+    sp = target_spectrum("EC8", a_g=0.36, ground="C")
+    assert sp.a_gR == pytest.approx(0.36) and sp.a_g == pytest.approx(0.36)
+
+
+def test_ec8_importance_scales_in_the_api_and_the_cli_alike(capsys):
+    """a_g = gamma_I a_gR (EN 1998-1 3.2.1(3)): Type 2, ground B (S = 1.35,
+    T_B = 0.05 s, T_C = 0.25 s, T_D = 1.2 s), a_gR = 0.20 g, gamma_I = 1.4."""
+    from tunnel_jax.cli import main
+
+    ag, S = 0.20 * 1.4, 1.35
+    hand = [2.5 * ag * S, 2.5 * ag * S * 0.25 / 0.5, 2.5 * ag * S * 0.25 * 1.2 / 4]
+    api = EC8Spectrum(a_gR=0.20, importance=1.4, ground="B", spectrum_type=2)
+    np.testing.assert_allclose(np.asarray(api(np.array([0.1, 0.5, 2.0]))), hand,
+                               rtol=1e-14)  # fmt: skip
+    assert main(["target-spectrum", "--code", "ec8", "--spectrum-type", "2",
+                 "--ground", "B", "--agR", "0.2", "--importance", "1.4",
+                 "--periods", "0.1,0.5,2.0", "--json"]) == 0  # fmt: skip
+    import json
+
+    out = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose(out["Sa_g"], hand, rtol=1e-14)
+    t = out["target"]
+    assert (t["a_gR_g"], t["importance"], t["S"], t["eta"]) == (0.2, 1.4, 1.35, 1.0)
+    assert t["a_g_g"] == pytest.approx(ag, rel=1e-15)
+    assert (t["T_B_s"], t["T_C_s"], t["T_D_s"]) == (0.05, 0.25, 1.2)
+    # the text states them too
+    assert main(["target-spectrum", "--code", "ec8", "--spectrum-type", "2",
+                 "--ground", "B", "--agR", "0.2", "--importance", "1.4",
+                 "--damping", "0.1", "--periods", "0.1"]) == 0  # fmt: skip
+    text = capsys.readouterr().out
+    for part in ("a_gR = 0.2 g", "gamma_I = 1.4", "a_g = 0.28 g", "S = 1.35",
+                 f"eta = {math.sqrt(10 / 15):.4g}", "T_B = 0.05 s", "T_C = 0.25 s",
+                 "T_D = 1.2 s"):  # fmt: skip
+        assert part in text, part
+
+
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["--ag", "0.25", "--importance", "1.2"], "not --ag with --importance"),
+        (["--ag", "0.25", "--agR", "0.2"], "not --ag with --agR"),
+        (["--importance", "1.2"], "needs --agR"),
+        (["--ag", "0.25", "--damping", "5"], r"--damping = 5\.0 .*5 % is 0\.05"),
+        (["--ag", "0.25", "--damping", "-0.01"], r"--damping = -0\.01 .*\[0, 0\.5\]"),
+    ],
+)
+def test_ec8_cli_inputs_refused(capsys, argv, match):
+    import re
+
+    from tunnel_jax.cli import main
+
+    assert main(["target-spectrum", "--code", "ec8", *argv]) == 2
+    err = capsys.readouterr().err
+    assert re.search(match, err), err
+    assert len(err.strip().splitlines()) == 1
 
 
 @pytest.mark.parametrize(
@@ -88,7 +142,8 @@ def test_ec8_hand_numbers():
         (dict(a_gR=0.3, ground="F"), r"ground = 'F' .*'A', 'B'"),
         (dict(a_gR=0.3, spectrum_type=3), r"spectrum_type = 3 .*1 or 2"),
         (dict(a_gR=0.3, importance=0.0), r"importance = 0\.0 .*> 0"),
-        (dict(a_gR=0.3, xi=-6.0), r"xi = -6\.0"),
+        (dict(a_gR=0.3, damping=-0.06), r"damping = -0\.06 .*\[0, 0\.5\]"),
+        (dict(a_gR=0.3, damping=5.0), r"damping = 5\.0 .*not a percentage .*0\.05"),
         (dict(a_gR=float("nan")), r"a_gR = nan"),
     ],
 )
@@ -188,5 +243,9 @@ def test_factory_errors(tmp_path):
         target_spectrum("file", path=tmp_path / "missing.txt")
     with pytest.raises(ParameterError, match="target_spectrum"):
         target_spectrum("EC8", a_gR=0.3, zeta=0.05)
+    with pytest.raises(ParameterError, match=r"xi = 5: give damping as a ratio"):
+        target_spectrum("EC8", a_gR=0.3, xi=5)
+    with pytest.raises(ParameterError, match="not a_g with importance"):
+        target_spectrum("EC8", a_g=0.3, importance=1.2)
     with pytest.raises(ParameterError, match=r"period T = -1\.0 s"):
         EC8Spectrum(a_gR=0.3)(np.array([-1.0, 1.0]))

@@ -31,9 +31,22 @@ _jax.config.update("jax_enable_x64", True)
 # Compiled programs persist across processes (TUNNEL_JAX_CACHE_DIR=off: not).
 _config.enable_compilation_cache()
 
+from .assess import (
+    Fragility,
+    FragilityCI,
+    HazardCurve,
+    bootstrap_fragility,
+    fit_fragility,
+    fragilities,
+    mean_annual_frequency,
+    probability_of_exceedance,
+    read_hazard_curve,
+)
 from .ground import (
     G_RECORD,
     AbstractGroundMotion,
+    ASCE7Spectrum,
+    EC8Spectrum,
     Harmonic,
     Record,
     RecordFormatError,
@@ -45,9 +58,12 @@ from .ground import (
     read_one_column,
     read_record,
     read_v2a,
+    response_spectra,
     response_spectrum,
+    scale_records,
     sdof_response,
     synthetic_record,
+    target_spectrum,
 )
 from .model import (
     Coefficients,

@@ -35,12 +35,17 @@ def add_target_args(sp) -> None:
                     help="ec8 (EN 1998-1 3.2.2.2) or asce7 (ASCE 7-22 11.4.6)")  # fmt: skip
     sp.add_argument("--spectrum-type", type=int, default=1, help="EC8: type 1 or 2")
     sp.add_argument("--ground", default="C", help="EC8: ground type A..E")
+    sp.add_argument("--agR", "--agr", dest="agR", type=finite_float, metavar="G",
+                    help="EC8: reference peak ground acceleration a_gR on type A "
+                         "ground (g); a_g = gamma_I a_gR")  # fmt: skip
+    sp.add_argument("--importance", type=positive_float, metavar="GAMMA_I",
+                    help="EC8, with --agR: importance factor gamma_I (without it: "
+                         "1)")  # fmt: skip
     sp.add_argument("--ag", type=finite_float, metavar="G",
-                    help="EC8: design ground acceleration a_g = gamma_I a_gR (g)")  # fmt: skip
-    sp.add_argument("--importance", type=positive_float, default=1.0,
-                    help="EC8: importance factor gamma_I")  # fmt: skip
+                    help="EC8: the design ground acceleration a_g itself (g), "
+                         "instead of --agR and --importance")  # fmt: skip
     sp.add_argument("--damping", type=finite_float, default=0.05,
-                    help="EC8: viscous damping ratio of the spectrum")  # fmt: skip
+                    help="EC8: viscous damping ratio of the spectrum (0.05 = 5 %%)")  # fmt: skip
     sp.add_argument("--sds", type=finite_float, metavar="G", help="ASCE 7: S_DS (g)")
     sp.add_argument("--sd1", type=finite_float, metavar="G", help="ASCE 7: S_D1 (g)")
     sp.add_argument("--tl", type=finite_float, default=8.0, metavar="SECONDS",
@@ -53,12 +58,22 @@ def build_target(args):
 
     code = str(args.code).strip().lower()
     if code in ("ec8", "en1998-1", "eurocode8"):
-        if args.ag is None:
-            raise InputError("--code ec8 needs --ag (design ground acceleration, g)")
-        return target_spectrum(
-            "EC8", a_g=args.ag, importance=args.importance, ground=args.ground,
-            spectrum_type=args.spectrum_type, xi=100.0 * args.damping,
-        )  # fmt: skip
+        if args.ag is not None and (args.agR is not None or args.importance):
+            other = "--agR" if args.agR is not None else "--importance"
+            raise InputError(f"--ag {args.ag:g} is a_g itself: give --ag, or --agR "
+                             f"with --importance (a_g = gamma_I a_gR), not --ag "
+                             f"with {other}")  # fmt: skip
+        if args.ag is None and args.agR is None:
+            raise InputError("--code ec8 needs --agR (with --importance) or --ag (g)")
+        if args.ag is not None:
+            kw = {"a_g": args.ag}
+        else:
+            kw = {"a_gR": args.agR, "importance": args.importance or 1.0}
+        from tunnel_jax.ground._target import check_damping
+
+        check_damping("--damping", args.damping)
+        return target_spectrum("EC8", ground=args.ground, damping=args.damping,
+                               spectrum_type=args.spectrum_type, **kw)  # fmt: skip
     if code in ("asce7", "asce7-22"):
         if args.sds is None or args.sd1 is None:
             raise InputError("--code asce7 needs --sds and --sd1 (g)")
@@ -186,7 +201,8 @@ def cmd_target_spectrum(args) -> int:
         raise InputError(f"--periods {args.periods}: periods must be > 0 s")
     Sa = np.asarray(target(T), float)
     if args.json:
-        print(json.dumps({"T": T.tolist(), "Sa_g": Sa.tolist()}))
+        print(json.dumps({"T": T.tolist(), "Sa_g": Sa.tolist(),
+                          "target": target.as_dict()}))  # fmt: skip
     else:
         print(target.describe())
         for t, s in zip(T, Sa, strict=True):

@@ -286,7 +286,8 @@ def _sd_subdivided(accel, dt, n_valid, periods, zeta, points_per_period, p, d):
     if p is None or d is None:
         raise ParameterError(
             "points_per_period needs concrete (not traced) periods and dt: the "
-            "number of sub-steps is chosen from them."
+            "number of sub-steps is chosen from them; pass points_per_period=None "
+            "for peaks at the samples under jax.jit."
         )
     flat = np.ravel(p)
     K = _substeps(flat, float(np.max(d)), points_per_period)
@@ -314,15 +315,16 @@ def response_spectrum(
     zeta: Float[ArrayLike, ""] = 0.05,
     dt: Float[ArrayLike, ""] | None = None,
     *,
-    points_per_period: int | None = None,
+    points_per_period: int | None = 100,
 ) -> Spectrum:
     """Elastic displacement / pseudo-velocity / pseudo-acceleration spectrum.
 
     One jitted call: the Nigam-Jennings recurrence (`sdof_response`) is
-    `jax.vmap`-ped over the periods. By default Sd is the largest |u| at the
-    samples; with `points_per_period` it is the largest |u| of the continuous
+    `jax.vmap`-ped over the periods. Sd is the largest |u| of the continuous
     response to the linearly interpolated record, sampled at least
-    `points_per_period` times per period (each step of a period T <
+    `points_per_period` times per period (default 100, the same as
+    `response_spectra` and `scale_records`; None: the largest |u| at the samples
+    only, which reads low for periods spanning few samples) (each step of a period T <
     points_per_period dt is split into K = ceil(points_per_period dt / T) exact
     sub-steps). The worst-case relative shortfall of the peak of a pure sine is
     then 1 - cos(pi / points_per_period) (0.05 % for 100 points per period).
@@ -334,9 +336,10 @@ def response_spectrum(
     - `zeta`: damping ratio, 0 <= zeta < 1 (default 0.05).
     - `dt`: sample interval (s); required for bare samples, and if given with a
         `Record` it must equal `record.dt`.
-    - `points_per_period`: None (peaks at the samples only, the former behaviour)
-        or an integer >= 2, the least number of response points per period used
-        for the peak. Needs concrete (untraced) periods and dt.
+    - `points_per_period`: an integer >= 2, the least number of response points
+        per period used for the peak (default 100), or None (peaks at the samples
+        only). An integer needs concrete (untraced) periods and dt; under
+        `jax.jit` over the periods or dt pass None.
 
     **Returns:**
 

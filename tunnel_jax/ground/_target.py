@@ -104,12 +104,16 @@ class AbstractTargetSpectrum(eqx.Module):
         """A one-line description (for file attributes and plots)."""
         return repr(self)
 
+    def as_dict(self) -> dict:
+        """The spectrum's inputs and derived values, for JSON."""
+        return {"code": self.code}
+
 
 class EC8Spectrum(AbstractTargetSpectrum):
     """EN 1998-1:2004 Sect. 3.2.2.2 horizontal elastic response spectrum.
 
     With a_g = gamma_I a_gR (3.2.1(3)) and eta = sqrt(10 / (5 + xi)) >= 0.55
-    (Eq. 3.6, xi in percent):
+    (Eq. 3.6, xi = 100 `damping`, the viscous damping in percent):
 
         0    <= T <= T_B:  Se = a_g S [1 + T / T_B (2.5 eta - 1)]     (3.2)
         T_B  <= T <= T_C:  Se = 2.5 a_g S eta                          (3.3)
@@ -125,14 +129,15 @@ class EC8Spectrum(AbstractTargetSpectrum):
     - `importance`: importance factor gamma_I (Table 4.3), > 0.
     - `ground`: ground type "A" .. "E" (Table 3.1).
     - `spectrum_type`: 1 or 2 (3.2.2.2(2)).
-    - `xi`: viscous damping ratio in percent (default 5), > -5.
+    - `damping`: viscous damping ratio (default 0.05, i.e. xi = 5 %), in [0, 0.5]
+      (a ratio, as in the CLI's `--damping`; 5 % is 0.05).
     """
 
     a_gR: float = eqx.field(static=True)
     importance: float = eqx.field(static=True, default=1.0)
     ground: str = eqx.field(static=True, default="C")
     spectrum_type: int = eqx.field(static=True, default=1)
-    xi: float = eqx.field(static=True, default=5.0)
+    damping: float = eqx.field(static=True, default=0.05)
 
     def __check_init__(self):
         _num("EC8Spectrum.a_gR", self.a_gR, ">= 0 (g) and finite", lambda v: v >= 0)
@@ -148,7 +153,7 @@ class EC8Spectrum(AbstractTargetSpectrum):
                 "'A', 'B', 'C', 'D', 'E' (EN 1998-1 Table 3.1; S1 and S2 need "
                 "special studies)."
             )
-        _num("EC8Spectrum.xi", self.xi, "> -5 (percent) and finite", lambda v: v > -5)
+        check_damping("EC8Spectrum.damping", self.damping)
 
     @property
     def code(self) -> str:
@@ -165,9 +170,19 @@ class EC8Spectrum(AbstractTargetSpectrum):
         return EC8_GROUND_TYPES[self.spectrum_type][self.ground]
 
     @property
+    def xi(self) -> float:
+        """The viscous damping in percent, xi = 100 `damping` (Eq. 3.6)."""
+        return 100.0 * float(self.damping)
+
+    @property
     def eta(self) -> float:
         """Damping correction factor eta = sqrt(10 / (5 + xi)) >= 0.55 (Eq. 3.6)."""
-        return max(math.sqrt(10.0 / (5.0 + float(self.xi))), 0.55)
+        return max(math.sqrt(10.0 / (5.0 + self.xi)), 0.55)
+
+    @property
+    def pga(self) -> float:
+        """The zero-period value Se(0) = a_g S (g), the bound of 3.2.3.1.2(4)(b)."""
+        return self.a_g * self.parameters[0]
 
     def __call__(self, T):
         """Se(T) (g) of Eqs. (3.2)-(3.5).
@@ -191,11 +206,46 @@ class EC8Spectrum(AbstractTargetSpectrum):
             ),
         )
 
+    def as_dict(self) -> dict:
+        """Every input and derived value of the spectrum, for JSON.
+
+        **Returns:** a dict with `code`, `spectrum_type`, `ground`, `a_gR_g`,
+        `importance` (gamma_I), `a_g_g`, `S`, `damping`, `eta`, `T_B_s`, `T_C_s`,
+        `T_D_s`.
+        """
+        S, TB, TC, TD = self.parameters
+        return {
+            "code": "EN 1998-1 3.2.2.2", "spectrum_type": int(self.spectrum_type),
+            "ground": self.ground, "a_gR_g": float(self.a_gR),
+            "importance": float(self.importance), "a_g_g": self.a_g, "S": S,
+            "damping": float(self.damping), "eta": self.eta, "T_B_s": TB,
+            "T_C_s": TC, "T_D_s": TD,
+        }  # fmt: skip
+
     def describe(self) -> str:
+        S, TB, TC, TD = self.parameters
         return (
-            f"EN 1998-1 3.2.2.2 Type {self.spectrum_type}, ground {self.ground}, "
-            f"a_gR = {self.a_gR:g} g, gamma_I = {self.importance:g}, xi = {self.xi:g} %"
+            f"EN 1998-1 3.2.2.2 Type {self.spectrum_type}, ground {self.ground}: "
+            f"a_gR = {self.a_gR:g} g, gamma_I = {self.importance:g}, a_g = "
+            f"{self.a_g:.4g} g, S = {S:g}, damping {self.damping:g} (eta = "
+            f"{self.eta:.4g}), T_B = {TB:g} s, T_C = {TC:g} s, T_D = {TD:g} s"
         )
+
+
+def check_damping(name: str, value) -> float:
+    """A viscous damping ratio in [0, 0.5]; a percentage is refused with a hint.
+
+    **Arguments:** `name`: the parameter's name for the message; `value`: the ratio.
+
+    **Returns:** the ratio as a float.
+    """
+    v = _num(name, value, "a ratio in [0, 0.5] (5 % is 0.05)", lambda v: v >= 0)
+    if v > 0.5:
+        raise ParameterError(
+            f"{name} = {v!r} is out of range: the damping is a ratio in [0, 0.5], "
+            f"not a percentage (5 % is 0.05; {v:g} would be {100 * v:g} %)."
+        )
+    return v
 
 
 class ASCE7Spectrum(AbstractTargetSpectrum):
@@ -263,6 +313,15 @@ class ASCE7Spectrum(AbstractTargetSpectrum):
                 jnp.where(T <= TL, SD1 / Tsafe, SD1 * TL / Tsafe**2),
             ),
         )
+
+    def as_dict(self) -> dict:
+        """The inputs and corner periods, for JSON.
+
+        **Returns:** a dict with `code`, `S_DS_g`, `S_D1_g`, `T_L_s`, `T_0_s`, `T_S_s`.
+        """
+        return {"code": "ASCE 7-22 11.4.6", "S_DS_g": float(self.S_DS),
+                "S_D1_g": float(self.S_D1), "T_L_s": float(self.T_L),
+                "T_0_s": self.T_0, "T_S_s": self.T_S}  # fmt: skip
 
     def describe(self) -> str:
         return (
@@ -385,6 +444,10 @@ class TabulatedSpectrum(AbstractTargetSpectrum):
         Tc = jnp.clip(T, lo, hi)
         return jnp.exp(jnp.interp(jnp.log(Tc), lp, lv))
 
+    def as_dict(self) -> dict:
+        """The table's source and size, for JSON."""
+        return {"code": "table", "source": self.source, "rows": len(self.periods)}
+
     def describe(self) -> str:
         return f"tabulated spectrum {self.source} ({len(self.periods)} rows)"
 
@@ -398,9 +461,10 @@ def target_spectrum(code: str, **kwargs) -> AbstractTargetSpectrum:
     **Arguments:**
 
     - `code`: `"EC8"` (EN 1998-1 3.2.2.2), `"ASCE7"` (ASCE 7-22 11.4.6) or `"file"`.
-    - EC8: `a_gR` (g), `importance` (gamma_I, default 1), `ground` ("A".."E",
-      default "C"), `spectrum_type` (1 or 2, default 1), `xi` (percent, default 5).
-      `a_g` may be given instead of `a_gR` (then a_gR = a_g / gamma_I).
+    - EC8: `a_gR` (g) and `importance` (gamma_I, default 1), so that a_g =
+      gamma_I a_gR; or `a_g` (g) itself (then gamma_I = 1 and a_gR = a_g; `a_g`
+      with `importance` or `a_gR` is refused). `ground` ("A".."E", default "C"),
+      `spectrum_type` (1 or 2, default 1), `damping` (ratio, default 0.05).
     - ASCE7: `S_DS` (g), `S_D1` (g), `T_L` (s, default 8).
     - file: `path`, a two-column text file T (s), Sa (g).
 
@@ -423,14 +487,20 @@ def target_spectrum(code: str, **kwargs) -> AbstractTargetSpectrum:
     kind = aliases[key]
     try:
         if kind == "EC8":
-            if "a_g" in kwargs:
-                if "a_gR" in kwargs:
-                    raise ParameterError("give a_g or a_gR, not both.")
-                imp = _num(
-                    "importance", kwargs.get("importance", 1.0), "> 0", lambda v: v > 0
+            if "xi" in kwargs:
+                raise ParameterError(
+                    f"xi = {kwargs['xi']!r}: give damping as a ratio instead "
+                    "(damping=0.05 for xi = 5 %)."
                 )
-                kwargs["a_gR"] = (
-                    _num("a_g", kwargs.pop("a_g"), ">= 0 (g)", lambda v: v >= 0) / imp
+            if "a_g" in kwargs:
+                given = [k for k in ("a_gR", "importance") if k in kwargs]
+                if given:
+                    raise ParameterError(
+                        f"give a_g (the design ground acceleration) or a_gR with "
+                        f"importance (a_g = gamma_I a_gR), not a_g with {given[0]}."
+                    )
+                kwargs["a_gR"] = _num(
+                    "a_g", kwargs.pop("a_g"), ">= 0 (g)", lambda v: v >= 0
                 )
             return EC8Spectrum(**kwargs)
         if kind == "ASCE7":

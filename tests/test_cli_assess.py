@@ -70,10 +70,35 @@ def test_scale_a_records_dir(capsys, tmp_path, records_dir):
     out = _json(capsys)
     assert len(out["records"]) == 3 and out["period_range"] == [0.4, 4.0]
     assert set(out["records"][0]) >= {"name", "rsn", "component", "factor"}
-    assert out["mean_to_target_min"] == pytest.approx(0.9, rel=1e-6)
+    # the 90 % rule sits on its bound unless EN 1998-1 (4)(b) raised the factors
+    c = {x["clause"]: x for x in out["clauses"]}
+    assert out["mean_to_target_min"] >= 0.9 * (1 - 1e-9)
+    b = c["EN 1998-1 3.2.3.1.2(4)(b)"]
+    assert b["required"] == pytest.approx(0.1 * 1.15) == out["required_mean_pga_g"]
+    assert b["ok"] is True and out["mean_pga_g"] >= 0.115 * (1 - 1e-9)
+    if out["mean_pga_g"] > 0.115 * (1 + 1e-6):  # (b) did not bind: (c) does
+        assert out["mean_to_target_min"] == pytest.approx(0.9, rel=1e-6)
+    assert c["EN 1998-1 3.2.3.1.2(4)(a)"]["achieved"] == 3
+    assert c["EN 1998-1 3.2.3.1.2(4)(c)"]["achieved"] == out["mean_to_target_min"]
+    assert out["target_parameters"]["S"] == 1.15 and out["clauses_ok"] is True
     suite = tj.ground.ScaledSuite.load(nc)
     assert [r.name for r in suite.records] == [r["name"] for r in out["records"]]
     assert png.stat().st_size > 0
+
+
+def test_scale_text_lists_every_clause(capsys, records_dir):
+    rc = main(["scale", "--records-dir", str(records_dir), "--code", "ec8",
+               "--ground", "C", "--agR", "0.1", "--importance", "1.2",
+               "--period-range", "0.4:4.0", "--records", "2"])  # fmt: skip
+    assert rc == 0
+    cap = capsys.readouterr()
+    assert "a_gR = 0.1 g, gamma_I = 1.2, a_g = 0.12 g" in cap.out
+    assert "required a_g S = 0.138 g" in cap.out
+    for k in "abc":
+        assert f"EN 1998-1 3.2.3.1.2(4)({k})" in cap.out
+    # 2 records < 3: (a) is not met, said on stdout and warned on stderr
+    assert "at least 3 records: required 3, achieved 2: NOT MET" in cap.out
+    assert "warning: EN 1998-1 3.2.3.1.2(4)(a) not met" in cap.err
 
 
 @pytest.fixture(scope="module")

@@ -213,3 +213,96 @@ def test_greedy_fallback_when_best_shape_is_too_weak(kobe, parkfield):
         [G, O], EC8_C, 1, period_range=(0.4, 4.0), factor_limits=(0.25, 2.0)
     )
     assert [r.name for r in s2.records] == ["G"]
+
+
+# ---------------------------------------------------------------------------------
+# The clauses: EN 1998-1 3.2.3.1.2(4) (a), (b), (c); ASCE 7-22 16.2.3
+# ---------------------------------------------------------------------------------
+
+
+def _by_clause(suite):
+    return {c["clause"]: c for c in suite.clauses}
+
+
+def _hand_mean_pga(suite, records):
+    """Mean PGA (g) of the scaled records, from the samples (not the code's)."""
+    by_name = {r.name: r for r in records}
+    return np.mean(
+        [s.factor * np.abs(np.asarray(by_name[s.name].accel)).max() / 9.80665
+         for s in suite.records]
+    )  # fmt: skip
+
+
+def test_ec8_every_clause_checked_against_hand_values(fema, tmp_path):
+    # EC8 Type 2, ground B (Table 3.3: S = 1.35), a_gR = 0.20 g, gamma_I = 1:
+    # (b) asks for a mean PGA >= a_g S = 0.27 g; (c) 90 % over 0.2 T1 - 2 T1.
+    target = EC8Spectrum(a_gR=0.20, ground="B", spectrum_type=2)
+    s = scale_records(fema, target, 7, T1=2.0)
+    c = _by_clause(s)
+    assert list(c) == ["EN 1998-1 3.2.3.1.2(4)(a)", "EN 1998-1 3.2.3.1.2(4)(b)",
+                       "EN 1998-1 3.2.3.1.2(4)(c)"]  # fmt: skip
+    assert c["EN 1998-1 3.2.3.1.2(4)(a)"]["achieved"] == 7
+    assert all(x["ok"] for x in s.clauses) and s.clauses_ok
+    b = c["EN 1998-1 3.2.3.1.2(4)(b)"]
+    assert b["required"] == pytest.approx(0.20 * 1.35, rel=1e-15)
+    assert s.required_mean_pga_g == pytest.approx(0.27, rel=1e-15)
+    hand = _hand_mean_pga(s, fema)
+    assert s.mean_pga_g == pytest.approx(hand, rel=1e-12) == b["achieved"]
+    assert hand >= 0.27 * (1 - 1e-9)
+    # (c): the range and the rule, spectra recomputed record by record
+    assert s.period_range == pytest.approx((0.4, 4.0))
+    mean = _independent_mean(s, fema, s.periods)
+    ratio_hand = (mean / _ec8_by_hand(s.periods, 0.20, 1.35, 0.05, 0.25, 1.2)).min()
+    assert ratio_hand >= 0.9 * (1 - 2e-3)
+    cc = c["EN 1998-1 3.2.3.1.2(4)(c)"]
+    assert cc["required"] == 0.9
+    assert cc["achieved"] == pytest.approx(ratio_hand, rel=2e-3)
+    # the clauses survive the file
+    back = ScaledSuite.load(s.save(tmp_path / "s.nc"))
+    assert back.clauses == s.clauses and back.mean_pga_g == s.mean_pga_g
+    assert back.required_mean_pga_g == s.required_mean_pga_g
+    assert back.target_parameters["S"] == 1.35
+
+
+def _ec8_by_hand(T, ag, S, TB, TC, TD):
+    """EN 1998-1 Eqs. (3.2)-(3.5), eta = 1, written out."""
+    out = []
+    for t in T:
+        if t <= TB:
+            out.append(ag * S * (1 + t / TB * 1.5))
+        elif t <= TC:
+            out.append(2.5 * ag * S)
+        elif t <= TD:
+            out.append(2.5 * ag * S * TC / t)
+        else:
+            out.append(2.5 * ag * S * TC * TD / t**2)
+    return np.array(out)
+
+
+def test_ec8_pga_clause_that_cannot_be_met_says_why(fema):
+    # a_g S = 0.5 * 1.35 = 0.675 g with factors <= 1: out of reach of the suite
+    target = EC8Spectrum(a_gR=0.50, ground="B", spectrum_type=2)
+    s = scale_records(fema, target, 7, T1=4.0, factor_limits=(0.1, 1.0))
+    b = _by_clause(s)["EN 1998-1 3.2.3.1.2(4)(b)"]
+    assert b["ok"] is False and not s.clauses_ok
+    assert "cannot be met" in b["note"] and "0.675 g" in b["note"]
+    assert _hand_mean_pga(s, fema) < 0.675
+    # the 90 % rule is still met and reported
+    assert _by_clause(s)["EN 1998-1 3.2.3.1.2(4)(c)"]["ok"] is True
+
+
+def test_ec8_fewer_than_three_records_is_reported(fema):
+    s = scale_records(fema, EC8_C, 2, period_range=(0.4, 4.0))
+    a = _by_clause(s)["EN 1998-1 3.2.3.1.2(4)(a)"]
+    assert (a["required"], a["achieved"], a["ok"]) == (3, 2, False)
+
+
+def test_asce7_clause_and_maximum_direction_note(fema):
+    target = ASCE7Spectrum(S_DS=1.2, S_D1=0.7, T_L=6.0)
+    s = scale_records(fema, target, 11, T1=1.0, isolated=False)
+    (c,) = s.clauses
+    assert c["clause"] == "ASCE 7-22 16.2.3" and c["ok"] is True
+    assert c["required"] == 0.9
+    assert c["achieved"] == pytest.approx(s.mean_to_target_min)
+    assert "maximum-direction" in c["note"]
+    assert s.required_mean_pga_g is None

@@ -233,7 +233,12 @@ def cmd_scale(args) -> int:
         ],  # fmt: skip
         "period_range": [lo, hi],
         "mean_to_target_min": suite.mean_to_target_min,
+        "mean_pga_g": suite.mean_pga_g,
+        "required_mean_pga_g": suite.required_mean_pga_g,
+        "clauses": list(suite.clauses),
+        "clauses_ok": suite.clauses_ok,
         "target": target.describe(),
+        "target_parameters": target.as_dict(),
     }
     out = sys.stderr if args.json else sys.stdout
     if args.json:
@@ -243,6 +248,20 @@ def cmd_scale(args) -> int:
               f"{lo:g}-{hi:g} s; min mean/target = {suite.mean_to_target_min:.4f}")  # fmt: skip
         for r in suite.records:
             print(f"  {r.factor:7.4f}  {r.name}")
+        req = suite.required_mean_pga_g
+        print(f"mean PGA {suite.mean_pga_g:.4g} g"
+              + ("" if req is None else f" (required a_g S = {req:.4g} g)"))  # fmt: skip
+        print("clauses:")
+        for c in suite.clauses:
+            ok = {True: "ok", False: "NOT MET", None: "not checked"}[c["ok"]]
+            req_c = "-" if c["required"] is None else f"{c['required']:.4g}"
+            print(f"  {c['clause']}: {c['text']}: required {req_c}, achieved "
+                  f"{c['achieved']:.4g}: {ok}"
+                  + (f" ({c['note']})" if c["note"] else ""))  # fmt: skip
+    for c in suite.clauses:
+        if c["ok"] is False:
+            print(f"tunnel-jax: warning: {c['clause']} not met: "
+                  f"{c['note'] or c['text']}", file=sys.stderr)  # fmt: skip
     if args.out:
         suite.save(args.out)
         wrote(args.out, "scaled suite (netCDF)", file=out)

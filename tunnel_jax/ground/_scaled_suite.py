@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.util
+import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -49,6 +51,16 @@ class ScaledSuite:
     - `record_misfit`: mean over records and grid of ln(f_i Sa_i / target)^2.
     - `zeta`: damping ratio of the spectra.
     - `description`: the target and rule, as text.
+    - `pga`: unscaled PGA (g) of the selected records, shape (N,) (None in files
+      written before it was stored).
+    - `mean_pga_g`: mean PGA (g) of the scaled records, the mean of their
+      zero-period spectral values (nan if unknown).
+    - `required_mean_pga_g`: a_g S (g) of EN 1998-1 3.2.3.1.2(4)(b), or None
+      where the clause does not apply.
+    - `clauses`: the code clauses checked, each a dict `{clause, text, required,
+      achieved, ok, note}` (`ok` None where a clause could not be checked).
+    - `target_parameters`: the target's inputs and derived values
+      (`AbstractTargetSpectrum.as_dict`).
     """
 
     records: tuple[ScaledRecord, ...]
@@ -64,6 +76,16 @@ class ScaledSuite:
     record_misfit: float
     zeta: float
     description: str
+    pga: np.ndarray | None = None
+    mean_pga_g: float = float("nan")
+    required_mean_pga_g: float | None = None
+    clauses: tuple[dict, ...] = ()
+    target_parameters: dict = dataclasses.field(default_factory=dict)
+
+    @property
+    def clauses_ok(self) -> bool:
+        """Whether every checked clause is met (unchecked ones, ok None, aside)."""
+        return all(c["ok"] is not False for c in self.clauses)
 
     @property
     def factors(self) -> np.ndarray:
@@ -112,6 +134,12 @@ class ScaledSuite:
                 "spectrum": (("record", "period"), self.spectra),
                 "target": ("period", self.target),
                 "mean": ("period", self.mean),
+                "pga": (
+                    "record",
+                    np.full(len(rec), np.nan)
+                    if self.pga is None
+                    else np.asarray(self.pga, float),
+                ),
             },
             coords={"period": self.periods, "record": np.arange(len(rec))},
             attrs={
@@ -125,7 +153,15 @@ class ScaledSuite:
                 "record_misfit": self.record_misfit,
                 "zeta": self.zeta,
                 "description": self.description,
-                "units": "periods s, spectra g",
+                "mean_pga_g": self.mean_pga_g,
+                "required_mean_pga_g": (
+                    np.nan
+                    if self.required_mean_pga_g is None
+                    else self.required_mean_pga_g
+                ),
+                "clauses": json.dumps(list(self.clauses)),
+                "target_parameters": json.dumps(self.target_parameters),
+                "units": "periods s, spectra g, pga g",
             },
         )
 
@@ -168,6 +204,15 @@ class ScaledSuite:
             record_misfit=float(a["record_misfit"]),
             zeta=float(a["zeta"]),
             description=str(a["description"]),
+            pga=np.asarray(ds["pga"].values, float) if "pga" in ds else None,
+            mean_pga_g=float(a.get("mean_pga_g", np.nan)),
+            required_mean_pga_g=(
+                None
+                if not math.isfinite(float(a.get("required_mean_pga_g", np.nan)))
+                else float(a["required_mean_pga_g"])
+            ),
+            clauses=tuple(json.loads(str(a.get("clauses", "[]")))),
+            target_parameters=json.loads(str(a.get("target_parameters", "{}"))),
         )
 
     @classmethod

@@ -33,10 +33,10 @@ from typing import NamedTuple
 import numpy as np
 
 from ..model._params import ParameterError
-from ._motion import Record
+from ._motion import G_RECORD, Record
 from ._scaled_suite import ScaledRecord, ScaledSuite, load_scaled_suite
 from ._spectrum import response_spectra
-from ._target import AbstractTargetSpectrum
+from ._target import AbstractTargetSpectrum, EC8Spectrum
 
 
 __all__ = [
@@ -143,8 +143,21 @@ def scale_records(
     over the period range (EN 1998-1 3.2.3.1.2(4)(c); ASCE 7-22 16.2.3, using
     single-component spectra, not the maximum-direction spectra of record
     pairs), and its smallest mean/target ratio equals `fraction` unless the
-    factor limits force more. See the module docstring for the algorithm.
-    EN 1998-1 3.2.3.1.2(4)(b) (mean PGA >= a_g S) is not checked.
+    factor limits or EN 1998-1 3.2.3.1.2(4)(b) force more. See the module
+    docstring for the algorithm.
+
+    Every clause is checked and reported in `ScaledSuite.clauses`: for EC8
+    (EN 1998-1 3.2.3.1.2(4)) (a) at least 3 records, (b) the mean of the scaled
+    records' zero-period spectral values (their PGA) >= a_g S, (c) the 90 % rule
+    over the period range; for ASCE 7 (ASCE 7-22 16.2.3) the 90 % rule over the
+    period range, with single-component spectra in place of the
+    maximum-direction spectra of pairs (each component's spectrum is at most
+    its pair's maximum-direction spectrum, so the check is on the safe side for
+    the components used; pairs are not formed). Where (b) is not met by the
+    factors of the 90 % rule, all factors are raised by a common multiplier
+    (within the factor limits); if that is not enough, the stations of largest
+    attainable mean PGA are chosen instead; if that too fails, the clause is
+    reported with `ok = False` and the reason in `note`.
 
     **Arguments:**
 
@@ -183,10 +196,136 @@ def scale_records(
     )
     _check_attainable(sp.R, keys, unique, n, hi_f, fraction, periods, target)
     sel, factors = _select(sp, keys, n, lo_f, hi_f, fraction)
+    pga = np.array([float(np.max(np.abs(np.asarray(r.accel)))) for r in records])
+    pga = pga / G_RECORD
+    code = _code_key(code or target.code)
+    required_pga = _required_mean_pga(target) if code == "EC8" else None
+    sel, factors, pga_note = _meet_pga(
+        sp, keys, sel, factors, pga, required_pga, n, lo_f, hi_f, fraction
+    )
     return _result(
         records, target, keys, sp, sel, factors, periods, (T_lo, T_hi),
-        (lo_f, hi_f), fraction, zeta,
+        (lo_f, hi_f), fraction, zeta, code, pga, required_pga, pga_note, T1,
     )  # fmt: skip
+
+
+def _code_key(code) -> str:
+    key = str(code).upper().replace("-", "").replace(" ", "")
+    if key in ("EC8", "EN19981"):
+        return "EC8"
+    if key in ("ASCE7", "ASCE722"):
+        return "ASCE7"
+    return key
+
+
+def _required_mean_pga(target) -> float | None:
+    """a_g S (g) of an `EC8Spectrum` (EN 1998-1 3.2.3.1.2(4)(b)); None otherwise."""
+    return float(target.pga) if isinstance(target, EC8Spectrum) else None
+
+
+def _mean_pga(factors, pga) -> float:
+    return float(np.mean(np.asarray(factors) * np.asarray(pga)))
+
+
+def _raise_for_pga(factors, pga, required, lo_f, hi_f):
+    """The least common multiplier s >= 1 with mean(clip(s f) pga) >= required.
+
+    **Returns:** the new factors, or None if even f_max for all is not enough.
+    """
+    if _mean_pga(factors, pga) >= required:
+        return factors
+    if _mean_pga(np.full(len(factors), hi_f), pga) < required * (1 - 1e-12):
+        return None
+    s_lo, s_hi = 0.0, math.log(hi_f / float(np.min(factors))) + 1e-9
+    for _ in range(200):
+        mid = 0.5 * (s_lo + s_hi)
+        if _mean_pga(np.clip(np.exp(mid) * factors, lo_f, hi_f), pga) >= required:
+            s_hi = mid
+        else:
+            s_lo = mid
+        if s_hi - s_lo < 1e-14:
+            break
+    return np.clip(np.exp(s_hi) * factors, lo_f, hi_f)
+
+
+def _meet_pga(sp, keys, sel, factors, pga, required, n, lo_f, hi_f, fraction):
+    """Meet EN 1998-1 3.2.3.1.2(4)(b) by the factors, else by the records.
+
+    **Returns:** `(sel, factors, note)`; `note` is "" when the clause is met (or
+    does not apply) and says why not otherwise.
+    """
+    if required is None:
+        return sel, factors, ""
+    raised = _raise_for_pga(factors, pga[sel], required, lo_f, hi_f)
+    if raised is not None:
+        return sel, raised, ""
+    # the stations of largest PGA (one component each), with the 90 % rule
+    best = {}
+    for i, k in enumerate(keys):
+        if k not in best or pga[i] > pga[best[k]]:
+            best[k] = i
+    alt = np.array(sorted(best.values(), key=lambda i: -pga[i])[:n])
+    f_alt = _solve_alpha(np.exp(sp.c[alt]), sp.R[alt], lo_f, hi_f, fraction)
+    if f_alt is not None:
+        raised = _raise_for_pga(f_alt, pga[alt], required, lo_f, hi_f)
+        if raised is not None:
+            return alt, raised, ""
+    reach = _mean_pga(np.full(len(alt), hi_f), pga[alt])
+    return (
+        sel,
+        factors,
+        (
+            f"EN 1998-1 3.2.3.1.2(4)(b) cannot be met: even the {len(alt)} stations of "
+            f"largest PGA scaled by f_max = {hi_f:g} reach a mean PGA of {reach:.4g} g, "
+            f"below a_g S = {required:.4g} g; raise the factor limit or use stronger "
+            "records"
+        ),
+    )
+
+
+def _clauses(code, n, mean_pga, required_pga, pga_note, ratio_min, fraction,
+             period_range, T1) -> list[dict]:  # fmt: skip
+    """The code clauses the scaling claims: `{clause, required, achieved, ok}`."""
+    lo, hi = period_range
+    rng = f"{lo:g}-{hi:g} s"
+    rule = {
+        "required": fraction, "achieved": ratio_min,
+        "ok": bool(ratio_min >= fraction * (1 - 1e-9)),
+    }  # fmt: skip
+    if code == "EC8":
+        c_note = f"min over {rng} of mean / target"
+        if T1 is not None:
+            c_note += f" (0.2 T1 - 2 T1 with T1 = {float(T1):g} s)"
+        out = [
+            {"clause": "EN 1998-1 3.2.3.1.2(4)(a)", "text": "at least 3 records",
+             "required": 3, "achieved": n, "ok": n >= 3, "note": ""},
+            {"clause": "EN 1998-1 3.2.3.1.2(4)(b)",
+             "text": "mean of the zero-period spectral values (PGA) >= a_g S (g)",
+             "required": required_pga, "achieved": mean_pga,
+             "ok": None if required_pga is None
+             else bool(mean_pga >= required_pga * (1 - 1e-9)),
+             "note": pga_note if required_pga is not None else
+             "the target is not an EC8Spectrum: a_g S unknown, not checked"},
+            {"clause": "EN 1998-1 3.2.3.1.2(4)(c)",
+             "text": "mean 5 % spectrum >= 90 % of the target", **rule,
+             "note": c_note},
+        ]  # fmt: skip
+        return out
+    if code == "ASCE7":
+        return [
+            {"clause": "ASCE 7-22 16.2.3",
+             "text": "mean spectrum >= 90 % of the target over the period range",
+             **rule,
+             "note": f"min over {rng} of mean / target; single-component spectra "
+                     "in place of the maximum-direction spectra of pairs (each "
+                     "component's spectrum is at most its pair's maximum-direction "
+                     "spectrum: on the safe side for the components used; pairs "
+                     "are not formed)"},
+        ]  # fmt: skip
+    return [
+        {"clause": "90 % rule", "text": "mean spectrum >= 90 % of the target",
+         **rule, "note": f"min over {rng} of mean / target"},
+    ]  # fmt: skip
 
 
 def _check_inputs(records, target, n, n_periods, factor_limits, fraction):
@@ -369,7 +508,7 @@ def _select(sp: _Spectra, keys, n, lo_f, hi_f, fraction):
 
 def _result(
     records, target, keys, sp: _Spectra, sel, factors, periods, period_range,
-    factor_limits, fraction, zeta,
+    factor_limits, fraction, zeta, code, pga, required_pga, pga_note, T1,
 ) -> ScaledSuite:  # fmt: skip
     """The `ScaledSuite` of the selection."""
     Sa, tgt, L = sp.Sa, sp.tgt, sp.L
@@ -381,6 +520,9 @@ def _result(
     for i, f in zip(sel, factors, strict=True):
         rsn, comp = _identify(records[i])
         out.append(ScaledRecord(records[i].name, rsn, comp, keys[i], float(f)))
+    mean_pga = _mean_pga(factors, pga[sel])
+    clauses = _clauses(code, len(sel), mean_pga, required_pga, pga_note,
+                       float(ratio.min()), fraction, (T_lo, T_hi), T1)  # fmt: skip
     return ScaledSuite(
         records=tuple(out),
         period_range=(T_lo, T_hi),
@@ -398,4 +540,9 @@ def _result(
             f"{target.describe()}; mean of {len(sel)} scaled records >= "
             f"{fraction:g} x target on {T_lo:g}..{T_hi:g} s ({periods.size} periods)"
         ),
+        pga=pga[sel],
+        mean_pga_g=mean_pga,
+        required_mean_pga_g=required_pga,
+        clauses=tuple(clauses),
+        target_parameters=target.as_dict(),
     )

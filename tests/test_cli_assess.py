@@ -155,6 +155,40 @@ def test_fragility_bad_input(capsys, ida_file, tmp_path):
     assert "non-monotone" in capsys.readouterr().err
 
 
+def test_fragility_reports_both_fits_and_refuses_a_limit_out_of_range(capsys, ida_file):
+    ds = tj.runner.read_netcdf(ida_file)
+    thr = float(np.median(ds["a_c_max_g"].values[:, 2]))
+    rc = main(["fragility", str(ida_file), "--limit", f"a_c_max_g={thr}",
+               "--n-boot", "30", "--json"])  # fmt: skip
+    assert rc == 0
+    (ls,) = _json(capsys)["limit_states"]
+    assert ls["method"] == "capacities"
+    assert ls["median"] == ls["capacities"]["median"]
+    assert ls["stripes"]["median"] > 0 and len(ls["capacity"]) == 8
+    # the per-record capacities, by hand: linear interpolation between levels
+    im, v = ds["level"].values, ds["a_c_max_g"].values
+    for i in range(8):
+        j = int(np.argmax(v[i] > thr)) if (v[i] > thr).any() else None
+        if j is None:
+            assert ls["censored"][i] and ls["capacity"][i] == im[-1]
+        elif j > 0:
+            hand = im[j - 1] + (thr - v[i, j - 1]) / (v[i, j] - v[i, j - 1]) * (
+                im[j] - im[j - 1])  # fmt: skip
+            assert ls["capacity"][i] == pytest.approx(hand, rel=1e-12)
+    # text: the other fit is printed beside
+    assert main(["fragility", str(ida_file), "--limit", f"a_c_max_g={thr}",
+                 "--n-boot", "30"]) == 0  # fmt: skip
+    out = capsys.readouterr().out
+    assert "(capacities)" in out and "stripes: median" in out
+    # a threshold in the wrong unit: refused with the range, exit 2, one line
+    assert main(["fragility", str(ida_file), "--limit", "a_c_max_g=30"]) == 2
+    err = capsys.readouterr().err
+    lo, hi = np.nanmin(v), np.nanmax(v)
+    assert "no point of the IDA reaches it" in err
+    assert f"spans {lo:.4g} g .. {hi:.4g} g" in err
+    assert len(err.strip().splitlines()) == 1
+
+
 @pytest.mark.parametrize(
     "argv, match",
     [

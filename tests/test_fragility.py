@@ -175,3 +175,154 @@ def test_bad_fragility_input():
         probability_of_exceedance(1e-3, 0)
     with pytest.raises(ParameterError, match=r"rate\[1\] .*decrease"):
         HazardCurve([0.1, 0.2], [1e-3, 1e-3])
+
+
+# ---------------------------------------------------------------------------------
+# Per-record IDA capacities (the IDA way) and the Dataset wrapper
+# ---------------------------------------------------------------------------------
+
+from tunnel_jax.assess import (  # noqa: E402
+    bootstrap_capacities,
+    fit_capacities,
+    fragilities,
+    ida_capacities,
+)
+
+
+def _synthetic_ida(theta, beta, r, levels, seed, threshold=0.3):
+    """An IDA whose record i crosses `threshold` exactly at a capacity c_i drawn
+    from the lognormal (theta, beta): a_c/g = threshold * IM / c_i (linear)."""
+    rng = np.random.default_rng(seed)
+    cap = np.exp(math.log(theta) + beta * rng.normal(size=r))
+    values = threshold * levels[None, :] / cap[:, None]
+    return cap, values
+
+
+def _dataset(values, levels, failed=None):
+    import xarray as xr
+
+    failed = np.zeros(values.shape, bool) if failed is None else failed
+    return xr.Dataset(
+        {"a_c_max_g": (("record", "level"), values),
+         "failed": (("record", "level"), failed)},
+        coords={"level": levels, "record": np.arange(values.shape[0])},
+        attrs={"system": "hmdi"},
+    )  # fmt: skip
+
+
+def test_ida_capacities_interpolate_between_levels():
+    im = np.array([0.1, 0.2, 0.4])
+    v = np.array([
+        [0.1, 0.2, 0.5],     # crosses 0.3 between 0.2 and 0.4: 0.2 + 0.1/0.3*0.2
+        [0.5, 0.9, 1.2],     # above at the first level: through the origin, 0.06
+        [0.1, 0.2, 0.25],    # never: censored at 0.4
+        [0.1, 0.35, 0.2],    # first exceedance counts (not the last): 0.1+0.2/0.25*0.1
+        [0.1, np.nan, 0.1],  # failed at 0.2: that level
+    ])  # fmt: skip
+    cap, cen = ida_capacities(im, v, 0.3)
+    np.testing.assert_allclose(
+        cap,
+        [0.2 + 0.1 / 0.3 * 0.2, 0.1 * 0.3 / 0.5, 0.4, 0.1 + 0.2 / 0.25 * 0.1, 0.2],
+        rtol=1e-14,
+    )
+    assert cen.tolist() == [False, False, True, False, False]
+    with pytest.raises(ParameterError, match=r"threshold = -1 is out of range"):
+        ida_capacities(im, v, -1)
+
+
+def test_capacity_fit_recovers_a_drawn_lognormal():
+    # 400 records, theta = 0.6, beta = 0.4, 10 levels up to 1.0: ~10 % censored.
+    # Tolerances: 4 standard errors (beta / sqrt(r) = 0.02 in ln theta, about
+    # beta / sqrt(2 r) = 0.014 in beta, a little more with the censoring).
+    levels = np.geomspace(0.1, 1.0, 10)
+    cap, values = _synthetic_ida(0.6, 0.4, 400, levels, seed=5)
+    c, cen = ida_capacities(levels, values, 0.3)
+    np.testing.assert_allclose(c[~cen], cap[~cen], rtol=1e-12)  # exact: linear
+    assert np.array_equal(cen, cap > 1.0) and 0.05 < cen.mean() < 0.2
+    fit = fit_capacities(c, cen)
+    assert abs(math.log(fit.theta / 0.6)) < 4 * 0.4 / math.sqrt(400)
+    assert abs(fit.beta - 0.4) < 4 * 0.4 / math.sqrt(2 * 400) * 1.2
+    # the censoring matters: dropping the censored records biases theta low
+    naive = math.exp(np.log(c[~cen]).mean())
+    assert naive < 0.6 * 0.95 and abs(fit.theta - 0.6) < abs(naive - 0.6)
+
+
+def test_capacity_fit_is_the_censored_likelihood_maximum():
+    rng = np.random.default_rng(2)
+    c = np.exp(math.log(0.5) + 0.3 * rng.normal(size=30))
+    cen = c > 0.6
+    c = np.where(cen, 0.6, c)
+    fit = fit_capacities(c, cen)
+
+    def nll(p):
+        z = (np.log(c) - p[0]) / p[1]
+        return -np.sum(np.where(cen, norm.logsf(z), norm.logpdf(z) - math.log(p[1])))
+
+    ref = minimize(nll, [math.log(0.5), 0.3], method="Nelder-Mead",
+                   options=dict(xatol=1e-12, fatol=1e-14, maxiter=20000))  # fmt: skip
+    assert fit.theta == pytest.approx(math.exp(ref.x[0]), rel=1e-7)
+    assert fit.beta == pytest.approx(ref.x[1], rel=1e-7)
+    # without censoring: the mean and the population standard deviation of ln c
+    plain = fit_capacities(c[~cen])
+    assert math.log(plain.theta) == pytest.approx(np.log(c[~cen]).mean(), rel=1e-12)
+    assert plain.beta == pytest.approx(np.log(c[~cen]).std(), rel=1e-10)
+
+
+def test_capacity_bootstrap_covers_truth_and_bad_input():
+    # 90 % intervals over 30 independent synthetic IDAs of 40 records: at least
+    # 23 cover the truth (P(<= 22 | p = 0.9) = 0.8 %)
+    levels = np.geomspace(0.1, 1.2, 12)
+    hit_theta = hit_beta = 0
+    for seed in range(30):
+        _, values = _synthetic_ida(0.6, 0.4, 40, levels, seed=100 + seed)
+        c, cen = ida_capacities(levels, values, 0.3)
+        ci = bootstrap_capacities(c, cen, n_boot=200, seed=seed)
+        assert ci.theta_ci[0] < ci.fit.theta < ci.theta_ci[1]
+        hit_theta += ci.theta_ci[0] < 0.6 < ci.theta_ci[1]
+        hit_beta += ci.beta_ci[0] < 0.4 < ci.beta_ci[1]
+    assert hit_theta >= 23 and hit_beta >= 23, (hit_theta, hit_beta)
+    with pytest.raises(ParameterError, match=r"capacity\[1\] = -1\.0"):
+        fit_capacities([0.5, -1.0])
+    with pytest.raises(ParameterError, match="no finite capacity fit"):
+        fit_capacities([0.5, 0.6, 0.7], [True, True, False])
+
+
+def test_fragilities_default_to_capacities_with_stripes_beside():
+    levels = np.geomspace(0.1, 1.2, 12)
+    cap, values = _synthetic_ida(0.6, 0.4, 80, levels, seed=3)
+    (r,) = fragilities(_dataset(values, levels), ["a_c_max_g=0.3"], n_boot=50)
+    assert r.method == "capacities" and r.fragility == r.capacities
+    assert r.stripes is not None and r.stripes_ci is not None
+    d = r.as_dict()
+    assert d["median"] == r.capacities.theta and d["stripes"]["median"] > 0
+    assert d["n_censored"] == int((cap > 1.2).sum())
+    assert not d["warnings"]
+    (s,) = fragilities(_dataset(values, levels), ["a_c_max_g=0.3"], n_boot=50,
+                       method="stripes")  # fmt: skip
+    assert s.fragility == s.stripes
+
+
+def test_transition_within_one_step_warns():
+    # every record crosses between the same two levels: the stripe MLE is
+    # (quasi-)separated, the capacity fit resolves the spread inside the step
+    levels = np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0])
+    rng = np.random.default_rng(0)
+    cap = rng.uniform(0.42, 0.48, size=20)
+    values = 0.3 * levels[None, :] / cap[:, None]
+    (r,) = fragilities(_dataset(values, levels), ["a_c_max_g=0.3"], n_boot=20)
+    w = " ".join(r.warnings)
+    assert "within one level step" in w
+    assert "beta" in w and "< 0.05" in w  # beta of ~0.04 from the capacities
+    assert r.capacities.theta == pytest.approx(math.exp(np.log(cap).mean()), rel=1e-9)
+
+
+@pytest.mark.parametrize("thr, what", [(30.0, "no point of the IDA reaches it"),
+                                       (1e-4, "every point of the IDA exceeds it")])  # fmt: skip
+def test_limit_outside_the_data_is_refused_with_the_range(thr, what):
+    levels = np.geomspace(0.1, 1.2, 5)
+    _, values = _synthetic_ida(0.6, 0.4, 10, levels, seed=1)
+    lo, hi = values.min(), values.max()
+    with pytest.raises(ParameterError, match=what) as e:
+        fragilities(_dataset(values, levels), [f"a_c_max_g={thr}"], n_boot=20)
+    assert f"spans {lo:.4g} g .. {hi:.4g} g" in str(e.value)
+    assert "IM 0.1 .. 1.2" in str(e.value)

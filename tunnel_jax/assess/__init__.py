@@ -1,7 +1,15 @@
 """Seismic assessment (layer 3): fragility fitting, limit states on IDA peaks and
 limit-state risk."""
 
-from ._fragility import Fragility, FragilityCI, bootstrap_fragility, fit_fragility
+from ._fragility import (
+    Fragility,
+    FragilityCI,
+    bootstrap_capacities,
+    bootstrap_fragility,
+    fit_capacities,
+    fit_fragility,
+    ida_capacities,
+)
 from ._hazard import (
     HazardCurve,
     mean_annual_frequency,
@@ -28,7 +36,10 @@ __all__ = [
     "Fragility",
     "FragilityCI",
     "HazardCurve",
+    "bootstrap_capacities",
     "bootstrap_fragility",
+    "fit_capacities",
+    "ida_capacities",
     "fit_fragility",
     "mean_annual_frequency",
     "probability_of_exceedance",

@@ -1,4 +1,13 @@
-"""Lognormal fragility functions fitted to multiple-stripe analyses (numpy only).
+"""Lognormal fragility functions from IDA capacities and from multiple stripes
+(numpy only).
+
+- `ida_capacities`, `fit_capacities`, `bootstrap_capacities`: the IDA way
+  (Vamvatsikos & Cornell 2002, "Incremental dynamic analysis", EESD 31(3); FEMA
+  P-695 takes the median collapse capacity the same way): each record's
+  capacity is the IM of its first exceedance, interpolated between the levels;
+  records that never exceed are right-censored at the highest level; ln
+  capacity is normal, fitted by maximum likelihood with the censored records'
+  survival terms, and bootstrapped over records.
 
 - `fit_fragility`: maximum-likelihood lognormal fragility from a multiple-stripe
   analysis, i.e. from the number of records exceeding the limit state at each
@@ -30,8 +39,11 @@ from ..model._params import ParameterError
 __all__ = [
     "Fragility",
     "FragilityCI",
+    "bootstrap_capacities",
     "bootstrap_fragility",
+    "fit_capacities",
     "fit_fragility",
+    "ida_capacities",
 ]
 
 _erfc = np.frompyfunc(math.erfc, 1, 1)
@@ -331,3 +343,224 @@ def bootstrap_fragility(
         n_failed=failed,
         seed=int(seed),
     )
+
+
+# --------------------------------------------------------------------------------------
+# Per-record IDA capacities
+# --------------------------------------------------------------------------------------
+
+
+def ida_capacities(im, values, threshold, failed=None):
+    """Each record's capacity: the IM of its first exceedance of a threshold.
+
+    Between the last level below the threshold and the first above it, the IDA
+    curve (IM against the response) is taken as linear and the IM where it
+    crosses the threshold is the capacity; below the first level the curve is
+    taken through the origin (capacity im_0 threshold / value_0). A failed run
+    (or a non-finite value) at the first exceeding level gives that level's IM
+    (no crossing can be interpolated). Records that never exceed are censored:
+    their capacity is only known to be above the highest level.
+
+    **Arguments:**
+
+    - `im`: the levels, strictly increasing, > 0, shape (m,).
+    - `values`: the response of each record at each level, shape (r, m).
+    - `threshold`: the limit, > 0, in the units of `values`.
+    - `failed`: bool (r, m), runs that failed (counted as exceeding); default
+      the non-finite values.
+
+    **Returns:** `(capacity, censored)`: shape (r,) each; `capacity` is the
+    highest level for censored records.
+    """
+    im = np.asarray(im, float)
+    v = np.asarray(values, float)
+    if im.ndim != 1 or im.size < 2 or np.any(np.diff(im) <= 0) or im[0] <= 0:
+        raise ParameterError(
+            f"im must be strictly increasing levels > 0, at least 2, got {im.tolist()}."
+        )
+    if v.ndim != 2 or v.shape[1] != im.size:
+        raise ParameterError(
+            f"values must be records x levels ({im.size} columns), got {v.shape}."
+        )
+    thr = float(threshold)
+    if not (math.isfinite(thr) and thr > 0):
+        raise ParameterError(
+            f"threshold = {threshold!r} is out of range: it must be > 0 and finite."
+        )
+    bad = ~np.isfinite(v)
+    if failed is not None:
+        bad = bad | np.asarray(failed, bool)
+    exceed = bad | (np.nan_to_num(v, nan=-np.inf) > thr)
+    cap = np.full(v.shape[0], im[-1])
+    censored = ~exceed.any(axis=1)
+    for i in np.flatnonzero(~censored):
+        j = int(np.argmax(exceed[i]))
+        if bad[i, j]:
+            cap[i] = im[j]
+            continue
+        x0, y0 = (0.0, 0.0) if j == 0 else (im[j - 1], v[i, j - 1])
+        x1, y1 = im[j], v[i, j]
+        cap[i] = x0 + (thr - y0) / (y1 - y0) * (x1 - x0) if y1 > y0 else x1
+    return cap, censored
+
+
+def _lam(s):
+    """phi(s) / Phi(s), the inverse Mills ratio, stable for s << 0."""
+    s = np.asarray(s, float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = _phi(s) / _Phi(s)
+    return np.where(s < -30, -s - 1.0 / np.minimum(s, -30), r)
+
+
+def _cens_loglik(a, b, y, yc):
+    with np.errstate(divide="ignore"):
+        return float(np.sum(np.log(b) - 0.5 * (b * y - a) ** 2)
+                     + np.sum(np.log(_Phi(a - b * yc))))  # fmt: skip
+
+
+def _cens_mle(y, yc, max_iter=200):
+    """Censored normal MLE of ln capacity, in (a, b) = (mu / beta, 1 / beta)
+    where the log-likelihood is concave; None without a finite maximum."""
+    if y.size < 2 or np.ptp(y) <= 0:
+        return None
+    mu, sd = float(np.mean(y)), float(np.std(y))
+    b = 1.0 / max(sd, 1e-3)
+    a = mu * b
+    ll = _cens_loglik(a, b, y, yc)
+    for _ in range(max_iter):
+        r = b * y - a
+        s = a - b * yc
+        lam = _lam(s)
+        d = lam * (s + lam)
+        g = np.array([np.sum(r) + np.sum(lam), y.size / b - np.sum(r * y)
+                      - np.sum(yc * lam)])  # fmt: skip
+        H = np.array([
+            [-y.size - np.sum(d), np.sum(y) + np.sum(yc * d)],
+            [np.sum(y) + np.sum(yc * d),
+             -y.size / b**2 - np.sum(y * y) - np.sum(yc * yc * d)],
+        ])  # fmt: skip
+        try:
+            step = -np.linalg.solve(H, g)
+        except np.linalg.LinAlgError:
+            return None
+        t = 1.0
+        while True:
+            a1, b1 = a + t * step[0], b + t * step[1]
+            if b1 > 0:
+                ll1 = _cens_loglik(a1, b1, y, yc)
+                if ll1 >= ll - 1e-12 * abs(ll):
+                    break
+            t /= 2
+            if t < 1e-10:
+                return None
+        done = np.all(np.abs(t * step) < 1e-12 * (1 + np.abs([a, b])))
+        a, b, ll = a1, b1, ll1
+        if not (np.isfinite(a) and np.isfinite(b)) or b > 1e8:
+            return None
+        if done:
+            break
+    return a / b, 1.0 / b, ll
+
+
+def _check_capacities(capacity, censored):
+    c = np.asarray(capacity, float)
+    if c.ndim != 1 or c.size < 2:
+        raise ParameterError(
+            f"capacity must be 1-D with at least 2 records, got shape {c.shape}."
+        )
+    bad = ~(np.isfinite(c) & (c > 0))
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ParameterError(
+            f"capacity[{i}] = {float(c[i])!r} is out of range: it must be > 0 and "
+            "finite."
+        )
+    cen = np.zeros(c.size, bool) if censored is None else np.asarray(censored, bool)
+    if cen.shape != c.shape:
+        raise ParameterError(
+            f"censored has shape {cen.shape}, capacity {c.shape}: one flag per record."
+        )
+    return c, cen
+
+
+def fit_capacities(capacity, censored=None) -> Fragility:
+    """Lognormal fragility from per-record capacities, some right-censored.
+
+    ln C ~ N(ln theta, beta^2); maximum likelihood over the records,
+
+        sum_(exceeding) ln[phi((ln c_i - ln theta) / beta) / beta]
+      + sum_(censored) ln[1 - Phi((ln c_k - ln theta) / beta)],
+
+    a censored record contributing the probability that its capacity exceeds
+    the highest level c_k it was run at. Without censoring this is the sample
+    mean and (population) standard deviation of ln c.
+
+    **Arguments:**
+
+    - `capacity`: capacities (> 0), shape (r,), r >= 2 (e.g. `ida_capacities`).
+    - `censored`: bool (r,), records whose capacity is only known to exceed
+      `capacity` (default none).
+
+    **Returns:** a `Fragility` (theta in the units of the capacities, beta),
+    `n_records` = r, `n_levels` = 0.
+
+    **Raises:** `ParameterError` for bad input or where no finite MLE exists
+    (fewer than 2 distinct uncensored capacities).
+    """
+    c, cen = _check_capacities(capacity, censored)
+    res = _cens_mle(np.log(c[~cen]), np.log(c[cen]))
+    if res is None:
+        raise ParameterError(
+            f"no finite capacity fit: {int((~cen).sum())} of {c.size} records exceed "
+            "the limit (with distinct capacities, at least 2 are needed); raise the "
+            "highest level or lower the limit."
+        )
+    mu, beta, ll = res
+    return Fragility(theta=float(math.exp(mu)), beta=float(beta), loglik=ll,
+                     n_levels=0, n_records=int(c.size))  # fmt: skip
+
+
+def bootstrap_capacities(
+    capacity, censored=None, *, n_boot: int = 1000, level: float = 0.90,
+    seed: int = 0,
+) -> FragilityCI:  # fmt: skip
+    """Bootstrap over records of `fit_capacities`: CIs of theta and beta.
+
+    **Arguments:** `capacity`, `censored`: as `fit_capacities`; `n_boot` (>= 10),
+    `level` (in (0, 1)), `seed`: as `bootstrap_fragility`.
+
+    **Returns:** a `FragilityCI`; resamples without a finite fit are skipped and
+    counted in `n_failed`.
+    """
+    c, cen = _check_capacities(capacity, censored)
+    if isinstance(n_boot, bool) or not isinstance(n_boot, int) or n_boot < 10:
+        raise ParameterError(f"n_boot = {n_boot!r} is out of range: it must be >= 10.")
+    if not (0 < float(level) < 1):
+        raise ParameterError(
+            f"level = {level!r} is out of range: it must be in (0, 1)."
+        )
+    fit = fit_capacities(c, cen)
+    y = np.log(c)
+    rng = np.random.default_rng(seed)
+    thetas, betas, failed = [], [], 0
+    for _ in range(n_boot):
+        rows = rng.integers(0, c.size, size=c.size)
+        res = _cens_mle(y[rows][~cen[rows]], y[rows][cen[rows]])
+        if res is None:
+            failed += 1
+            continue
+        thetas.append(math.exp(res[0]))
+        betas.append(res[1])
+    if len(thetas) < max(10, n_boot // 2):
+        raise ParameterError(
+            f"{failed} of {n_boot} bootstrap resamples had no finite fit; the data "
+            "are too sparse for a bootstrap interval."
+        )
+    thetas, betas = np.array(thetas), np.array(betas)
+    q = [(1 - level) / 2 * 100, (1 + level) / 2 * 100]
+    return FragilityCI(
+        fit=fit, level=float(level),
+        theta_ci=tuple(float(v) for v in np.percentile(thetas, q)),
+        beta_ci=tuple(float(v) for v in np.percentile(betas, q)),
+        thetas=thetas, betas=betas, n_failed=failed, seed=int(seed),
+    )  # fmt: skip

@@ -366,7 +366,8 @@ def _fragility_of_file(args, path, limits, hazard):
         if name not in ds.dims:
             raise InputError(f"--select {item}: the IDA has no design axis {name!r}")
         ds = ds.sel({name: float(value)}, method="nearest")
-    res = assess.fragilities(ds, limits, hazard=hazard, n_boot=args.n_boot)
+    res = assess.fragilities(ds, limits, hazard=hazard, n_boot=args.n_boot,
+                             method=args.method)  # fmt: skip
     rows = [r.as_dict() for r in res]
     summary = {
         "file": str(path),
@@ -383,7 +384,7 @@ def _print_fragility(summary) -> None:
     print(f"{summary['file']} (system {summary['system']}, IM {summary['im']}):")
     for r in summary["limit_states"]:
         med = "no fit" if r["median"] is None else (
-            f"median {r['median']:.4g} g, beta {r['beta']:.3f}")  # fmt: skip
+            f"median {r['median']:.4g} g, beta {r['beta']:.3f} ({r['method']})")  # fmt: skip
         print(f"  {r['quantity']} > {r['threshold']:g}: {med}"
               + ("" if r["median_ci"] is None else
                  f", 90 % CI of the median {r['median_ci'][0]:.4g}-"
@@ -391,6 +392,18 @@ def _print_fragility(summary) -> None:
               + ("" if r["annual_rate"] is None else
                  f"; annual rate {r['annual_rate']:.3e}, P(50 y) "
                  f"{r['p_50_years']:.4f}"))  # fmt: skip
+        other = "stripes" if r["method"] == "capacities" else "capacities"
+        o = r[other]
+        if o is not None:
+            ci = "" if o["median_ci"] is None else (
+                f", CI {o['median_ci'][0]:.4g}-{o['median_ci'][1]:.4g}")  # fmt: skip
+            print(f"    {other}: median {o['median']:.4g} g, beta "
+                  f"{o['beta']:.3f}{ci}")  # fmt: skip
+        if r["n_censored"]:
+            print(f"    {r['n_censored']} of {len(r['censored'])} records never "
+                  "exceed (censored at the highest level)")  # fmt: skip
+        if r["note"]:
+            print(f"    note: {r['note']}")
 
 
 def cmd_fragility(args) -> int:
@@ -401,6 +414,11 @@ def cmd_fragility(args) -> int:
     hazard = None if args.hazard is None else assess.read_hazard_curve(args.hazard)
     done = [_fragility_of_file(args, p, limits, hazard) for p in args.ida]
     summaries = [x[2] for x in done]
+    for sm in summaries:
+        for r in sm["limit_states"]:
+            for w in r["warnings"]:
+                print(f"tunnel-jax: warning: {sm['file']} {r['quantity']} > "
+                      f"{r['threshold']:g}: {w}", file=sys.stderr)  # fmt: skip
     if args.json:
         out = dict(summaries[0]) if len(done) == 1 else {"designs": summaries}
         print(json.dumps(out))
@@ -487,6 +505,11 @@ def register(parser, common, add_progress, systems) -> None:
                    help="pick one design of an IDA over design axes (nearest)")  # fmt: skip
     f.add_argument("--hazard", metavar="CURVE.csv",
                    help="hazard curve: two columns IM (g), annual rate")  # fmt: skip
+    f.add_argument("--method", choices=["capacities", "stripes"],
+                   default="capacities",
+                   help="the reported fit: per-record IDA capacities (censored "
+                        "lognormal MLE) or the multiple-stripe MLE; both are "
+                        "printed")  # fmt: skip
     f.add_argument("--n-boot", type=positive_int, default=500,
                    help="bootstrap resamples over records")  # fmt: skip
     f.add_argument("--json", action="store_true", help="print the fits as JSON")

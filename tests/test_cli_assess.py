@@ -243,3 +243,63 @@ def test_fragility_compares_designs_on_one_plot(capsys, ida_file, tmp_path):
     out = _json(capsys)
     assert len(out["designs"]) == 2 and out["designs"][0]["system"] == "hmdi"
     assert png.stat().st_size > 0
+
+
+@pytest.fixture(scope="module")
+def wrong_files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("wrong")
+    (d / "img.png").write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(range(256)) * 4)
+    (d / "notes.txt").write_text("hello\n")
+    return d
+
+
+@pytest.mark.parametrize(
+    "argv, file, what, expected",
+    [
+        (["fragility", "{f}", "--limit", "a_c_max_g=0.3"], "img.png", "a PNG image",
+         "not an IDA"),
+        (["fragility", "{f}", "--limit", "a_c_max_g=0.3"], "notes.txt", "a text file",
+         "not an IDA"),
+        (["fragility", "{f}", "--limit", "a_c_max_g=0.3"], "SCALED",
+         "a scaled suite", "not an IDA"),
+        (["map", "--scaled", "{f}", "--records-dir", "{r}", "--x", "T_h=1:2:2",
+          "--y", "eta_I=0.1:0.2:2"], "img.png", "a PNG image", "not a scaled suite"),
+        (["map", "--scaled", "{f}", "--records-dir", "{r}", "--x", "T_h=1:2:2",
+          "--y", "eta_I=0.1:0.2:2"], "IDA", "a tunnel-jax ida file",
+         "not a scaled suite"),
+        (["tune", "--scaled", "{f}", "--records-dir", "{r}"], "notes.txt",
+         "a text file", "not a scaled suite"),
+        (["fragility", "IDA", "--limit", "a_c_max_g=0.3", "--hazard", "{f}"],
+         "img.png", "a PNG image", "not a two-column text table"),
+    ],
+)  # fmt: skip
+def test_every_wrong_file_is_one_line_and_exit_2(
+    capsys, wrong_files, records_dir, scaled_file, ida_file, argv, file, what,
+    expected,
+):  # fmt: skip
+    f = {"SCALED": scaled_file, "IDA": ida_file}.get(file, wrong_files / file)
+    argv = [a.format(f=f, r=records_dir) if a != "IDA" else str(ida_file)
+            for a in argv]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert str(f) in err and what in err and expected in err
+
+
+def test_ctrl_c_is_one_line_exit_130_and_keeps_the_store(
+    capsys, monkeypatch, records_dir, tmp_path
+):
+    out = tmp_path / "ida.zarr"
+
+    def interrupted(*args, **kwargs):
+        out.mkdir()  # the partial store the runner leaves
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(tj, "ida", interrupted)
+    rc = main(["ida", "--records-dir", str(records_dir), "--levels", "0.1,0.2",
+               "--out", str(out)])  # fmt: skip
+    assert rc == 130
+    err = capsys.readouterr().err.strip()
+    assert err.splitlines() == [err]
+    assert err.startswith("tunnel-jax: interrupted") and str(out) in err
+    assert "resume" in err and out.exists()

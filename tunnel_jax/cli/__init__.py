@@ -7,7 +7,8 @@ option types, checks and messages.
 
 Exit codes: 0 success; 2 bad input (parameters, files, output paths, an
 implausible record, a missing optional package); 3 a solver failure or no
-feasible design; 4 a validation outside its limits.
+feasible design; 4 a validation outside its limits; 130 interrupted (Ctrl-C),
+the partial `--out` store kept for resume.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import sys
 from ._common import (
     EXIT_DISAGREE,
     EXIT_INPUT,
+    EXIT_INTERRUPTED,
     EXIT_OK,
     EXIT_SOLVER,
     InputError,
@@ -35,6 +37,7 @@ from ._common import (
 __all__ = [
     "EXIT_DISAGREE",
     "EXIT_INPUT",
+    "EXIT_INTERRUPTED",
     "EXIT_OK",
     "EXIT_SOLVER",
     "InputError",
@@ -303,6 +306,20 @@ def main(argv: list[str] | None = None) -> int:
     except tj.SolverError as e:
         print(f"tunnel-jax: solver failed: {e}", file=sys.stderr)
         return EXIT_SOLVER
+    except KeyboardInterrupt:
+        print(f"tunnel-jax: interrupted{_kept(args)}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _kept(args) -> str:
+    """What an interrupted command leaves: the partial store of `--out`, if any."""
+    import os
+
+    out = getattr(args, "out", None)
+    if out and os.path.exists(out):
+        return (f"; the partial result {os.path.abspath(out)} is kept: run the same "
+                "command again to resume")  # fmt: skip
+    return ""
 
 
 if __name__ == "__main__":  # pragma: no cover

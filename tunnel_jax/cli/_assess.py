@@ -358,9 +358,15 @@ def _fragility_of_file(args, path, limits, hazard):
     is_store = path.suffix == ".zarr" and path.is_dir()
     if not (path.is_file() or is_store):
         raise InputError(f"{path}: no such IDA file")
-    ds = read_zarr(path) if is_store else read_netcdf(path)
+    from tunnel_jax.ground._record_checks import file_kind
+
+    expected = "not an IDA: give a file or Zarr store written by `tunnel-jax ida --out`"
+    try:
+        ds = read_zarr(path) if is_store else read_netcdf(path)
+    except Exception:
+        raise InputError(f"{path}: is {file_kind(path)}, {expected}") from None
     if ds.attrs.get("study") != "ida":
-        raise InputError(f"{path}: not an IDA file (written by tunnel-jax ida)")
+        raise InputError(f"{path}: is {file_kind(path)}, {expected}")
     for item in args.select or []:
         name, value = (p.strip() for p in item.split("=", 1))
         if name not in ds.dims:

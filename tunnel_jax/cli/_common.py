@@ -13,6 +13,7 @@ import numpy as np
 
 
 EXIT_OK, EXIT_INPUT, EXIT_SOLVER, EXIT_DISAGREE = 0, 2, 3, 4
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports Ctrl-C
 
 
 class InputError(Exception):

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import os
+from pathlib import Path
 
 import numpy as np
 
@@ -76,6 +77,45 @@ def _binary_kind(raw: bytes) -> str | None:
                 if controls > len(head) // 100:
                     return "binary data"
     return None
+
+
+def file_kind(path: PathLike) -> str:
+    """What a file is, in words, for messages about a wrong file: "a PNG image",
+    "a text file", "a tunnel-jax ida file", "a scaled suite (tunnel-jax scale
+    --out)", "a Zarr store", "a folder", "a netCDF file of other content", ...
+
+    **Arguments:** `path`: the file (or folder).
+
+    **Returns:** the description (never raises).
+    """
+    p = Path(path)
+    if p.is_dir():
+        return "a Zarr store" if (p / "zarr.json").exists() or (
+            p / ".zgroup").exists() else "a folder"  # fmt: skip
+    try:
+        with open(p, "rb") as f:
+            head = f.read(8192)
+    except OSError as e:
+        return f"a file that cannot be read ({e.strerror or e})"
+    if not head:
+        return "an empty file"
+    what = _binary_kind(head)
+    if what is None:
+        return "a text file"
+    if "netCDF" not in what:
+        return what
+    try:
+        import xarray as xr
+
+        with xr.open_dataset(p) as ds:
+            study = ds.attrs.get("study")
+            if study:
+                return f"a tunnel-jax {study} file"
+            if "station" in ds and "factor" in ds:
+                return "a scaled suite (tunnel-jax scale --out)"
+            return "a netCDF file of other content"
+    except Exception:  # an HDF5 file that is not netCDF, or a damaged one
+        return what
 
 
 def not_a_record(path: PathLike) -> str | None:

@@ -140,7 +140,18 @@ def two_column_rows(path: Path, expect: str, names: tuple[str, str],
     **Returns:** a generator of `(lineno, a, b)`. Raises `ParameterError` naming
     the file and line of a malformed row.
     """
-    for lineno, line in enumerate(path.read_text().splitlines(), start=1):
+    from ._record_checks import file_kind
+
+    try:
+        raw = path.read_bytes()
+    except OSError as e:
+        raise ParameterError(f"{path}: cannot be read ({e.strerror or e}).") from None
+    if _binary_kind(raw) is not None:
+        raise ParameterError(
+            f"{path}: is {file_kind(path)}, not a two-column text table '{expect}'."
+        )
+    text_all = raw.decode("utf-8-sig", errors="replace")
+    for lineno, line in enumerate(text_all.splitlines(), start=1):
         text = line.split("#", 1)[0].strip()
         if not text:
             continue

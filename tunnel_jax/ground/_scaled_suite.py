@@ -225,11 +225,19 @@ class ScaledSuite:
         """
         import xarray as xr
 
+        from ._record_checks import file_kind
+
         path = Path(path)
         if not path.is_file():
             raise ParameterError(f"scaled suite file {str(path)!r} not found.")
-        with xr.open_dataset(path, engine=_engine()) as ds:
-            return cls.from_dataset(ds.load())
+        try:
+            with xr.open_dataset(path, engine=_engine()) as ds:
+                return cls.from_dataset(ds.load())
+        except Exception:
+            raise ParameterError(
+                f"{path}: is {file_kind(path)}, not a scaled suite: give the netCDF "
+                "file written by `tunnel-jax scale --out`."
+            ) from None
 
 
 def load_scaled_suite(path: str | Path) -> ScaledSuite:

@@ -303,3 +303,44 @@ def test_ctrl_c_is_one_line_exit_130_and_keeps_the_store(
     assert err.splitlines() == [err]
     assert err.startswith("tunnel-jax: interrupted") and str(out) in err
     assert "resume" in err and out.exists()
+
+
+def test_ida_scaled_takes_the_records_from_the_scaled_file(capsys, scaled_file):
+    # no --suite, no --records-dir: the source is read from the suite file
+    suite = tj.ground.ScaledSuite.load(scaled_file)
+    assert "records_dir" in suite.source
+    rc = main(["ida", "--scaled", str(scaled_file), "--window", "1", "--im", "pga",
+               "--levels", "0.1,0.2", "--json"])  # fmt: skip
+    assert rc == 0
+    assert _json(capsys)["records"] == len(suite.records) == 3
+
+
+def test_records_dir_with_at2_and_v2a(capsys, shared_records, tmp_path):
+    import shutil
+
+    from tunnel_jax.cli._assess import load_records
+
+    v2a = "ALT_christchurch_2016-02-14_REHS_geonet.V2A"
+    at2 = "ALT_parkfield_cholame5_085_RSN30.AT2"
+    for n in (v2a, at2):
+        shutil.copy(shared_records / n, tmp_path / n)  # a scratch folder, not the repo
+
+    def names(**kw):
+        import argparse
+
+        a = argparse.Namespace(suite=None, records_dir=str(tmp_path), dt=None,
+                               units=None, window=None, component=None)  # fmt: skip
+        for k, v in kw.items():
+            setattr(a, k, v)
+        return [r.name for r in load_records(a)]
+
+    # without --component: both horizontals of the V2A (not "Up"), and the AT2
+    assert names() == [f"{v2a} [N00E]", f"{v2a} [N90W]", at2]
+    assert names(component="N90W") == [f"{v2a} [N90W]", at2]
+    rc = main(["ida", "--records-dir", str(tmp_path), "--component", "N00E",
+               "--window", "20", "--im", "pga", "--levels", "0.1,0.2", "--json"])  # fmt: skip
+    assert rc == 0 and _json(capsys)["records"] == 2
+    assert main(["ida", "--records-dir", str(tmp_path), "--component", "E",
+                 "--window", "1", "--levels", "0.1,0.2"]) == 2  # fmt: skip
+    assert "component 'E' not found; available: N00E, N90W, Up" in (
+        capsys.readouterr().err)  # fmt: skip

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -108,6 +109,8 @@ def add_records_args(sp) -> None:
     sp.add_argument("--dt", type=positive_float, help="--records-dir: dt (s) of "
                     "one-column files")  # fmt: skip
     sp.add_argument("--units", help="--records-dir: units of one-column/CSV files")
+    sp.add_argument("--component", help="--records-dir: the component of every "
+                    ".V2A file, e.g. N00E (without it: both horizontals)")  # fmt: skip
     sp.add_argument("--window", type=positive_float, metavar="T_END",
                     help="use the first T_END seconds of every record")  # fmt: skip
 
@@ -146,13 +149,80 @@ def load_records(args) -> list:
             if fmt == "one-column" and (args.dt is None or args.units is None):
                 raise InputError(f"--records-dir: {p.name} is a one-column file: "
                                  "give --dt and --units")  # fmt: skip
+            if fmt == "v2a":
+                records += _v2a_records(p, getattr(args, "component", None))
+                continue
             rec = tj.read_record(p, fmt=fmt, dt=args.dt if fmt == "one-column" else None,
-                                 units=args.units)  # fmt: skip
+                                 units=None if fmt == "at2" else args.units)  # fmt: skip
             records.append(tj.Record(rec.accel, rec.dt, name=p.name))
     if args.window is not None:
         records = [tj.Record(r.accel[: max(2, int(args.window / float(r.dt)) + 1)],
                              r.dt, name=r.name) for r in records]  # fmt: skip
     return records
+
+
+_VERTICAL = ("UP", "DOWN", "V", "Z", "VERT", "VERTICAL", "HNZ", "HLZ", "UD")
+
+
+def _v2a_records(path, component) -> list:
+    """The records of a V2A file: `component`, or else both horizontals (every
+    component whose name is not a vertical one: Up, Down, V, Z, HNZ, UD ...),
+    named "<file> [<component>]"."""
+    import tunnel_jax as tj
+    from tunnel_jax.ground.records import v2a_components
+
+    names = [component] if component else [
+        c for c in v2a_components(path) if c.strip().upper() not in _VERTICAL]  # fmt: skip
+    if not names:
+        raise InputError(f"--records-dir: {path.name} has no horizontal component; "
+                         "give --component")  # fmt: skip
+    out = []
+    for c in names:
+        rec = tj.read_record(path, fmt="v2a", component=c)
+        out.append(tj.Record(rec.accel, rec.dt, name=f"{path.name} [{c}]"))
+    return out
+
+
+def records_source(args) -> dict:
+    """Where `load_records` took the records from, for `ScaledSuite.source`."""
+    if getattr(args, "suite", None):
+        return {"suite": args.suite}
+    src = {"records_dir": os.path.abspath(args.records_dir)}
+    for k in ("component", "dt", "units"):
+        if getattr(args, k, None) is not None:
+            src[k] = getattr(args, k)
+    return src
+
+
+def source_from_scaled(args, suite, option: str = "--scaled") -> None:
+    """Without --suite or --records-dir, take the records' source from the scaled
+    suite file (written by `scale --out`), else the FEMA P-695 suite when the
+    names are its own."""
+    for k, v in (("suite", None), ("records_dir", None), ("window", None),
+                 ("dt", None), ("units", None), ("component", None)):  # fmt: skip
+        if not hasattr(args, k):
+            setattr(args, k, v)
+    if args.suite or args.records_dir:
+        return
+    src = suite.source or {}
+    if "suite" in src:
+        args.suite = src["suite"]
+        return
+    if "records_dir" in src:
+        if not Path(src["records_dir"]).is_dir():
+            raise InputError(f"{option} {args.scaled}: its records folder "
+                             f"{src['records_dir']} is gone: give --records-dir DIR")  # fmt: skip
+        args.records_dir = src["records_dir"]
+        for k in ("component", "dt", "units"):
+            if src.get(k) is not None and getattr(args, k) is None:
+                setattr(args, k, src[k])
+        return
+    names = [r.name for r in suite.records]
+    if not all(n.startswith("FEMA-P695-FF") for n in names):
+        raise InputError(f"{option} {args.scaled}: its records are not the FEMA "
+                         "P-695 suite's: give --records-dir DIR with them")  # fmt: skip
+    norm = all(n.endswith("normalised") for n in names)
+    args.suite = "fema-p695-far-field" + ("-normalized" if norm else "")
 
 
 def combination_rule(suite) -> tuple[str, str]:
@@ -177,17 +247,7 @@ def scaled_records(args):
     from tunnel_jax.studies._ida import refine
 
     suite = ScaledSuite.load(args.scaled)
-    if not getattr(args, "suite", None) and not getattr(args, "records_dir", None):
-        names = [r.name for r in suite.records]
-        if not all(n.startswith("FEMA-P695-FF") for n in names):
-            raise InputError(f"--scaled {args.scaled}: its records are not the FEMA "
-                             "P-695 suite's: give --records-dir DIR with them")  # fmt: skip
-        norm = all(n.endswith("normalised") for n in names)
-        args.suite = "fema-p695-far-field" + ("-normalized" if norm else "")
-    for k, v in (("records_dir", None), ("window", None), ("dt", None),
-                 ("units", None)):  # fmt: skip
-        if not hasattr(args, k):
-            setattr(args, k, v)
+    source_from_scaled(args, suite)
     records = suite.scaled_records(load_records(args))
     return [refine(r, 0.01) for r in records], suite
 
@@ -226,6 +286,7 @@ def cmd_scale(args) -> int:
     lo, hi = _period_range(args.period_range)
     records = load_records(args)
     suite = scale_records(records, target, args.records, period_range=(lo, hi))
+    suite = dataclasses.replace(suite, source=records_source(args))
     summary = {
         "records": [
             {"name": r.name, "rsn": r.rsn, "component": r.component, "factor": r.factor}
@@ -297,15 +358,18 @@ def cmd_ida(args) -> int:
     check_output_file(args.out, "--out")
     check_output_file(args.plot, "--plot")
     designs = [parse_axis(t, "--design") for t in args.design or []]
-    records = load_records(args)
     if args.scaled:
         from tunnel_jax.ground import ScaledSuite
 
-        chosen = {r.name for r in ScaledSuite.load(args.scaled).records}
-        records = [r for r in records if r.name in chosen]
+        scaled = ScaledSuite.load(args.scaled)
+        source_from_scaled(args, scaled)
+        chosen = {r.name for r in scaled.records}
+        records = [r for r in load_records(args) if r.name in chosen]
         if not records:
             raise InputError(f"--scaled {args.scaled}: none of its records is in the "
                              "given suite")  # fmt: skip
+    else:
+        records = load_records(args)
     ds = tj.ida(structure, design, records, levels, im=args.im, period=args.period,
                 zeta=args.zeta, designs=designs, system=args.system,
                 substeps=args.substeps, chunk_size=args.chunk_size,
@@ -473,7 +537,9 @@ def register(parser, common, add_progress, systems) -> None:
     i = parser("ida", "incremental dynamic analysis of a record suite")
     add_records_args(i)
     i.add_argument("--scaled", metavar="SUITE.nc",
-                   help="use only the records selected in this scaled suite")  # fmt: skip
+                   help="use only the records selected in this scaled suite (their "
+                        "source, --suite or --records-dir, is read from the file "
+                        "unless given)")  # fmt: skip
     i.add_argument("--im", default="sa", help="intensity measure: sa or pga")
     i.add_argument("--period", type=positive_float, metavar="SECONDS",
                    help="period of Sa (without it: T_is)")  # fmt: skip

@@ -61,6 +61,9 @@ class ScaledSuite:
       achieved, ok, note}` (`ok` None where a clause could not be checked).
     - `target_parameters`: the target's inputs and derived values
       (`AbstractTargetSpectrum.as_dict`).
+    - `source`: where the candidate records came from, for commands that read
+      them again (the CLI writes `{"suite": NAME}` or `{"records_dir": PATH,
+      ...}`); empty if unknown.
     """
 
     records: tuple[ScaledRecord, ...]
@@ -81,6 +84,7 @@ class ScaledSuite:
     required_mean_pga_g: float | None = None
     clauses: tuple[dict, ...] = ()
     target_parameters: dict = dataclasses.field(default_factory=dict)
+    source: dict = dataclasses.field(default_factory=dict)
 
     @property
     def clauses_ok(self) -> bool:
@@ -161,6 +165,7 @@ class ScaledSuite:
                 ),
                 "clauses": json.dumps(list(self.clauses)),
                 "target_parameters": json.dumps(self.target_parameters),
+                "source": json.dumps(self.source),
                 "units": "periods s, spectra g, pga g",
             },
         )
@@ -213,6 +218,7 @@ class ScaledSuite:
             ),
             clauses=tuple(json.loads(str(a.get("clauses", "[]")))),
             target_parameters=json.loads(str(a.get("target_parameters", "{}"))),
+            source=json.loads(str(a.get("source", "{}"))),
         )
 
     @classmethod

@@ -344,3 +344,15 @@ def test_records_dir_with_at2_and_v2a(capsys, shared_records, tmp_path):
                  "--window", "1", "--levels", "0.1,0.2"]) == 2  # fmt: skip
     assert "component 'E' not found; available: N00E, N90W, Up" in (
         capsys.readouterr().err)  # fmt: skip
+
+
+def test_hazard_curve_command(capsys, tmp_path):
+    out = tmp_path / "curve.csv"
+    assert main(["hazard-curve", "--k0", "5.7e-5", "--k", "3", "--out", str(out)]) == 0
+    assert "wrote hazard curve" in capsys.readouterr().out
+    curve = tj.assess.read_hazard_curve(out)
+    assert curve.im.size == 60
+    np.testing.assert_allclose(curve.rate, 5.7e-5 * curve.im**-3.0, rtol=1e-9)
+    assert main(["hazard-curve", "--k0", "1e-4", "--k", "2", "--im", "0.2,0.1",
+                 "--out", str(out)]) == 2  # fmt: skip
+    assert "increasing" in capsys.readouterr().err

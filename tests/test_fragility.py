@@ -326,3 +326,20 @@ def test_limit_outside_the_data_is_refused_with_the_range(thr, what):
         fragilities(_dataset(values, levels), [f"a_c_max_g={thr}"], n_boot=20)
     assert f"spans {lo:.4g} g .. {hi:.4g} g" in str(e.value)
     assert "IM 0.1 .. 1.2" in str(e.value)
+
+
+def test_power_law_hazard_file_and_closed_form_risk(tmp_path):
+    # lambda = k0 im^-k with a lognormal fragility: lambda_LS = k0 theta^-k
+    # exp(k^2 beta^2 / 2) (Cornell et al. 2002), written out here
+    from tunnel_jax.assess import power_law_hazard
+
+    k0, k, theta, beta = 0.3**3 / 475, 3.0, 0.45, 0.35
+    curve = power_law_hazard(k0, k)
+    assert curve(np.array([0.3]))[0] == pytest.approx(1 / 475, rel=1e-12)
+    back = read_hazard_curve(curve.save(tmp_path / "curve.csv"))
+    np.testing.assert_allclose(back.rate, curve.rate, rtol=1e-9)
+    rate = mean_annual_frequency(Fragility(theta, beta), back)
+    assert rate == pytest.approx(k0 * theta**-k * math.exp(k * k * beta * beta / 2),
+                                 rel=1e-4)  # fmt: skip
+    with pytest.raises(ParameterError, match=r"k = -1 is out of range"):
+        power_law_hazard(k0, -1)

@@ -13,6 +13,7 @@ from ._fragility import (
 from ._hazard import (
     HazardCurve,
     mean_annual_frequency,
+    power_law_hazard,
     probability_of_exceedance,
     read_hazard_curve,
 )
@@ -42,6 +43,7 @@ __all__ = [
     "ida_capacities",
     "fit_fragility",
     "mean_annual_frequency",
+    "power_law_hazard",
     "probability_of_exceedance",
     "read_hazard_curve",
 ]

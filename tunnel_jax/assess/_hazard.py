@@ -22,6 +22,7 @@ from ._fragility import Fragility, _Phi
 __all__ = [
     "HazardCurve",
     "mean_annual_frequency",
+    "power_law_hazard",
     "probability_of_exceedance",
     "read_hazard_curve",
 ]
@@ -71,6 +72,21 @@ class HazardCurve:
                 "exceedance must decrease strictly with im."
             )
 
+    def save(self, path: str | Path) -> Path:
+        """Write the curve as two columns `im, annual_rate` (`read_hazard_curve`
+        reads it back).
+
+        **Arguments:** `path`: the text file (e.g. `curve.csv`).
+
+        **Returns:** the path.
+        """
+        path = Path(path)
+        lines = [f"# {self.source}", "# im, annual rate of exceedance (1/year)"]
+        lines += [f"{x:.17g}, {r:.17g}" for x, r in zip(self.im, self.rate,
+                                                          strict=True)]  # fmt: skip
+        path.write_text("\n".join(lines) + "\n")
+        return path
+
     def __call__(self, im, *, extrapolate: bool = False):
         """lambda(im), log-log interpolation (end slopes beyond the table if
         `extrapolate`, else refused outside it)."""
@@ -91,6 +107,33 @@ def _loglog(x, xs, ls):
     hi_slope = (ls[-1] - ls[-2]) / (xs[-1] - xs[-2])
     y = np.where(x < xs[0], ls[0] + lo_slope * (x - xs[0]), y)
     return np.where(x > xs[-1], ls[-1] + hi_slope * (x - xs[-1]), y)
+
+
+def power_law_hazard(
+    k0: float, k: float, im=None, *, source: str | None = None
+) -> HazardCurve:
+    """A power-law hazard curve lambda(im) = k0 im^(-k) (Cornell et al. 2002).
+
+    E.g. an IM of 0.3 g with a 475-year return period and slope k = 3: k0 =
+    0.3^3 / 475 = 5.68e-5. With a lognormal fragility (theta, beta) the limit-state
+    rate is then k0 theta^(-k) exp(k^2 beta^2 / 2) in closed form.
+
+    **Arguments:**
+
+    - `k0`: the rate at im = 1 (1/year), > 0.
+    - `k`: the log-log slope, > 0.
+    - `im`: the tabulated levels (> 0, increasing); default 60 log-spaced levels
+      from 0.005 to 5.
+    - `source`: a label (default the formula).
+
+    **Returns:** a `HazardCurve`.
+    """
+    for name, v in (("k0", k0), ("k", k)):
+        if not (math.isfinite(float(v)) and float(v) > 0):
+            raise ParameterError(f"{name} = {v!r} is out of range: it must be > 0.")
+    x = np.geomspace(0.005, 5.0, 60) if im is None else np.asarray(im, float)
+    label = source or f"power law lambda = {float(k0):g} im^-{float(k):g}"
+    return HazardCurve(x, float(k0) * x ** (-float(k)), source=label)
 
 
 def read_hazard_curve(path: str | Path) -> HazardCurve:

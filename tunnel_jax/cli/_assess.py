@@ -511,8 +511,21 @@ def cmd_fragility(args) -> int:
     return 0
 
 
+def cmd_hazard_curve(args) -> int:
+    from tunnel_jax import assess
+
+    check_output_file(args.out, "--out")
+    im = None if args.im is None else parse_values(args.im, "--im")
+    if im is not None and (np.any(im <= 0) or np.any(np.diff(im) <= 0)):
+        raise InputError(f"--im {args.im}: levels must be > 0 and increasing")
+    curve = assess.power_law_hazard(args.k0, args.k, im)
+    curve.save(args.out)
+    wrote(args.out, f"hazard curve ({curve.source})")
+    return 0
+
+
 def register(parser, common, add_progress, systems) -> None:
-    """Add the four commands; `parser(name, help)` makes a subparser."""
+    """Add the five commands; `parser(name, help)` makes a subparser."""
     t = parser("target-spectrum", "a code target spectrum (EC8 or ASCE 7)")
     add_target_args(t)
     t.add_argument("--periods", default="0.05:4.0:80", metavar="T1,T2,...",
@@ -563,6 +576,18 @@ def register(parser, common, add_progress, systems) -> None:
     add_progress(i)
     common(i)
     i.set_defaults(func=cmd_ida)
+
+    h = parser("hazard-curve", "a power-law hazard curve lambda = k0 IM^-k, written "
+               "as two columns for fragility --hazard")  # fmt: skip
+    h.add_argument("--k0", type=positive_float, required=True,
+                   help="annual rate at IM = 1 g (e.g. 0.3^3 / 475 = 5.7e-5 for "
+                        "0.3 g in 475 years with k = 3)")  # fmt: skip
+    h.add_argument("--k", type=positive_float, required=True, help="log-log slope")
+    h.add_argument("--im", metavar="START:STOP:COUNT",
+                   help="the levels (g): a comma list or START:STOP:COUNT (linear); "
+                        "without it: 60 log-spaced levels 0.005-5 g")  # fmt: skip
+    h.add_argument("--out", required=True, metavar="CURVE.csv", help="the file")
+    h.set_defaults(func=cmd_hazard_curve)
 
     f = parser("fragility", "lognormal fragilities and risk from an IDA file")
     f.add_argument("ida", nargs="+", metavar="IDA.nc|IDA.zarr",

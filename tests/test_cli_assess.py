@@ -286,13 +286,16 @@ def test_every_wrong_file_is_one_line_and_exit_2(
     assert str(f) in err and what in err and expected in err
 
 
+@pytest.mark.parametrize("name, partial", [("ida.zarr", "ida.zarr"),
+                                           ("ida.nc", "ida.nc.partial.zarr")])  # fmt: skip
 def test_ctrl_c_is_one_line_exit_130_and_keeps_the_store(
-    capsys, monkeypatch, records_dir, tmp_path
+    capsys, monkeypatch, records_dir, tmp_path, name, partial
 ):
-    out = tmp_path / "ida.zarr"
+    out = tmp_path / name
+    kept = tmp_path / partial
 
     def interrupted(*args, **kwargs):
-        out.mkdir()  # the partial store the runner leaves
+        kept.mkdir()  # the partial store the runner leaves
         raise KeyboardInterrupt
 
     monkeypatch.setattr(tj, "ida", interrupted)
@@ -301,8 +304,8 @@ def test_ctrl_c_is_one_line_exit_130_and_keeps_the_store(
     assert rc == 130
     err = capsys.readouterr().err.strip()
     assert err.splitlines() == [err]
-    assert err.startswith("tunnel-jax: interrupted") and str(out) in err
-    assert "resume" in err and out.exists()
+    assert err.startswith("tunnel-jax: interrupted") and str(kept) in err
+    assert "resume" in err and kept.exists()
 
 
 def test_ida_scaled_takes_the_records_from_the_scaled_file(capsys, scaled_file):

@@ -316,9 +316,10 @@ def _kept(args) -> str:
     import os
 
     out = getattr(args, "out", None)
-    if out and os.path.exists(out):
-        return (f"; the partial result {os.path.abspath(out)} is kept: run the same "
-                "command again to resume")  # fmt: skip
+    for path in (out, f"{out}.partial.zarr") if out else ():
+        if os.path.exists(path):
+            return (f"; the partial result {os.path.abspath(path)} is kept: run the "
+                    "same command again to resume")  # fmt: skip
     return ""
 
 

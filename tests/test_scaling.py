@@ -297,6 +297,14 @@ def test_ec8_fewer_than_three_records_is_reported(fema):
     assert (a["required"], a["achieved"], a["ok"]) == (3, 2, False)
 
 
+def test_ec8_range_short_of_0_2_to_2_T1_is_reported(fema):
+    # T1 = 2 s asks for 0.4-4 s; checking 0.5-3 s meets the 90 % there only
+    s = scale_records(fema, EC8_C, 7, period_range=(0.5, 3.0), T1=2.0)
+    c = _by_clause(s)["EN 1998-1 3.2.3.1.2(4)(c)"]
+    assert c["achieved"] >= 0.9 * (1 - 1e-9) and c["ok"] is False
+    assert "0.4-4 s" in c["note"] and "does not cover" in c["note"]
+
+
 def test_asce7_clause_and_maximum_direction_note(fema):
     target = ASCE7Spectrum(S_DS=1.2, S_D1=0.7, T_L=6.0)
     s = scale_records(fema, target, 11, T1=1.0, isolated=False)

@@ -294,8 +294,17 @@ def _clauses(code, n, mean_pga, required_pga, pga_note, ratio_min, fraction,
     }  # fmt: skip
     if code == "EC8":
         c_note = f"min over {rng} of mean / target"
-        if T1 is not None:
-            c_note += f" (0.2 T1 - 2 T1 with T1 = {float(T1):g} s)"
+        c_rule = dict(rule)
+        if T1 is None:
+            c_note += " (the range given; EN 1998-1 asks 0.2 T1 - 2 T1)"
+        else:
+            need = (0.2 * float(T1), 2.0 * float(T1))
+            c_note += (
+                f" (0.2 T1 - 2 T1 = {need[0]:g}-{need[1]:g} s, T1 = {float(T1):g} s)"
+            )
+            if lo > need[0] * (1 + 1e-9) or hi < need[1] * (1 - 1e-9):
+                c_rule["ok"] = False
+                c_note += ": the range checked does not cover it"
         out = [
             {"clause": "EN 1998-1 3.2.3.1.2(4)(a)", "text": "at least 3 records",
              "required": 3, "achieved": n, "ok": n >= 3, "note": ""},
@@ -307,7 +316,7 @@ def _clauses(code, n, mean_pga, required_pga, pga_note, ratio_min, fraction,
              "note": pga_note if required_pga is not None else
              "the target is not an EC8Spectrum: a_g S unknown, not checked"},
             {"clause": "EN 1998-1 3.2.3.1.2(4)(c)",
-             "text": "mean 5 % spectrum >= 90 % of the target", **rule,
+             "text": "mean 5 % spectrum >= 90 % of the target", **c_rule,
              "note": c_note},
         ]  # fmt: skip
         return out

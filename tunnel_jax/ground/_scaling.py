@@ -18,6 +18,11 @@ Algorithm (all on the grid T_1 .. T_m, L_ij = ln(Sa_i(T_j) / target(T_j))):
    stations are instead added greedily by the largest attainable mean.)
 3. A common multiplier alpha: f_i = clip(alpha exp(c_i), f_min, f_max), found by
    bisection such that min_j mean_i f_i Sa_i(T_j) / target(T_j) = fraction.
+4. EC8 only, EN 1998-1 3.2.3.1.2(4)(b): if the mean scaled PGA is below a_g S, the
+   least common multiplier s >= 1 of the factors (clipped to the limits) that
+   lifts it to a_g S (raising factors keeps the 90 % rule); if f_max cannot, the N
+   stations of largest PGA instead (steps 3 and 4 on them); else the clause is
+   reported as not met, with the reason.
 
 A target that no N stations can meet within the factor limits (checked by an
 upper bound: at every period, the mean of the N largest f_max Sa over stations)

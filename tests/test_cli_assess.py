@@ -70,10 +70,35 @@ def test_scale_a_records_dir(capsys, tmp_path, records_dir):
     out = _json(capsys)
     assert len(out["records"]) == 3 and out["period_range"] == [0.4, 4.0]
     assert set(out["records"][0]) >= {"name", "rsn", "component", "factor"}
-    assert out["mean_to_target_min"] == pytest.approx(0.9, rel=1e-6)
+    # the 90 % rule sits on its bound unless EN 1998-1 (4)(b) raised the factors
+    c = {x["clause"]: x for x in out["clauses"]}
+    assert out["mean_to_target_min"] >= 0.9 * (1 - 1e-9)
+    b = c["EN 1998-1 3.2.3.1.2(4)(b)"]
+    assert b["required"] == pytest.approx(0.1 * 1.15) == out["required_mean_pga_g"]
+    assert b["ok"] is True and out["mean_pga_g"] >= 0.115 * (1 - 1e-9)
+    if out["mean_pga_g"] > 0.115 * (1 + 1e-6):  # (b) did not bind: (c) does
+        assert out["mean_to_target_min"] == pytest.approx(0.9, rel=1e-6)
+    assert c["EN 1998-1 3.2.3.1.2(4)(a)"]["achieved"] == 3
+    assert c["EN 1998-1 3.2.3.1.2(4)(c)"]["achieved"] == out["mean_to_target_min"]
+    assert out["target_parameters"]["S"] == 1.15 and out["clauses_ok"] is True
     suite = tj.ground.ScaledSuite.load(nc)
     assert [r.name for r in suite.records] == [r["name"] for r in out["records"]]
     assert png.stat().st_size > 0
+
+
+def test_scale_text_lists_every_clause(capsys, records_dir):
+    rc = main(["scale", "--records-dir", str(records_dir), "--code", "ec8",
+               "--ground", "C", "--agR", "0.1", "--importance", "1.2",
+               "--period-range", "0.4:4.0", "--records", "2"])  # fmt: skip
+    assert rc == 0
+    cap = capsys.readouterr()
+    assert "a_gR = 0.1 g, gamma_I = 1.2, a_g = 0.12 g" in cap.out
+    assert "required a_g S = 0.138 g" in cap.out
+    for k in "abc":
+        assert f"EN 1998-1 3.2.3.1.2(4)({k})" in cap.out
+    # 2 records < 3: (a) is not met, said on stdout and warned on stderr
+    assert "at least 3 records: required 3, achieved 2: NOT MET" in cap.out
+    assert "warning: EN 1998-1 3.2.3.1.2(4)(a) not met" in cap.err
 
 
 @pytest.fixture(scope="module")
@@ -130,6 +155,40 @@ def test_fragility_bad_input(capsys, ida_file, tmp_path):
     assert "non-monotone" in capsys.readouterr().err
 
 
+def test_fragility_reports_both_fits_and_refuses_a_limit_out_of_range(capsys, ida_file):
+    ds = tj.runner.read_netcdf(ida_file)
+    thr = float(np.median(ds["a_c_max_g"].values[:, 2]))
+    rc = main(["fragility", str(ida_file), "--limit", f"a_c_max_g={thr}",
+               "--n-boot", "30", "--json"])  # fmt: skip
+    assert rc == 0
+    (ls,) = _json(capsys)["limit_states"]
+    assert ls["method"] == "capacities"
+    assert ls["median"] == ls["capacities"]["median"]
+    assert ls["stripes"]["median"] > 0 and len(ls["capacity"]) == 8
+    # the per-record capacities, by hand: linear interpolation between levels
+    im, v = ds["level"].values, ds["a_c_max_g"].values
+    for i in range(8):
+        j = int(np.argmax(v[i] > thr)) if (v[i] > thr).any() else None
+        if j is None:
+            assert ls["censored"][i] and ls["capacity"][i] == im[-1]
+        elif j > 0:
+            hand = im[j - 1] + (thr - v[i, j - 1]) / (v[i, j] - v[i, j - 1]) * (
+                im[j] - im[j - 1])  # fmt: skip
+            assert ls["capacity"][i] == pytest.approx(hand, rel=1e-12)
+    # text: the other fit is printed beside
+    assert main(["fragility", str(ida_file), "--limit", f"a_c_max_g={thr}",
+                 "--n-boot", "30"]) == 0  # fmt: skip
+    out = capsys.readouterr().out
+    assert "(capacities)" in out and "stripes: median" in out
+    # a threshold in the wrong unit: refused with the range, exit 2, one line
+    assert main(["fragility", str(ida_file), "--limit", "a_c_max_g=30"]) == 2
+    err = capsys.readouterr().err
+    lo, hi = np.nanmin(v), np.nanmax(v)
+    assert "no point of the IDA reaches it" in err
+    assert f"spans {lo:.4g} g .. {hi:.4g} g" in err
+    assert len(err.strip().splitlines()) == 1
+
+
 @pytest.mark.parametrize(
     "argv, match",
     [
@@ -184,3 +243,119 @@ def test_fragility_compares_designs_on_one_plot(capsys, ida_file, tmp_path):
     out = _json(capsys)
     assert len(out["designs"]) == 2 and out["designs"][0]["system"] == "hmdi"
     assert png.stat().st_size > 0
+
+
+@pytest.fixture(scope="module")
+def wrong_files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("wrong")
+    (d / "img.png").write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(range(256)) * 4)
+    (d / "notes.txt").write_text("hello\n")
+    return d
+
+
+@pytest.mark.parametrize(
+    "argv, file, what, expected",
+    [
+        (["fragility", "{f}", "--limit", "a_c_max_g=0.3"], "img.png", "a PNG image",
+         "not an IDA"),
+        (["fragility", "{f}", "--limit", "a_c_max_g=0.3"], "notes.txt", "a text file",
+         "not an IDA"),
+        (["fragility", "{f}", "--limit", "a_c_max_g=0.3"], "SCALED",
+         "a scaled suite", "not an IDA"),
+        (["map", "--scaled", "{f}", "--records-dir", "{r}", "--x", "T_h=1:2:2",
+          "--y", "eta_I=0.1:0.2:2"], "img.png", "a PNG image", "not a scaled suite"),
+        (["map", "--scaled", "{f}", "--records-dir", "{r}", "--x", "T_h=1:2:2",
+          "--y", "eta_I=0.1:0.2:2"], "IDA", "a tunnel-jax ida file",
+         "not a scaled suite"),
+        (["tune", "--scaled", "{f}", "--records-dir", "{r}"], "notes.txt",
+         "a text file", "not a scaled suite"),
+        (["fragility", "IDA", "--limit", "a_c_max_g=0.3", "--hazard", "{f}"],
+         "img.png", "a PNG image", "not a two-column text table"),
+    ],
+)  # fmt: skip
+def test_every_wrong_file_is_one_line_and_exit_2(
+    capsys, wrong_files, records_dir, scaled_file, ida_file, argv, file, what,
+    expected,
+):  # fmt: skip
+    f = {"SCALED": scaled_file, "IDA": ida_file}.get(file, wrong_files / file)
+    argv = [a.format(f=f, r=records_dir) if a != "IDA" else str(ida_file)
+            for a in argv]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert str(f) in err and what in err and expected in err
+
+
+@pytest.mark.parametrize("name, partial", [("ida.zarr", "ida.zarr"),
+                                           ("ida.nc", "ida.nc.partial.zarr")])  # fmt: skip
+def test_ctrl_c_is_one_line_exit_130_and_keeps_the_store(
+    capsys, monkeypatch, records_dir, tmp_path, name, partial
+):
+    out = tmp_path / name
+    kept = tmp_path / partial
+
+    def interrupted(*args, **kwargs):
+        kept.mkdir()  # the partial store the runner leaves
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(tj, "ida", interrupted)
+    rc = main(["ida", "--records-dir", str(records_dir), "--levels", "0.1,0.2",
+               "--out", str(out)])  # fmt: skip
+    assert rc == 130
+    err = capsys.readouterr().err.strip()
+    assert err.splitlines() == [err]
+    assert err.startswith("tunnel-jax: interrupted") and str(kept) in err
+    assert "resume" in err and kept.exists()
+
+
+def test_ida_scaled_takes_the_records_from_the_scaled_file(capsys, scaled_file):
+    # no --suite, no --records-dir: the source is read from the suite file
+    suite = tj.ground.ScaledSuite.load(scaled_file)
+    assert "records_dir" in suite.source
+    rc = main(["ida", "--scaled", str(scaled_file), "--window", "1", "--im", "pga",
+               "--levels", "0.1,0.2", "--json"])  # fmt: skip
+    assert rc == 0
+    assert _json(capsys)["records"] == len(suite.records) == 3
+
+
+def test_records_dir_with_at2_and_v2a(capsys, shared_records, tmp_path):
+    import shutil
+
+    from tunnel_jax.cli._assess import load_records
+
+    v2a = "ALT_christchurch_2016-02-14_REHS_geonet.V2A"
+    at2 = "ALT_parkfield_cholame5_085_RSN30.AT2"
+    for n in (v2a, at2):
+        shutil.copy(shared_records / n, tmp_path / n)  # a scratch folder, not the repo
+
+    def names(**kw):
+        import argparse
+
+        a = argparse.Namespace(suite=None, records_dir=str(tmp_path), dt=None,
+                               units=None, window=None, component=None)  # fmt: skip
+        for k, v in kw.items():
+            setattr(a, k, v)
+        return [r.name for r in load_records(a)]
+
+    # without --component: both horizontals of the V2A (not "Up"), and the AT2
+    assert names() == [f"{v2a} [N00E]", f"{v2a} [N90W]", at2]
+    assert names(component="N90W") == [f"{v2a} [N90W]", at2]
+    rc = main(["ida", "--records-dir", str(tmp_path), "--component", "N00E",
+               "--window", "20", "--im", "pga", "--levels", "0.1,0.2", "--json"])  # fmt: skip
+    assert rc == 0 and _json(capsys)["records"] == 2
+    assert main(["ida", "--records-dir", str(tmp_path), "--component", "E",
+                 "--window", "1", "--levels", "0.1,0.2"]) == 2  # fmt: skip
+    assert "component 'E' not found; available: N00E, N90W, Up" in (
+        capsys.readouterr().err)  # fmt: skip
+
+
+def test_hazard_curve_command(capsys, tmp_path):
+    out = tmp_path / "curve.csv"
+    assert main(["hazard-curve", "--k0", "5.7e-5", "--k", "3", "--out", str(out)]) == 0
+    assert "wrote hazard curve" in capsys.readouterr().out
+    curve = tj.assess.read_hazard_curve(out)
+    assert curve.im.size == 60
+    np.testing.assert_allclose(curve.rate, 5.7e-5 * curve.im**-3.0, rtol=1e-9)
+    assert main(["hazard-curve", "--k0", "1e-4", "--k", "2", "--im", "0.2,0.1",
+                 "--out", str(out)]) == 2  # fmt: skip
+    assert "increasing" in capsys.readouterr().err

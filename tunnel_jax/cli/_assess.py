@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -36,12 +37,17 @@ def add_target_args(sp) -> None:
                     help="ec8 (EN 1998-1 3.2.2.2) or asce7 (ASCE 7-22 11.4.6)")  # fmt: skip
     sp.add_argument("--spectrum-type", type=int, default=1, help="EC8: type 1 or 2")
     sp.add_argument("--ground", default="C", help="EC8: ground type A..E")
+    sp.add_argument("--agR", "--agr", dest="agR", type=finite_float, metavar="G",
+                    help="EC8: reference peak ground acceleration a_gR on type A "
+                         "ground (g); a_g = gamma_I a_gR")  # fmt: skip
+    sp.add_argument("--importance", type=positive_float, metavar="GAMMA_I",
+                    help="EC8, with --agR: importance factor gamma_I (without it: "
+                         "1)")  # fmt: skip
     sp.add_argument("--ag", type=finite_float, metavar="G",
-                    help="EC8: design ground acceleration a_g = gamma_I a_gR (g)")  # fmt: skip
-    sp.add_argument("--importance", type=positive_float, default=1.0,
-                    help="EC8: importance factor gamma_I")  # fmt: skip
+                    help="EC8: the design ground acceleration a_g itself (g), "
+                         "instead of --agR and --importance")  # fmt: skip
     sp.add_argument("--damping", type=finite_float, default=0.05,
-                    help="EC8: viscous damping ratio of the spectrum")  # fmt: skip
+                    help="EC8: viscous damping ratio of the spectrum (0.05 = 5 %%)")  # fmt: skip
     sp.add_argument("--sds", type=finite_float, metavar="G", help="ASCE 7: S_DS (g)")
     sp.add_argument("--sd1", type=finite_float, metavar="G", help="ASCE 7: S_D1 (g)")
     sp.add_argument("--tl", type=finite_float, default=8.0, metavar="SECONDS",
@@ -54,12 +60,22 @@ def build_target(args):
 
     code = str(args.code).strip().lower()
     if code in ("ec8", "en1998-1", "eurocode8"):
-        if args.ag is None:
-            raise InputError("--code ec8 needs --ag (design ground acceleration, g)")
-        return target_spectrum(
-            "EC8", a_g=args.ag, importance=args.importance, ground=args.ground,
-            spectrum_type=args.spectrum_type, xi=100.0 * args.damping,
-        )  # fmt: skip
+        if args.ag is not None and (args.agR is not None or args.importance):
+            other = "--agR" if args.agR is not None else "--importance"
+            raise InputError(f"--ag {args.ag:g} is a_g itself: give --ag, or --agR "
+                             f"with --importance (a_g = gamma_I a_gR), not --ag "
+                             f"with {other}")  # fmt: skip
+        if args.ag is None and args.agR is None:
+            raise InputError("--code ec8 needs --agR (with --importance) or --ag (g)")
+        if args.ag is not None:
+            kw = {"a_g": args.ag}
+        else:
+            kw = {"a_gR": args.agR, "importance": args.importance or 1.0}
+        from tunnel_jax.ground._target import check_damping
+
+        check_damping("--damping", args.damping)
+        return target_spectrum("EC8", ground=args.ground, damping=args.damping,
+                               spectrum_type=args.spectrum_type, **kw)  # fmt: skip
     if code in ("asce7", "asce7-22"):
         if args.sds is None or args.sd1 is None:
             raise InputError("--code asce7 needs --sds and --sd1 (g)")
@@ -94,6 +110,8 @@ def add_records_args(sp) -> None:
     sp.add_argument("--dt", type=positive_float, help="--records-dir: dt (s) of "
                     "one-column files")  # fmt: skip
     sp.add_argument("--units", help="--records-dir: units of one-column/CSV files")
+    sp.add_argument("--component", help="--records-dir: the component of every "
+                    ".V2A file, e.g. N00E (without it: both horizontals)")  # fmt: skip
     sp.add_argument("--window", type=positive_float, metavar="T_END",
                     help="use the first T_END seconds of every record")  # fmt: skip
 
@@ -132,13 +150,80 @@ def load_records(args) -> list:
             if fmt == "one-column" and (args.dt is None or args.units is None):
                 raise InputError(f"--records-dir: {p.name} is a one-column file: "
                                  "give --dt and --units")  # fmt: skip
+            if fmt == "v2a":
+                records += _v2a_records(p, getattr(args, "component", None))
+                continue
             rec = tj.read_record(p, fmt=fmt, dt=args.dt if fmt == "one-column" else None,
-                                 units=args.units)  # fmt: skip
+                                 units=None if fmt == "at2" else args.units)  # fmt: skip
             records.append(tj.Record(rec.accel, rec.dt, name=p.name))
     if args.window is not None:
         records = [tj.Record(r.accel[: max(2, int(args.window / float(r.dt)) + 1)],
                              r.dt, name=r.name) for r in records]  # fmt: skip
     return records
+
+
+_VERTICAL = ("UP", "DOWN", "V", "Z", "VERT", "VERTICAL", "HNZ", "HLZ", "UD")
+
+
+def _v2a_records(path, component) -> list:
+    """The records of a V2A file: `component`, or else both horizontals (every
+    component whose name is not a vertical one: Up, Down, V, Z, HNZ, UD ...),
+    named "<file> [<component>]"."""
+    import tunnel_jax as tj
+    from tunnel_jax.ground.records import v2a_components
+
+    names = [component] if component else [
+        c for c in v2a_components(path) if c.strip().upper() not in _VERTICAL]  # fmt: skip
+    if not names:
+        raise InputError(f"--records-dir: {path.name} has no horizontal component; "
+                         "give --component")  # fmt: skip
+    out = []
+    for c in names:
+        rec = tj.read_record(path, fmt="v2a", component=c)
+        out.append(tj.Record(rec.accel, rec.dt, name=f"{path.name} [{c}]"))
+    return out
+
+
+def records_source(args) -> dict:
+    """Where `load_records` took the records from, for `ScaledSuite.source`."""
+    if getattr(args, "suite", None):
+        return {"suite": args.suite}
+    src = {"records_dir": os.path.abspath(args.records_dir)}
+    for k in ("component", "dt", "units"):
+        if getattr(args, k, None) is not None:
+            src[k] = getattr(args, k)
+    return src
+
+
+def source_from_scaled(args, suite, option: str = "--scaled") -> None:
+    """Without --suite or --records-dir, take the records' source from the scaled
+    suite file (written by `scale --out`), else the FEMA P-695 suite when the
+    names are its own."""
+    for k, v in (("suite", None), ("records_dir", None), ("window", None),
+                 ("dt", None), ("units", None), ("component", None)):  # fmt: skip
+        if not hasattr(args, k):
+            setattr(args, k, v)
+    if args.suite or args.records_dir:
+        return
+    src = suite.source or {}
+    if "suite" in src:
+        args.suite = src["suite"]
+        return
+    if "records_dir" in src:
+        if not Path(src["records_dir"]).is_dir():
+            raise InputError(f"{option} {args.scaled}: its records folder "
+                             f"{src['records_dir']} is gone: give --records-dir DIR")  # fmt: skip
+        args.records_dir = src["records_dir"]
+        for k in ("component", "dt", "units"):
+            if src.get(k) is not None and getattr(args, k) is None:
+                setattr(args, k, src[k])
+        return
+    names = [r.name for r in suite.records]
+    if not all(n.startswith("FEMA-P695-FF") for n in names):
+        raise InputError(f"{option} {args.scaled}: its records are not the FEMA "
+                         "P-695 suite's: give --records-dir DIR with them")  # fmt: skip
+    norm = all(n.endswith("normalised") for n in names)
+    args.suite = "fema-p695-far-field" + ("-normalized" if norm else "")
 
 
 def combination_rule(suite) -> tuple[str, str]:
@@ -161,17 +246,7 @@ def scaled_records(args):
     from tunnel_jax.ground import ScaledSuite
 
     suite = ScaledSuite.load(args.scaled)
-    if not getattr(args, "suite", None) and not getattr(args, "records_dir", None):
-        names = [r.name for r in suite.records]
-        if not all(n.startswith("FEMA-P695-FF") for n in names):
-            raise InputError(f"--scaled {args.scaled}: its records are not the FEMA "
-                             "P-695 suite's: give --records-dir DIR with them")  # fmt: skip
-        norm = all(n.endswith("normalised") for n in names)
-        args.suite = "fema-p695-far-field" + ("-normalized" if norm else "")
-    for k, v in (("records_dir", None), ("window", None), ("dt", None),
-                 ("units", None)):  # fmt: skip
-        if not hasattr(args, k):
-            setattr(args, k, v)
+    source_from_scaled(args, suite)
     records = suite.scaled_records(load_records(args))
     return records, suite
 
@@ -185,7 +260,8 @@ def cmd_target_spectrum(args) -> int:
         raise InputError(f"--periods {args.periods}: periods must be > 0 s")
     Sa = np.asarray(target(T), float)
     if args.json:
-        print(json.dumps({"T": T.tolist(), "Sa_g": Sa.tolist()}))
+        print(json.dumps({"T": T.tolist(), "Sa_g": Sa.tolist(),
+                          "target": target.as_dict()}))  # fmt: skip
     else:
         print(target.describe())
         for t, s in zip(T, Sa, strict=True):
@@ -209,6 +285,7 @@ def cmd_scale(args) -> int:
     lo, hi = _period_range(args.period_range)
     records = load_records(args)
     suite = scale_records(records, target, args.records, period_range=(lo, hi))
+    suite = dataclasses.replace(suite, source=records_source(args))
     summary = {
         "records": [
             {"name": r.name, "rsn": r.rsn, "component": r.component, "factor": r.factor}
@@ -216,7 +293,12 @@ def cmd_scale(args) -> int:
         ],  # fmt: skip
         "period_range": [lo, hi],
         "mean_to_target_min": suite.mean_to_target_min,
+        "mean_pga_g": suite.mean_pga_g,
+        "required_mean_pga_g": suite.required_mean_pga_g,
+        "clauses": list(suite.clauses),
+        "clauses_ok": suite.clauses_ok,
         "target": target.describe(),
+        "target_parameters": target.as_dict(),
     }
     out = sys.stderr if args.json else sys.stdout
     if args.json:
@@ -226,6 +308,20 @@ def cmd_scale(args) -> int:
               f"{lo:g}-{hi:g} s; min mean/target = {suite.mean_to_target_min:.4f}")  # fmt: skip
         for r in suite.records:
             print(f"  {r.factor:7.4f}  {r.name}")
+        req = suite.required_mean_pga_g
+        print(f"mean PGA {suite.mean_pga_g:.4g} g"
+              + ("" if req is None else f" (required a_g S = {req:.4g} g)"))  # fmt: skip
+        print("clauses:")
+        for c in suite.clauses:
+            ok = {True: "ok", False: "NOT MET", None: "not checked"}[c["ok"]]
+            req_c = "-" if c["required"] is None else f"{c['required']:.4g}"
+            print(f"  {c['clause']}: {c['text']}: required {req_c}, achieved "
+                  f"{c['achieved']:.4g}: {ok}"
+                  + (f" ({c['note']})" if c["note"] else ""))  # fmt: skip
+    for c in suite.clauses:
+        if c["ok"] is False:
+            print(f"tunnel-jax: warning: {c['clause']} not met: "
+                  f"{c['note'] or c['text']}", file=sys.stderr)  # fmt: skip
     if args.out:
         suite.save(args.out)
         wrote(args.out, "scaled suite (netCDF)", file=out)
@@ -261,15 +357,18 @@ def cmd_ida(args) -> int:
     check_output_file(args.out, "--out")
     check_output_file(args.plot, "--plot")
     designs = [parse_axis(t, "--design") for t in args.design or []]
-    records = load_records(args)
     if args.scaled:
         from tunnel_jax.ground import ScaledSuite
 
-        chosen = {r.name for r in ScaledSuite.load(args.scaled).records}
-        records = [r for r in records if r.name in chosen]
+        scaled = ScaledSuite.load(args.scaled)
+        source_from_scaled(args, scaled)
+        chosen = {r.name for r in scaled.records}
+        records = [r for r in load_records(args) if r.name in chosen]
         if not records:
             raise InputError(f"--scaled {args.scaled}: none of its records is in the "
                              "given suite")  # fmt: skip
+    else:
+        records = load_records(args)
     ds = tj.ida(structure, design, records, levels, im=args.im, period=args.period,
                 zeta=args.zeta, designs=designs, system=args.system,
                 substeps=args.substeps, chunk_size=args.chunk_size,
@@ -322,15 +421,22 @@ def _fragility_of_file(args, path, limits, hazard):
     is_store = path.suffix == ".zarr" and path.is_dir()
     if not (path.is_file() or is_store):
         raise InputError(f"{path}: no such IDA file")
-    ds = read_zarr(path) if is_store else read_netcdf(path)
+    from tunnel_jax.ground._record_checks import file_kind
+
+    expected = "not an IDA: give a file or Zarr store written by `tunnel-jax ida --out`"
+    try:
+        ds = read_zarr(path) if is_store else read_netcdf(path)
+    except Exception:
+        raise InputError(f"{path}: is {file_kind(path)}, {expected}") from None
     if ds.attrs.get("study") != "ida":
-        raise InputError(f"{path}: not an IDA file (written by tunnel-jax ida)")
+        raise InputError(f"{path}: is {file_kind(path)}, {expected}")
     for item in args.select or []:
         name, value = (p.strip() for p in item.split("=", 1))
         if name not in ds.dims:
             raise InputError(f"--select {item}: the IDA has no design axis {name!r}")
         ds = ds.sel({name: float(value)}, method="nearest")
-    res = assess.fragilities(ds, limits, hazard=hazard, n_boot=args.n_boot)
+    res = assess.fragilities(ds, limits, hazard=hazard, n_boot=args.n_boot,
+                             method=args.method)  # fmt: skip
     rows = [r.as_dict() for r in res]
     summary = {
         "file": str(path),
@@ -347,7 +453,7 @@ def _print_fragility(summary) -> None:
     print(f"{summary['file']} (system {summary['system']}, IM {summary['im']}):")
     for r in summary["limit_states"]:
         med = "no fit" if r["median"] is None else (
-            f"median {r['median']:.4g} g, beta {r['beta']:.3f}")  # fmt: skip
+            f"median {r['median']:.4g} g, beta {r['beta']:.3f} ({r['method']})")  # fmt: skip
         print(f"  {r['quantity']} > {r['threshold']:g}: {med}"
               + ("" if r["median_ci"] is None else
                  f", 90 % CI of the median {r['median_ci'][0]:.4g}-"
@@ -355,6 +461,18 @@ def _print_fragility(summary) -> None:
               + ("" if r["annual_rate"] is None else
                  f"; annual rate {r['annual_rate']:.3e}, P(50 y) "
                  f"{r['p_50_years']:.4f}"))  # fmt: skip
+        other = "stripes" if r["method"] == "capacities" else "capacities"
+        o = r[other]
+        if o is not None:
+            ci = "" if o["median_ci"] is None else (
+                f", CI {o['median_ci'][0]:.4g}-{o['median_ci'][1]:.4g}")  # fmt: skip
+            print(f"    {other}: median {o['median']:.4g} g, beta "
+                  f"{o['beta']:.3f}{ci}")  # fmt: skip
+        if r["n_censored"]:
+            print(f"    {r['n_censored']} of {len(r['censored'])} records never "
+                  "exceed (censored at the highest level)")  # fmt: skip
+        if r["note"]:
+            print(f"    note: {r['note']}")
 
 
 def cmd_fragility(args) -> int:
@@ -365,6 +483,11 @@ def cmd_fragility(args) -> int:
     hazard = None if args.hazard is None else assess.read_hazard_curve(args.hazard)
     done = [_fragility_of_file(args, p, limits, hazard) for p in args.ida]
     summaries = [x[2] for x in done]
+    for sm in summaries:
+        for r in sm["limit_states"]:
+            for w in r["warnings"]:
+                print(f"tunnel-jax: warning: {sm['file']} {r['quantity']} > "
+                      f"{r['threshold']:g}: {w}", file=sys.stderr)  # fmt: skip
     if args.json:
         out = dict(summaries[0]) if len(done) == 1 else {"designs": summaries}
         print(json.dumps(out))
@@ -387,8 +510,21 @@ def cmd_fragility(args) -> int:
     return 0
 
 
+def cmd_hazard_curve(args) -> int:
+    from tunnel_jax import assess
+
+    check_output_file(args.out, "--out")
+    im = None if args.im is None else parse_values(args.im, "--im")
+    if im is not None and (np.any(im <= 0) or np.any(np.diff(im) <= 0)):
+        raise InputError(f"--im {args.im}: levels must be > 0 and increasing")
+    curve = assess.power_law_hazard(args.k0, args.k, im)
+    curve.save(args.out)
+    wrote(args.out, f"hazard curve ({curve.source})")
+    return 0
+
+
 def register(parser, common, add_progress, systems) -> None:
-    """Add the four commands; `parser(name, help)` makes a subparser."""
+    """Add the five commands; `parser(name, help)` makes a subparser."""
     t = parser("target-spectrum", "a code target spectrum (EC8 or ASCE 7)")
     add_target_args(t)
     t.add_argument("--periods", default="0.05:4.0:80", metavar="T1,T2,...",
@@ -413,7 +549,9 @@ def register(parser, common, add_progress, systems) -> None:
     i = parser("ida", "incremental dynamic analysis of a record suite")
     add_records_args(i)
     i.add_argument("--scaled", metavar="SUITE.nc",
-                   help="use only the records selected in this scaled suite")  # fmt: skip
+                   help="use only the records selected in this scaled suite (their "
+                        "source, --suite or --records-dir, is read from the file "
+                        "unless given)")  # fmt: skip
     i.add_argument("--im", default="sa", help="intensity measure: sa or pga")
     i.add_argument("--period", type=positive_float, metavar="SECONDS",
                    help="period of Sa (without it: T_is)")  # fmt: skip
@@ -440,6 +578,18 @@ def register(parser, common, add_progress, systems) -> None:
     common(i)
     i.set_defaults(func=cmd_ida)
 
+    h = parser("hazard-curve", "a power-law hazard curve lambda = k0 IM^-k, written "
+               "as two columns for fragility --hazard")  # fmt: skip
+    h.add_argument("--k0", type=positive_float, required=True,
+                   help="annual rate at IM = 1 g (e.g. 0.3^3 / 475 = 5.7e-5 for "
+                        "0.3 g in 475 years with k = 3)")  # fmt: skip
+    h.add_argument("--k", type=positive_float, required=True, help="log-log slope")
+    h.add_argument("--im", metavar="START:STOP:COUNT",
+                   help="the levels (g): a comma list or START:STOP:COUNT (linear); "
+                        "without it: 60 log-spaced levels 0.005-5 g")  # fmt: skip
+    h.add_argument("--out", required=True, metavar="CURVE.csv", help="the file")
+    h.set_defaults(func=cmd_hazard_curve)
+
     f = parser("fragility", "lognormal fragilities and risk from an IDA file")
     f.add_argument("ida", nargs="+", metavar="IDA.nc|IDA.zarr",
                    help="files or Zarr stores written by tunnel-jax ida; several "
@@ -453,6 +603,11 @@ def register(parser, common, add_progress, systems) -> None:
                    help="pick one design of an IDA over design axes (nearest)")  # fmt: skip
     f.add_argument("--hazard", metavar="CURVE.csv",
                    help="hazard curve: two columns IM (g), annual rate")  # fmt: skip
+    f.add_argument("--method", choices=["capacities", "stripes"],
+                   default="capacities",
+                   help="the reported fit: per-record IDA capacities (censored "
+                        "lognormal MLE) or the multiple-stripe MLE; both are "
+                        "printed")  # fmt: skip
     f.add_argument("--n-boot", type=positive_int, default=500,
                    help="bootstrap resamples over records")  # fmt: skip
     f.add_argument("--json", action="store_true", help="print the fits as JSON")

@@ -399,3 +399,68 @@ def test_validate_disagreement_exit_code_4(syn3, capsys, monkeypatch):
     err = capsys.readouterr().err
     assert "tunnel-jax: validate [1/6] TMD benchmark c1, uncontrolled, syn3.txt" in err
     assert "validate: 6 comparison(s) outside the limits (peaks 1%, RMS 2%)" in err
+
+
+# -------------------------------------------- labelled suites, windowed studies
+def test_map_suite_labels_every_record(tmp_path, capsys, fema_p695):
+    """`map --suite`: a row per record (RSN, component, dt, substeps) in JSON at
+    full precision and in the text to 4 significant digits; no failed point."""
+    argv = ["map", "--suite", "fema-p695-far-field", "--x", "T_h=1:2:2", "--y",
+            "eta_I=0.1:0.2:2", "--json"]  # fmt: skip
+    assert main(argv) == 0
+    got = json.loads(capsys.readouterr().out)
+    rows = got["records"]
+    assert len(rows) == 44 and got["failed_points"] == 0 and not got["failed_records"]
+    assert rows[20]["rsn"] == 900 and rows[20]["component"] == "YER270"
+    assert rows[20]["dt"] == 0.02 and rows[20]["substeps"] == 2
+    assert rows[0]["substeps"] == 1
+    ds = tj.performance_map_suite(
+        tj.Structure.content("c2"), tj.Design(), tj.fema_p695_far_field()[20:21],
+        ("T_h", [1.0, 2.0]), ("eta_I", [0.1, 0.2]), progress=False,
+    )  # fmt: skip
+    assert rows[20]["min_a_c_max_g"] == float(ds["min_a_c_max_g"][0])  # full precision
+    assert main(argv[:-1]) == 0
+    text = capsys.readouterr().out
+    line = next(ln for ln in text.splitlines() if " YER270 " in ln)
+    v = rows[20]["min_a_c_max_g"]
+    assert f"{float(f'{v:.4g}'):g}" in line.split() and f"{v!r}" not in line
+
+
+def test_windowed_tune_reports_the_full_records(tmp_path, capsys):
+    """`tune --window`: the chosen design's peaks on the full record beside the
+    windowed objective, and a warning when they differ by more than 5 %."""
+    require_file(KOBE)
+    path = tmp_path / "kobe.txt"
+    np.savetxt(path, np.loadtxt(KOBE)[:1501])  # 15 s; its peak comes after 4 s
+    argv = ["tune", "--record", str(path), "--dt", "0.01", "--units", "cm/s2",
+            "--vary", "T_h", "--bounds", "T_h=1.0:2.5", "--starts", "2",
+            "--window", "4", "--json"]  # fmt: skip
+    assert main(argv) == 0
+    cap = capsys.readouterr()
+    got = json.loads(cap.out)
+    full = got["full_records"]
+    rec = tj.read_one_column(path, 0.01, "cm/s2")
+    pk = tj.peaks(tj.Structure.content("c2"), tj.Design(T_h=got["design"]["T_h"]), rec)
+    assert full["a_c_max_g"] == pytest.approx(float(pk.a_c_max_g), rel=1e-12)
+    assert full["a_c_max_g_windowed"] == got["a_c_max_g"] and full["window_s"] == 4
+    diff = full["a_c_max_g"] / got["a_c_max_g"] - 1
+    assert full["relative_difference"] == pytest.approx(diff)
+    assert abs(diff) > 0.05 and "the window changes the answer" in cap.err
+    # a window as long as the record: same answer, no warning
+    assert main(argv[:-2] + ["15", "--json"]) == 0
+    cap = capsys.readouterr()
+    assert abs(json.loads(cap.out)["full_records"]["relative_difference"]) < 1e-12
+    assert "window changes" not in cap.err
+
+
+def test_windowed_map_reruns_its_minimum_on_the_full_record(syn3, capsys):
+    argv = ["map", *_rec_args(syn3), "--x", "T_h=1:2:3", "--y", "eta_I=0:0.2:2",
+            "--window", "1.5", "--json"]  # fmt: skip
+    assert main(argv) == 0
+    got = json.loads(capsys.readouterr().out)
+    full = got["full_records"]
+    d = tj.Design(T_h=full["T_h"], eta_I=full["eta_I"])
+    rec = tj.read_one_column(syn3, 0.01, "cm/s2")
+    pk = tj.peaks(tj.Structure.content("c2"), d, rec)
+    assert full["a_c_max_g"] == pytest.approx(float(pk.a_c_max_g), rel=1e-12)
+    assert full["a_c_max_g_windowed"] == got["min_a_c_max_g"]

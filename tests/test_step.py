@@ -142,7 +142,9 @@ def test_a_soil_ten_times_stiffer_runs_with_the_default(kobe):
     assert 600 < B < 660  # sqrt(10) x the soil mode
     err = _peaks_vs_adaptive(s, D, kobe.window(20.0), "hmdi", "auto")
     assert max(err.values()) < 1e-4, err
-    with pytest.raises(tj.ParameterError, match="smallest stable value is substeps = 3"):
+    with pytest.raises(
+        tj.ParameterError, match="smallest stable value is substeps = 3"
+    ):
         tj.peaks(s, D, kobe, substeps=1)
 
 

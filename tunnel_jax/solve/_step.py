@@ -183,7 +183,9 @@ def step_ratio(system) -> float:
     its outputs are filtered from the stiffest mode, else `ACCURATE_RATIO`."""
     from ..systems._model import as_system
 
-    return STABLE_RATIO if as_system(system).outputs_filter_stiff_mode else ACCURATE_RATIO
+    return (
+        STABLE_RATIO if as_system(system).outputs_filter_stiff_mode else ACCURATE_RATIO
+    )
 
 
 def stable_substeps(dt: float, bound: float, ratio: float) -> int:
@@ -258,7 +260,9 @@ def _concrete_stand_in(module, default):
         for k in module.field_names()
         if isinstance(getattr(module, k), jax.core.Tracer)
     ]
-    return module.replace(**{k: getattr(default, k) for k in names}) if names else module
+    return (
+        module.replace(**{k: getattr(default, k) for k in names}) if names else module
+    )
 
 
 def model_substeps(substeps, structure, design, system, record):

@@ -39,6 +39,8 @@ __all__ = ["IM_KINDS", "ida", "intensity_measures"]
 #: The intensity measures: Sa(T, zeta) in g, or the peak ground acceleration in g.
 IM_KINDS = ("sa", "pga")
 MAX_POINTS = 4_000_000
+
+
 def _check_im(im: str, period, zeta) -> tuple[str, float | None, float]:
     key = str(im).lower()
     if key not in IM_KINDS:
@@ -185,6 +187,7 @@ class _IdaPlan:
             "record_dt": [float.hex(float(r.dt)) for r in self.records],
         }
 
+
 def ida(
     structure: Structure,
     design: Design,
@@ -309,8 +312,11 @@ def _assemble(plan, buffers, im_values, factor, wall_s, stacklevel) -> xr.Datase
         "record_sha256": ("record", [r.sha256() for r in plan.records]),
         "record_dt": ("record", [float(r.dt) for r in plan.records], {"units": "s"}),
         "record_n": ("record", [int(r.n) for r in plan.records]),
-        "substeps": ("record", np.asarray(plan.substeps, dtype=np.int32),
-                     {"long_name": "RK4 steps per record sample"}),
+        "substeps": (
+            "record",
+            np.asarray(plan.substeps, dtype=np.int32),
+            {"long_name": "RK4 steps per record sample"},
+        ),
         **{a.name: (a.name, a.values, field_attrs(a.name)) for a in plan.axes},
     }
     ds = xr.Dataset(data, coords=coords)

@@ -323,7 +323,8 @@ def test_help_shows_defaults(capsys):
         main(["map", "--help"])
     out = " ".join(capsys.readouterr().out.split())
     assert "the system (default: hmdi)" in out
-    assert "RK4 steps per record sample (default: 1)" in out
+    assert "RK4 steps per record sample: auto (default: the fewest" in out
+    assert "(default: auto)" in out
 
 
 def test_written_paths_are_absolute(tmp_path, capsys, monkeypatch):

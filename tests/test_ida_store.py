@@ -31,7 +31,7 @@ def base():
 
 def counting(monkeypatch):
     """The sizes of the IDA's chunk calls."""
-    return count_chunk_calls(monkeypatch, lambda config: config[:1] == ("ida",))
+    return count_chunk_calls(monkeypatch, lambda config: config[:1] == ("records",))
 
 
 def same(a, b):

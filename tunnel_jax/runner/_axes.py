@@ -19,7 +19,7 @@ STRUCTURE_FIELDS = Structure.field_names()
 # Names users may try that are not batchable fields, with the reason.
 NOT_BATCHABLE = {
     "system": "the system is static: pass system='fixed'|'isolated'|'hmdi'",
-    "substeps": "substeps is a static integer: pass substeps=...",
+    "substeps": "substeps is an argument of the study: pass substeps='auto' or an integer",
     "record": "the record is an argument; use performance_map_suite for several",
     "dt": "the record's sample interval is not a parameter of the model",
     "name": "a record's name is a static label",

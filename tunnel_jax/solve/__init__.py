@@ -14,10 +14,21 @@ from ._forcing import AbstractForcing, HarmonicForcing, SampledForcing
 from ._kernel import Integration, integrate
 from ._peaks import Peaks, SolverError, peaks, steady_state
 from ._solvers import RK4, FsalRK4
+from ._step import (
+    ACCURATE_RATIO,
+    RK4_RADIUS,
+    STABLE_RATIO,
+    spectral_bound,
+    stable_substeps,
+    step_ratio,
+)
 
 
 __all__ = [
+    "ACCURATE_RATIO",
     "RK4",
+    "RK4_RADIUS",
+    "STABLE_RATIO",
     "AbstractAccumulator",
     "AbstractForcing",
     "FsalRK4",
@@ -34,5 +45,8 @@ __all__ = [
     "integrate",
     "peaks",
     "simulate",
+    "spectral_bound",
+    "stable_substeps",
     "steady_state",
+    "step_ratio",
 ]

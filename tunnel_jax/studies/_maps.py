@@ -560,15 +560,13 @@ def envelopes(ds: xr.Dataset) -> xr.Dataset:
     record failed. `n_records_ok` counts, per point, the records whose run did
     not fail, so an envelope over fewer records can be told apart;
     `failed_any_record` flags the points where at least one failed."""
+    words = {"max": "maximum", "mean": "mean"}
     for k in MAP_VARIABLES:
         long_name, units = VAR_ATTRS[k]["long_name"], VAR_ATTRS[k]["units"]
-        for how in ("max", "mean"):
+        for how, word in words.items():
             v = getattr(ds[k], how)("record", skipna=True)
             ds[f"{k}_{how}_over_records"] = v.assign_attrs(
-                long_name=f"{long_name}, {how}imum over records"
-                if how == "max"
-                else f"{long_name}, mean over records",
-                units=units,
+                long_name=f"{long_name}, {word} over records", units=units
             )
     ds["failed_any_record"] = ds["failed"].any("record")
     ds["n_records_ok"] = (~ds["failed"]).sum("record").astype(np.int32)

@@ -77,6 +77,7 @@ def configure_xla(flags: str, devices: int) -> str:
 def problem(record_path=DEFAULT_RECORD, dt=0.01, units="cm/s2"):
     """The map's structure, base design and record (issue 4's set-up)."""
     import tunnel_jax as tj
+    tj.configure(host_devices="all", compilation_cache=True, xla_cpu_flags=True)
 
     structure = tj.Structure.content("c2")
     design = tj.Design(T_is=2.0, zeta_is=0.1, eta_h=0.1, beta=-0.5, gamma=0.25,
@@ -139,6 +140,7 @@ class TunnelJaxMap:
         from jax.sharding import NamedSharding, PartitionSpec
 
         import tunnel_jax as tj
+        tj.configure(host_devices="all", compilation_cache=True, xla_cpu_flags=True)
 
         self.dtype = jnp.dtype(dtype)
         S, D, R = cast((structure, design, record), self.dtype)
@@ -252,6 +254,7 @@ def loop_carry_layout(compiled_text: str) -> tuple[int, set[str]]:
 def reference_peaks(structure, design, record, T_h, eta_I, rtol=1e-10, atol=1e-12):
     """(a_c/g, u2/(2 l_x)) of `tj.simulate` at tight tolerance, point by point."""
     import tunnel_jax as tj
+    tj.configure(host_devices="all", compilation_cache=True, xla_cpu_flags=True)
 
     out = []
     for T, E in zip(T_h, eta_I, strict=True):
@@ -453,6 +456,7 @@ _DEFAULTS_CHILD = """
 import json, sys, time
 import numpy as np
 import tunnel_jax as tj
+tj.configure(host_devices="all", compilation_cache=True, xla_cpu_flags=True)
 rec = tj.read_record(sys.argv[1], dt=float(sys.argv[2]), units=sys.argv[3])
 s = tj.Structure.content("c2")
 d = tj.Design(T_is=2.0, zeta_is=0.1, eta_h=0.1, beta=-0.5, gamma=0.25, u_y=0.2)
@@ -577,6 +581,7 @@ def main(argv=None):
     import jax
 
     import tunnel_jax as tj
+    tj.configure(host_devices="all", compilation_cache=True, xla_cpu_flags=True)
 
     structure, design, record = problem(args.record, args.dt, args.units)
     T, E = grid(args.nx, args.ny)

@@ -41,6 +41,7 @@ _CHILD = textwrap.dedent(
     t0 = time.perf_counter()
     import numpy as np
     import tunnel_jax as tj
+    tj.configure(host_devices="all", compilation_cache=True, xla_cpu_flags=True)
     a = np.loadtxt(sys.argv[1]) * 0.01
     rec = tj.Record(a, 0.01, name="kobe")
     s = tj.Structure.content("c2")
@@ -78,6 +79,7 @@ def grid_best(n: int, limit: float) -> dict:
     import numpy as np
 
     import tunnel_jax as tj
+    tj.configure(host_devices="all", compilation_cache=True, xla_cpu_flags=True)
 
     rec = tj.Record(np.loadtxt(KOBE) * 0.01, 0.01, name="kobe")
     s = tj.Structure.content("c2")

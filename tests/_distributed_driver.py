@@ -28,6 +28,8 @@ def main():
     slow = float(sys.argv[5]) if len(sys.argv) > 5 else 0.0
     mode = sys.argv[6] if len(sys.argv) > 6 else "map"
     import tunnel_jax as tj
+
+    tj.configure()
     from tunnel_jax.runner import initialize
 
     initialize(coordinator, n, pid)
@@ -67,6 +69,8 @@ def ida_case():
     """(positional arguments, keyword arguments) of the small IDA: 2 records of
     different lengths x 3 levels x 2 x 2 designs = 24 points in 6 chunks of 4."""
     import tunnel_jax as tj
+
+    tj.configure()
 
     rec = tj.synthetic_record(seed=0)
     a = np.asarray(rec.accel)

@@ -5,13 +5,18 @@ from pathlib import Path
 
 # The suite runs on XLA's one CPU device, so that chunk counts are those the tests
 # name; the sharded paths (the default with one device per core) are tested in
-# subprocesses with two devices (test_maps, test_sharding, test_config).
+# subprocesses with two devices (test_maps, test_sharding, test_config). The CLI,
+# called in this process, keeps that one device (configure after the backend).
 os.environ.setdefault("TUNNEL_JAX_HOST_DEVICES", "off")
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 import tunnel_jax as tj  # noqa: E402
+
+
+# float64, the compilation cache and the XLA:CPU flags, as the CLI has them
+tj.configure(compilation_cache=True, xla_cpu_flags=True)
 
 
 RECORDS = Path(__file__).resolve().parents[2] / "shared" / "records"

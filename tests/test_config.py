@@ -1,4 +1,5 @@
-"""Process-level defaults (tunnel_jax/_config.py): XLA flags, host devices, cache.
+"""Process-wide settings (tunnel_jax/_config.py): `import tunnel_jax` changes
+nothing; `configure()` sets float64, XLA flags, host devices and the cache.
 
 XLA reads XLA_FLAGS once per process and JAX's cache settings are global, so every
 test that imports tunnel_jax runs it in a fresh subprocess with a clean
@@ -43,13 +44,14 @@ def run_child(code: str, tmp_path: Path, timeout: float = 300, **env: str) -> di
 FLAGS = """
 import json, os
 import tunnel_jax
+tunnel_jax.configure(xla_cpu_flags=True)
 from tunnel_jax import _config
 again = _config.apply_xla_defaults()  # a second call adds nothing
 print(json.dumps({"flags": os.environ.get("XLA_FLAGS"), "again": again}))
 """
 
 
-def test_flags_added_at_import(tmp_path):
+def test_flags_added_by_configure(tmp_path):
     got = run_child(FLAGS, tmp_path)
     assert got["flags"].split() == _config.xla_cpu_flags()
     assert got["again"] == []
@@ -94,6 +96,7 @@ def test_flags_only_on_a_checked_jaxlib(tmp_path):
     real = md.version
     md.version = lambda name: "9.0.0" if name == "jaxlib" else real(name)
     import tunnel_jax
+    tunnel_jax.configure(xla_cpu_flags=True)
     print(json.dumps({"flags": os.environ.get("XLA_FLAGS")}))
     """
     assert run_child(code, tmp_path)["flags"] is None  # unknown jaxlib: no flags
@@ -106,12 +109,11 @@ def test_nothing_once_a_backend_has_started(tmp_path):
     import json, os, jax
     jax.devices()  # starts the CPU backend: XLA has read its flags
     import tunnel_jax
-    from tunnel_jax import _config
-    n = _config.use_all_cores()
-    print(json.dumps({"flags": os.environ.get("XLA_FLAGS"), "n": n,
+    got = tunnel_jax.configure(xla_cpu_flags=True, host_devices="all")
+    print(json.dumps({"flags": os.environ.get("XLA_FLAGS"), "n": got["host_devices"],
                       "devices": len(jax.devices())}))
     """
-    got = run_child(code, tmp_path)
+    got = run_child(code, tmp_path, TUNNEL_JAX_HOST_DEVICES=None)
     assert got["flags"] is None
     assert got["n"] == got["devices"] == 1
 
@@ -119,6 +121,7 @@ def test_nothing_once_a_backend_has_started(tmp_path):
 CACHE = """
 import json, os, jax, jax.numpy as jnp
 import tunnel_jax
+tunnel_jax.configure(compilation_cache=True)
 jax.jit(lambda x: jnp.sin(x) * 2 + 1)(jnp.arange(3.0)).block_until_ready()
 print(json.dumps({"dir": jax.config.jax_compilation_cache_dir,
                   "min_s": jax.config.jax_persistent_cache_min_compile_time_secs}))
@@ -161,6 +164,7 @@ def test_cache_folder_that_cannot_be_made(tmp_path):
         warnings.simplefilter("always")
         import jax, jax.numpy as jnp
         import tunnel_jax
+        tunnel_jax.configure(compilation_cache=True)
     jnp.ones(2).block_until_ready()
     print(json.dumps({"dir": jax.config.jax_compilation_cache_dir,
                       "warned": any("compilation cache" in str(x.message) for x in w)}))
@@ -176,6 +180,7 @@ def test_default_flags_compile_the_tune_graph(tmp_path):
     code = """
     import json, os
     import tunnel_jax as tj
+    tj.configure(xla_cpu_flags=True)
     rec = tj.synthetic_record(duration=4.0)
     r = tj.tune(tj.Structure.content("c2"), tj.Design(T_h=1.5), rec, "single",
                 vary=("T_h",), bounds={"T_h": (1.0, 2.5)}, starts=2, smooth=64.0,
@@ -188,48 +193,111 @@ def test_default_flags_compile_the_tune_graph(tmp_path):
     assert 1.0 <= got["T_h"] <= 2.5
 
 
-def test_use_all_cores_gives_one_device_per_core(tmp_path):
+def test_configure_gives_one_device_per_core(tmp_path):
     code = """
     import json, os
-    from tunnel_jax._config import use_all_cores
-    n = use_all_cores()
+    import tunnel_jax
+    n = tunnel_jax.configure(host_devices="all")["host_devices"]
     import jax
     print(json.dumps({"n": n, "devices": len(jax.devices()),
                       "cpus": os.cpu_count()}))
     """
-    got = run_child(code, tmp_path)
+    got = run_child(code, tmp_path, TUNNEL_JAX_HOST_DEVICES=None)
     assert got["n"] == got["devices"] == got["cpus"]
-    got = run_child(
-        code, tmp_path, XLA_FLAGS="--xla_force_host_platform_device_count=3"
-    )
-    assert got["n"] == got["devices"] == 3  # the user's count wins
+    got = run_child(code, tmp_path, TUNNEL_JAX_HOST_DEVICES="3")
+    assert got["n"] == got["devices"] == 3
+    got = run_child(code.replace('"all"', "3"), tmp_path)
+    assert got["n"] == got["devices"] == 3
 
 
 def test_cli_asks_for_all_cores_first(tmp_path):
     code = """
     import json, os
     from tunnel_jax.cli import main
-    try:
-        main(["no-such-command"])
-    except SystemExit:
-        pass
+    rc = main(["map", "--x", "T_h=1:2:2", "--y", "eta_I=0:0.2:2"])  # no record: 2
+    assert rc == 2
     import jax
-    print(json.dumps({"devices": len(jax.devices()), "cpus": os.cpu_count()}))
-    """
-    got = run_child(code, tmp_path)
-    assert got["devices"] == got["cpus"]
-
-
-def test_import_gives_one_device_per_core_by_default(tmp_path):
-    code = """
-    import json, os
-    import tunnel_jax, jax
-    print(json.dumps({"devices": len(jax.devices()), "cpus": os.cpu_count()}))
+    print(json.dumps({"devices": len(jax.devices()), "cpus": os.cpu_count(),
+                      "x64": jax.config.jax_enable_x64}))
     """
     got = run_child(code, tmp_path, TUNNEL_JAX_HOST_DEVICES=None)
-    assert got["devices"] == got["cpus"]
-    assert run_child(code, tmp_path, TUNNEL_JAX_HOST_DEVICES="3")["devices"] == 3
-    assert run_child(code, tmp_path)["devices"] == 1  # off
-    mine = run_child(code, tmp_path, TUNNEL_JAX_HOST_DEVICES=None,
-                     XLA_FLAGS="--xla_force_host_platform_device_count=3")  # fmt: skip
-    assert mine["devices"] == 3  # the user's count wins
+    assert got["devices"] == got["cpus"] and got["x64"]
+
+
+IMPORT = """
+import json, os, sys
+import jax, jax.numpy as jnp
+
+def state():
+    return {"x64": bool(jax.config.jax_enable_x64),
+            "xla_flags": os.environ.get("XLA_FLAGS"),
+            "cpu_devices": jax.config.jax_num_cpu_devices,
+            "cache_dir": jax.config.jax_compilation_cache_dir}
+
+START = sys.argv[1] == "start"
+f = jax.jit(lambda x: x * 2)
+if START:  # the user's JAX has started (a jitted function has run)
+    f(jnp.ones(2)).block_until_ready()
+before = state()
+import tunnel_jax as tj
+after = state()
+y = f(jnp.ones(2))
+# the scatter program that multi-output fusion aborts (XLA Check failed)
+g = jax.jit(lambda a, b, i: (a.at[i].set(1.0), b.at[i].set(2.0)))
+a, b = g(jnp.zeros(4), jnp.zeros(4), 2)
+pk = tj.peaks(tj.Structure(), tj.Design(), tj.synthetic_record(duration=2.0))
+print(json.dumps({"before": before, "after": after, "dtype": str(y.dtype),
+                  "devices": len(jax.devices()), "scatter": [float(a[2]), float(b[2])],
+                  "peaks_dtype": str(pk.a_c_max_g.dtype)}))
+"""
+
+
+@pytest.mark.parametrize("when", ["start", "fresh"])
+def test_import_changes_nothing(tmp_path, when):
+    """Before and after `import tunnel_jax`: x64, XLA_FLAGS, the CPU device count
+    and the cache folder are the user's; a function the user had jitted keeps its
+    dtype; the scatter program runs; the peaks follow the user's precision."""
+    code = IMPORT.replace('sys.argv[1] == "start"', repr(when == "start"))
+    for env in ({}, {"JAX_ENABLE_X64": "0"}):
+        got = run_child(code, tmp_path, TUNNEL_JAX_HOST_DEVICES=None, **env)
+        assert got["before"] == got["after"], got
+        assert got["after"]["x64"] is False and got["after"]["xla_flags"] is None
+        assert got["after"]["cache_dir"] is None and got["devices"] == 1
+        assert got["dtype"] == "float32" and got["peaks_dtype"] == "float32"
+        assert got["scatter"] == [1.0, 2.0]
+
+
+def test_precision_follows_the_users_x64(tmp_path):
+    code = """
+    import json
+    import tunnel_jax as tj
+    rec = tj.synthetic_record(duration=2.0)
+    try:
+        tj.simulate(tj.Structure(), tj.Design(), rec)
+        msg = None
+    except tj.ParameterError as e:
+        msg = str(e)
+    tj.configure()
+    th = tj.simulate(tj.Structure(), tj.Design(), rec)
+    print(json.dumps({"msg": msg, "dtype": str(th.outputs["a_c"].dtype)}))
+    """
+    got = run_child(code, tmp_path)
+    assert "float64 is off in this process" in got["msg"]
+    assert "tunnel_jax.configure()" in got["msg"]
+    assert got["dtype"] == "float64"
+
+
+def test_host_devices_after_the_backend_warns(tmp_path):
+    code = """
+    import json, warnings, jax
+    jax.devices()
+    import tunnel_jax
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        got = tunnel_jax.configure(host_devices=4)
+    print(json.dumps({"n": got["host_devices"], "warned": [str(x.message) for x in w]}))
+    """
+    got = run_child(code, tmp_path)
+    assert got["n"] == 1 and "already started with 1 CPU device" in got["warned"][0]
+    with pytest.raises(ValueError, match="host_devices"):
+        _config._host_device_count(0)

@@ -11,41 +11,12 @@ The layers, each importing only from those below it:
 - `runner`: the one batch runner (plan, chunk, shard, store, resume, label);
 - `studies`: maps, suites, IDA, frequency response, sensitivities, tuning, Pareto;
 - `plot`, `figures`, `cli`, `validate`.
+
+Importing changes no process-wide state; `configure()` applies the speed and
+precision settings (float64, one host device per core, the compilation cache).
 """
 
-from . import _config
-
-
-# The fast XLA:CPU flags, before jax can start a backend (README, "Performance
-# defaults"); TUNNEL_JAX_XLA_DEFAULTS=0 switches them off.
-_config.apply_xla_defaults()
-# One host device per core, so that every batch is sharded over all cores
-# (TUNNEL_JAX_HOST_DEVICES=off: XLA's one CPU device).
-_config.apply_device_default()
-
-import jax as _jax  # noqa: E402
-
-
-# float64 is the default for accuracy (README, "Precision").
-_jax.config.update("jax_enable_x64", True)
-# Compiled programs persist across processes (TUNNEL_JAX_CACHE_DIR=off: not).
-_config.enable_compilation_cache()
-
-from .assess import (
-    Fragility,
-    FragilityCI,
-    HazardCurve,
-    bootstrap_capacities,
-    bootstrap_fragility,
-    fit_capacities,
-    fit_fragility,
-    fragilities,
-    ida_capacities,
-    mean_annual_frequency,
-    power_law_hazard,
-    probability_of_exceedance,
-    read_hazard_curve,
-)
+from ._config import configure
 from .ground import (
     G_RECORD,
     AbstractGroundMotion,

@@ -1,25 +1,34 @@
-"""Process-level defaults: XLA:CPU flags, host devices and the compilation cache.
+"""Process-wide settings, applied only when asked for: `configure()`.
 
-`import tunnel_jax` calls `apply_xla_defaults` and `apply_device_default` (before
-any JAX backend starts) and `enable_compilation_cache`; the command line also calls
-`use_all_cores` first thing.
-Each one leaves alone what the user has already set, and each can be switched off
-by an environment variable:
+`import tunnel_jax` changes nothing in the process: not `jax_enable_x64`, not
+`XLA_FLAGS`, not the device count, not the compilation cache. A program that wants
+tunnel-jax's speed settings calls `tunnel_jax.configure(...)` first (the command
+line, the notebooks and the benchmarks do); each setting says below what it does to
+the rest of the program.
 
-- `TUNNEL_JAX_XLA_DEFAULTS=0`: no XLA flags are added; `=1` adds them even on a
-  jaxlib they were not checked on (by default they are added only on jaxlib
-  0.10.x: XLA aborts the process on a flag it does not know, and the crash study
-  in benchmarks/README.md is version-specific).
-- `TUNNEL_JAX_HOST_DEVICES=N`: N host (CPU) devices; `off` (or `1`) leaves XLA's
-  single CPU device; by default one per core, so that the batch runner shards every
-  map over all cores.
-- `TUNNEL_JAX_CACHE_DIR=/path`: the persistent compilation cache lives there
-  (default `$XDG_CACHE_HOME/tunnel-jax/jax`, else `~/.cache/tunnel-jax/jax`);
-  `TUNNEL_JAX_CACHE_DIR=0` or `off` switches it off.
+- `x64=True`: `jax.config.update("jax_enable_x64", True)`: every JAX program of
+  the process computes in float64 by default from then on (functions already
+  jitted retrace). tunnel-jax's precision follows this setting: with x64 off its
+  fixed-step studies run in float32, and the adaptive reference `simulate`
+  refuses with one message saying how to switch it on.
+- `host_devices="all"` (or N): `jax.config.update("jax_num_cpu_devices", N)`, one
+  host device per core, so that the batch runner shards every map over the cores;
+  every JAX program of the process then sees N CPU devices (`jax.devices()`,
+  `pmap`). Only before JAX starts a backend.
+- `compilation_cache=True` (or a folder): JAX's persistent compilation cache in
+  `cache_dir()`; every program of the process that compiles for 0.2 s or more is
+  written there.
+- `xla_cpu_flags=True`: `xla_cpu_flags()` appended to `XLA_FLAGS` (multi-output
+  fusion and 512-bit vectors, 3-5x per map chunk on jaxlib 0.10): they apply to
+  every XLA:CPU program of the process, and multi-output fusion aborts XLA:CPU on
+  sibling scatters that share their indices (benchmarks/xla_flag_crash_repro.py),
+  so only a process that runs tunnel-jax alone (the CLI, the benchmarks) should
+  ask for them. Only before JAX starts a backend.
 
-XLA reads `XLA_FLAGS` once, when JAX starts its first backend (the first
-computation or `jax.devices()`), not when jax is imported; flags set later are
-ignored, so these functions then do nothing.
+The environment variables `TUNNEL_JAX_XLA_DEFAULTS` (`0`: no flags even when
+asked), `TUNNEL_JAX_CACHE_DIR` (the cache folder, or `off`) and
+`TUNNEL_JAX_HOST_DEVICES` (N or `off`, overriding `host_devices="all"`) are read
+by `configure` alone.
 """
 
 from __future__ import annotations
@@ -125,7 +134,7 @@ def apply_xla_defaults() -> list[str]:
     `0` (or `off`), if a JAX backend has already started (XLA has then read
     its flags), or if the installed jaxlib is not one the flags were checked on
     (0.10.x) unless `TUNNEL_JAX_XLA_DEFAULTS` is `1`. Called by
-    `import tunnel_jax`.
+    `configure(xla_cpu_flags=True)`.
 
     **Returns:** the flags (or `xla_backend_extra_options` keys) it added; empty
     when it did nothing.
@@ -141,69 +150,6 @@ def apply_xla_defaults() -> list[str]:
     if added:
         os.environ["XLA_FLAGS"] = flags
     return added
-
-
-def use_all_cores() -> int:
-    """Ask XLA for one host (CPU) device per core, for sharded maps.
-
-    Sets `--xla_force_host_platform_device_count=<os.cpu_count()>` in XLA_FLAGS,
-    unless the user has set that option or a JAX backend has already started.
-    Called first thing by the command line, whatever `TUNNEL_JAX_HOST_DEVICES`
-    says; `import tunnel_jax` calls it through `apply_device_default`.
-
-    **Returns:** the number of host devices JAX has or will have: the user's
-    value if set, the number of CPU devices if the backend has started, else
-    `os.cpu_count()`.
-    """
-    for token in os.environ.get("XLA_FLAGS", "").split():
-        if _name(token) == _DEVICE_COUNT and "=" in token:
-            try:
-                return int(token.split("=", 1)[1])
-            except ValueError:
-                break
-    if _backends_initialised():
-        import jax
-
-        return len(jax.devices("cpu"))
-    n = os.cpu_count() or 1
-    flags, _ = _merge(os.environ.get("XLA_FLAGS", ""), [f"--{_DEVICE_COUNT}={n}"])
-    os.environ["XLA_FLAGS"] = flags
-    return n
-
-
-def apply_device_default() -> int:
-    """One host (CPU) device per core by default, for the runner to shard over.
-
-    `TUNNEL_JAX_HOST_DEVICES=N` asks for N, `off` (or `0`, `1`) for XLA's single
-    device. Like `use_all_cores`, it keeps a device count the user has set in
-    XLA_FLAGS and does nothing once a JAX backend has started. Called by
-    `import tunnel_jax`: JAX programs of the importing process see the CPU as
-    several devices (`jax.devices()`); computations still run on the first one
-    unless they are sharded.
-
-    **Returns:** the number of host devices JAX has or will have.
-    """
-    choice = os.environ.get("TUNNEL_JAX_HOST_DEVICES", "").strip().lower()
-    if choice in _OFF + ("1",):
-        return 1
-    if choice and choice not in ("auto",) + _ON:
-        try:
-            n = int(choice)
-        except ValueError:
-            warnings.warn(
-                f"TUNNEL_JAX_HOST_DEVICES = {choice!r} is not a number, 'auto' or "
-                "'off'; using one device per core.",
-                stacklevel=2,
-            )
-        else:
-            if n >= 1 and not _backends_initialised():
-                if not any(_name(t) == _DEVICE_COUNT
-                           for t in os.environ.get("XLA_FLAGS", "").split()):  # fmt: skip
-                    flags, _ = _merge(os.environ.get("XLA_FLAGS", ""),
-                                      [f"--{_DEVICE_COUNT}={n}"])  # fmt: skip
-                    os.environ["XLA_FLAGS"] = flags
-                return use_all_cores()
-    return use_all_cores()
 
 
 def cache_dir() -> Path | None:
@@ -232,7 +178,7 @@ def enable_compilation_cache() -> Path | None:
     user gave JAX (`JAX_COMPILATION_CACHE_DIR` or `jax.config`) is kept unless
     `TUNNEL_JAX_CACHE_DIR` is set, and so are the user's own thresholds. If the
     folder cannot be created, it warns and leaves the cache off. Called by
-    `import tunnel_jax`.
+    `configure(compilation_cache=True)`.
 
     **Returns:** the cache directory in use, or None if the cache is off.
     """
@@ -262,3 +208,89 @@ def enable_compilation_cache() -> Path | None:
     if "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES" not in os.environ:
         jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
     return path
+
+
+def _host_device_count(host_devices) -> int | None:
+    """The number of host devices asked for (None: leave XLA's)."""
+    env = os.environ.get("TUNNEL_JAX_HOST_DEVICES", "").strip().lower()
+    if host_devices is None:
+        return None
+    if host_devices == "all":
+        if env in _OFF + ("1",):
+            return None
+        if any(_name(t) == _DEVICE_COUNT for t in os.environ.get("XLA_FLAGS", "").split()):
+            return None  # the user's own device count in XLA_FLAGS
+        if env and env not in ("auto",) + _ON:
+            try:
+                return max(1, int(env))
+            except ValueError:
+                warnings.warn(
+                    f"TUNNEL_JAX_HOST_DEVICES = {env!r} is not a number, 'auto' or "
+                    "'off'; using one device per core.",
+                    stacklevel=3,
+                )
+        return os.cpu_count() or 1
+    if isinstance(host_devices, bool) or not isinstance(host_devices, int):
+        raise ValueError(
+            f"host_devices = {host_devices!r} must be None, 'all' or an integer >= 1."
+        )
+    if host_devices < 1:
+        raise ValueError(f"host_devices = {host_devices} must be >= 1.")
+    return host_devices
+
+
+def configure(
+    *,
+    x64: bool = True,
+    host_devices: int | str | None = None,
+    compilation_cache: bool | str | Path = False,
+    xla_cpu_flags: bool = False,
+) -> dict:
+    """Apply tunnel-jax's process-wide settings (nothing is applied at import).
+
+    **Arguments:**
+
+    - `x64`: switch `jax_enable_x64` on (default; `False` leaves the process's
+      setting as it is).
+    - `host_devices`: `"all"` for one host (CPU) device per core, an integer for
+      that many, None (default) to leave XLA's. Needs JAX not to have started a
+      backend yet (otherwise it changes nothing, and warns for an integer).
+    - `compilation_cache`: True for JAX's persistent compilation cache in
+      `cache_dir()`, a folder for that folder, False (default) for none.
+    - `xla_cpu_flags`: True to append `xla_cpu_flags()` to `XLA_FLAGS` (see the
+      module docstring for what they do to other programs); before a backend
+      starts only.
+
+    **Returns:** a dict of what was applied: `x64`, `host_devices`,
+    `compilation_cache` (the folder or None), `xla_flags` (the flags added).
+    """
+    import jax
+
+    done: dict = {"x64": bool(jax.config.jax_enable_x64)}
+    n = _host_device_count(host_devices)
+    if n is not None:
+        if _backends_initialised():
+            have = len(jax.devices("cpu"))
+            if have != n and host_devices != "all":
+                warnings.warn(
+                    f"tunnel_jax.configure(host_devices={host_devices!r}): JAX has "
+                    f"already started with {have} CPU device(s); call configure "
+                    "before any JAX computation to get more.",
+                    RuntimeWarning,
+                    stacklevel=2,
+                )
+            done["host_devices"] = have
+        else:
+            jax.config.update("jax_num_cpu_devices", int(n))
+            done["host_devices"] = int(n)
+    done["xla_flags"] = apply_xla_defaults() if xla_cpu_flags else []
+    if compilation_cache:
+        if not isinstance(compilation_cache, bool):
+            os.environ["TUNNEL_JAX_CACHE_DIR"] = str(compilation_cache)
+        done["compilation_cache"] = enable_compilation_cache()
+    else:
+        done["compilation_cache"] = None
+    if x64:
+        jax.config.update("jax_enable_x64", True)
+        done["x64"] = True
+    return done

@@ -288,12 +288,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    # One host device per core, before anything starts a JAX backend: the runner
-    # shards every batch over them.
-    from tunnel_jax._config import use_all_cores
-
-    use_all_cores()
     args = build_parser().parse_args(argv)
+    # The command line is a tunnel-jax process of its own: float64, one host device
+    # per core (the runner shards every batch over them), the compilation cache and
+    # the XLA:CPU flags, before anything starts a JAX backend.
+    from tunnel_jax._config import configure
+
+    configure(host_devices="all", compilation_cache=True, xla_cpu_flags=True)
     import tunnel_jax as tj
 
     try:

@@ -21,6 +21,9 @@ from . import READINGS, markdown_table, reproduce, verdict_matrix
 
 
 def main(argv=None) -> None:
+    from .._config import configure
+
+    configure(host_devices="all", compilation_cache=True)
     p = argparse.ArgumentParser(prog="python -m tunnel_jax.reproduction",
                                 description=__doc__.splitlines()[0])  # fmt: skip
     p.add_argument("--resolution", type=int, default=41, help="map points per axis")

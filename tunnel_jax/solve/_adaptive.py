@@ -103,8 +103,17 @@ def simulate(
     The adaptive solve is the accuracy reference: it runs in float64 whatever the
     precision of the inputs (float32 inputs are promoted).
 
-    **Returns:** a `TimeHistory`. Raises `SolverError` if the solve fails.
+    **Returns:** a `TimeHistory`. Raises `SolverError` if the solve fails, and
+    `ParameterError` if float64 is off in this process (`jax_enable_x64`).
     """
+    import jax
+
+    if not jax.config.jax_enable_x64:
+        raise ParameterError(
+            "simulate() is the float64 accuracy reference, but float64 is off in "
+            "this process (jax_enable_x64 = False): call tunnel_jax.configure() or "
+            "jax.config.update('jax_enable_x64', True) first."
+        )
     model = Model(structure, design, system)
     ts, jump_ts = _output_times(ground, t_end, ts)
     if max_steps is None:

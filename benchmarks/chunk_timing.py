@@ -25,6 +25,7 @@ def main(points: int = 1021, runs: int = 5) -> None:
     import jax
 
     import tunnel_jax as tj
+
     tj.configure(host_devices="all", compilation_cache=True, xla_cpu_flags=True)
     from tunnel_jax.runner._runner import _compiled
     from tunnel_jax.studies._maps import _peaks_at, anonymous

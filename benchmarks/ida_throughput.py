@@ -30,6 +30,7 @@ RECORDS = Path(__file__).resolve().parents[2] / "shared" / "records"
 
 def records():
     import tunnel_jax as tj
+
     tj.configure(host_devices="all", compilation_cache=True, xla_cpu_flags=True)
 
     kw = dict(dt=0.01, units="cm/s2")
@@ -68,6 +69,7 @@ def main(argv=None) -> dict:
     import jax
 
     import tunnel_jax as tj
+
     tj.configure(host_devices="all", compilation_cache=True, xla_cpu_flags=True)
 
     s = tj.Structure.content("c2")

@@ -77,6 +77,7 @@ def configure_xla(flags: str, devices: int) -> str:
 def problem(record_path=DEFAULT_RECORD, dt=0.01, units="cm/s2"):
     """The map's structure, base design and record (issue 4's set-up)."""
     import tunnel_jax as tj
+
     tj.configure(host_devices="all", compilation_cache=True, xla_cpu_flags=True)
 
     structure = tj.Structure.content("c2")
@@ -140,6 +141,7 @@ class TunnelJaxMap:
         from jax.sharding import NamedSharding, PartitionSpec
 
         import tunnel_jax as tj
+
         tj.configure(host_devices="all", compilation_cache=True, xla_cpu_flags=True)
 
         self.dtype = jnp.dtype(dtype)
@@ -254,6 +256,7 @@ def loop_carry_layout(compiled_text: str) -> tuple[int, set[str]]:
 def reference_peaks(structure, design, record, T_h, eta_I, rtol=1e-10, atol=1e-12):
     """(a_c/g, u2/(2 l_x)) of `tj.simulate` at tight tolerance, point by point."""
     import tunnel_jax as tj
+
     tj.configure(host_devices="all", compilation_cache=True, xla_cpu_flags=True)
 
     out = []
@@ -581,6 +584,7 @@ def main(argv=None):
     import jax
 
     import tunnel_jax as tj
+
     tj.configure(host_devices="all", compilation_cache=True, xla_cpu_flags=True)
 
     structure, design, record = problem(args.record, args.dt, args.units)

@@ -76,6 +76,7 @@ def profile_counts(structure, design, record):
     import jax
 
     import tunnel_jax as tj
+
     tj.configure(host_devices="all", compilation_cache=True, xla_cpu_flags=True)
 
     model = tj.Model(structure, design)
@@ -157,6 +158,7 @@ def scan_points(args, structure, design, record, rng):
 
 def scan_length(args, structure, design, record, n_points, rng):
     import tunnel_jax as tj
+
     tj.configure(host_devices="all", compilation_cache=True, xla_cpu_flags=True)
 
     print(f"\n== 2. time against record length ({n_points} points)")

@@ -60,6 +60,7 @@ def worker_map(a) -> dict:
     import numpy as np
 
     import tunnel_jax as tj
+
     tj.configure(host_devices="all", compilation_cache=True, xla_cpu_flags=True)
     from tunnel_jax.runner import _result, _zarr, initialize
 

@@ -77,6 +77,7 @@ def main(argv=None) -> dict:
     a = p.parse_args(argv)
 
     import tunnel_jax as tj
+
     tj.configure(host_devices="all", compilation_cache=True, xla_cpu_flags=True)
 
     s, d = tj.Structure(), tj.Design()

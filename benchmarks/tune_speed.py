@@ -79,6 +79,7 @@ def grid_best(n: int, limit: float) -> dict:
     import numpy as np
 
     import tunnel_jax as tj
+
     tj.configure(host_devices="all", compilation_cache=True, xla_cpu_flags=True)
 
     rec = tj.Record(np.loadtxt(KOBE) * 0.01, 0.01, name="kobe")

@@ -218,7 +218,9 @@ def _host_device_count(host_devices) -> int | None:
     if host_devices == "all":
         if env in _OFF + ("1",):
             return None
-        if any(_name(t) == _DEVICE_COUNT for t in os.environ.get("XLA_FLAGS", "").split()):
+        if any(
+            _name(t) == _DEVICE_COUNT for t in os.environ.get("XLA_FLAGS", "").split()
+        ):
             return None  # the user's own device count in XLA_FLAGS
         if env and env not in ("auto",) + _ON:
             try:

@@ -207,3 +207,25 @@ def test_store_scaling_runs_and_its_store_returns_the_map(tmp_path):
                             ("eta_I", np.linspace(0.0, 0.5, 5)), progress=False)  # fmt: skip
     assert one["min_a_c_max_g"] == float(ds["min_a_c_max_g"])
     assert res["part2_store_alone"]["n_chunks"] == 2
+
+
+def test_suite_throughput_runs(tmp_path, fema_p695):
+    """benchmarks/suite_throughput.py end to end on a 2 x 2 grid: the 44-record
+    suite compiles 3 functions (map + 2 references) and fails no point, and its
+    step count is that of the records' intervals x substeps (correctness only)."""
+    import json
+    import subprocess
+
+    out = tmp_path / "suite.json"
+    p = subprocess.run(
+        [sys.executable, str(BENCH / "suite_throughput.py"), "--n", "2", "--repeats",
+         "1", "--old", "0", "--json", str(out)],
+        capture_output=True, text=True, timeout=900,
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr[-2000:]
+    res = json.loads(out.read_text())
+    assert res["suite"]["compiles"] == 3 and res["suite"]["failed_points"] == 0
+    recs = tj.fema_p695_far_field()
+    main = sum((int(r.n) - 1) * (2 if float(r.dt) == 0.02 else 1) for r in recs) * 4
+    assert res["suite"]["steps"] >= main
+    assert res["single"]["steps"] == 4095 * (4 + 3 + 1)  # map, fixed (3), isolated

@@ -13,7 +13,14 @@ from ._devices import (
     inertance_two_flywheels,
     kelvin_voigt,
 )
-from ._params import Coefficients, Design, ParameterError, Structure, calibrate
+from ._params import (
+    Coefficients,
+    Design,
+    ParameterError,
+    Structure,
+    calibrate,
+    in_range,
+)
 
 
 __all__ = [
@@ -24,6 +31,7 @@ __all__ = [
     "bouc_wen_force",
     "bouc_wen_rate",
     "calibrate",
+    "in_range",
     "hysteresis_loop",
     "inertance_two_flywheels",
     "kelvin_voigt",

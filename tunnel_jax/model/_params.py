@@ -21,6 +21,7 @@ __all__ = [
     "ParameterError",
     "Structure",
     "calibrate",
+    "in_range",
 ]
 
 
@@ -54,8 +55,53 @@ _RANGES = {
     "pos": (lambda v: v > 0, "> 0"),
     "nonneg": (lambda v: v >= 0, ">= 0"),
     "unit": (lambda v: (v >= 0) & (v <= 1), "in [0, 1]"),
-    "finite": (lambda v: np.isfinite(v), "finite"),
+    "finite": (lambda v: v == v, "finite"),  # NaN fails; inf is caught by isfinite
 }
+
+
+#: The allowed range of every field (checked at construction where the values
+#: are concrete, and by `in_range` where they are traced).
+_STRUCTURE_RULES = {
+    **dict.fromkeys(
+        ["m1", "J1", "l_x", "l_y", "l_z", "m2", "J2", "l_x_star", "l_y_star"], "pos"
+    ),
+    "m_c": "pos",
+    "x_c": "finite",
+    "y_c": "finite",
+    "K": "pos",
+    "zeta_s": "nonneg",
+    "g": "nonneg",
+}
+_DESIGN_RULES = {
+    "T_is": "pos",
+    "zeta_is": "nonneg",
+    "T_h": "pos",
+    "zeta_h": "nonneg",
+    "eta_h": "pos",
+    "eta_I": "nonneg",
+    "psi": "unit",
+    "A": "pos",
+    "beta": "finite",
+    "gamma": "pos",
+    "n": "pos",
+    "u_y": "pos",
+}
+
+
+def in_range(structure, design):
+    """True where every field of `structure` and `design` lies in its range, as a
+    JAX boolean (traceable: the check that holds under jit, vmap and grad, where
+    the constructors' checks cannot see the values). The studies make a point
+    whose parameters are out of range `failed`, with NaN outputs.
+
+    **Returns:** a boolean array (the batch shape of the leaves).
+    """
+    ok = jnp.asarray(True)
+    for module, rules in ((structure, _STRUCTURE_RULES), (design, _DESIGN_RULES)):
+        for name, rule in rules.items():
+            v = jnp.asarray(getattr(module, name))
+            ok = ok & jnp.isfinite(v) & _RANGES[rule][0](v)
+    return ok
 
 
 def _check(module: eqx.Module, rules: dict[str, str]) -> None:
@@ -188,13 +234,7 @@ class Structure(_Replaceable):
         self.K, self.zeta_s, self.g = K, zeta_s, g
 
     def __check_init__(self):
-        rules = dict.fromkeys(
-            ["m1", "J1", "l_x", "l_y", "l_z", "m2", "J2", "l_x_star", "l_y_star"],
-            "pos",
-        )
-        rules.update(m_c="pos", x_c="finite", y_c="finite", K="pos")
-        rules.update(zeta_s="nonneg", g="nonneg")
-        _check(self, rules)
+        _check(self, _STRUCTURE_RULES)
 
     @classmethod
     def content(cls, case: str = "c1", **changes) -> Structure:
@@ -279,23 +319,7 @@ class Design(_Replaceable):
         self.A, self.beta, self.gamma, self.n, self.u_y = A, beta, gamma, n, u_y
 
     def __check_init__(self):
-        _check(
-            self,
-            dict(
-                T_is="pos",
-                zeta_is="nonneg",
-                T_h="pos",
-                zeta_h="nonneg",
-                eta_h="pos",
-                eta_I="nonneg",
-                psi="unit",
-                A="pos",
-                beta="finite",
-                gamma="pos",
-                n="pos",
-                u_y="pos",
-            ),
-        )
+        _check(self, _DESIGN_RULES)
 
     @classmethod
     def tmd_benchmark(cls) -> Design:

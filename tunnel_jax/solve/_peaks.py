@@ -9,7 +9,7 @@ import numpy as np
 from jaxtyping import Array, Bool, Float
 
 from ..ground._motion import Harmonic, Record
-from ..model._params import Design, ParameterError, Structure
+from ..model._params import Design, ParameterError, Structure, in_range
 from ..systems._model import Model
 from ._accumulators import RunningMax
 from ._forcing import HarmonicForcing, SampledForcing
@@ -62,7 +62,17 @@ class Peaks(eqx.Module):
 
 
 def make_peaks(model: Model, running: dict, failed) -> Peaks:
-    """`Peaks` from running maxima keyed by output (`a_c`, `u2`, `stroke`, `u_h`)."""
+    """`Peaks` from running maxima keyed by output (`a_c`, `u2`, `stroke`, `u_h`).
+
+    A point whose parameters are out of range (`in_range`: the check that holds
+    where they are traced) is `failed`, with NaN peaks."""
+    ok = in_range(model.structure, model.design)
+    failed = failed | ~ok
+    # NaN values and NaN gradients, in each value's precision
+    running = {
+        k: v * jnp.where(ok, jnp.ones((), v.dtype), jnp.full((), jnp.nan, v.dtype))
+        for k, v in running.items()
+    }
     s = model.structure
     get = running.get
     u2 = get("u2")
@@ -119,7 +129,10 @@ def peaks(
     result, failed = run.result, run.failed
     if unstable is not None:
         failed = failed | unstable
-        result = {key: jnp.where(unstable, jnp.nan, v) for key, v in result.items()}
+        result = {
+            key: jnp.where(unstable, jnp.full((), jnp.nan, v.dtype), v)
+            for key, v in result.items()
+        }
     return make_peaks(model, result, failed)
 
 

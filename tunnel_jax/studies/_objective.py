@@ -53,7 +53,14 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from ..ground._motion import Record
-from ..model._params import Design, ParameterError, Structure, _as_float, _concrete
+from ..model._params import (
+    Design,
+    ParameterError,
+    Structure,
+    _as_float,
+    _concrete,
+    in_range,
+)
 from ..runner._axes import DESIGN_FIELDS, STRUCTURE_FIELDS, known_fields
 from ..solve._accumulators import RunningMax, SmoothMax
 from ..solve._forcing import SampledForcing
@@ -262,10 +269,10 @@ def peak_values(structure, design, record, system, substeps, smooth) -> dict:
             pk = {k: jnp.max(v) for k, v in amps.items()}
         else:
             pk = {k: _pnorm(v, smooth) for k, v in amps.items()}
-        return _peak_dict(structure, pk, _finite(pk))
+        return _peak_dict(structure, pk, _finite(pk), design)
     acc = RunningMax(keys) if smooth is None else SmoothMax(keys, smooth)
     run = integrate(model, SampledForcing.from_record(record), acc, substeps=substeps)
-    return _peak_dict(structure, run.result, ~run.failed)
+    return _peak_dict(structure, run.result, ~run.failed, design)
 
 
 def _pnorm(x, p):
@@ -275,7 +282,12 @@ def _pnorm(x, p):
     return m * jnp.sum((x / m) ** p) ** (1.0 / p)
 
 
-def _peak_dict(s, pk, ok) -> dict[str, Array]:
+def _peak_dict(s, pk, ok, d=None) -> dict[str, Array]:
+    if d is not None:  # out-of-range (traced) parameters: failed, NaN
+        valid = in_range(s, d)
+        ok = ok & valid
+        pk = {k: v * jnp.where(valid, jnp.ones((), v.dtype), jnp.full((), jnp.nan, v.dtype))
+              for k, v in pk.items()}  # fmt: skip
     out = {"a_c_max": pk["a_c"], "a_c_max_g": pk["a_c"] / s.g}
     if "u2" in pk:
         out.update(u2_max=pk["u2"], u2_norm=pk["u2"] / (2 * s.l_x),

@@ -29,7 +29,7 @@ def main():
     mode = sys.argv[6] if len(sys.argv) > 6 else "map"
     import tunnel_jax as tj
 
-    tj.configure()
+    tj.configure(xla_cpu_flags=True)  # as the test process and the CLI
     from tunnel_jax.runner import initialize
 
     initialize(coordinator, n, pid)
@@ -70,7 +70,7 @@ def ida_case():
     different lengths x 3 levels x 2 x 2 designs = 24 points in 6 chunks of 4."""
     import tunnel_jax as tj
 
-    tj.configure()
+    tj.configure(xla_cpu_flags=True)  # as the test process and the CLI
 
     rec = tj.synthetic_record(seed=0)
     a = np.asarray(rec.accel)

@@ -224,7 +224,7 @@ _SHARD_SCRIPT = textwrap.dedent(
     import numpy as np
     import jax
     import tunnel_jax as tj
-    tj.configure()
+    tj.configure(xla_cpu_flags=True)
     from tunnel_jax.runner import _runner
     from tunnel_jax.studies import _maps
     rec = tj.Record(np.loadtxt(sys.argv[1]) * 0.01, 0.01, name="kobe").window(2.0)

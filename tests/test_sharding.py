@@ -23,7 +23,7 @@ _SCRIPT = textwrap.dedent(
     import jax
     import numpy as np
     import tunnel_jax as tj
-    tj.configure()
+    tj.configure(xla_cpu_flags=True)
 
     rec = tj.synthetic_record().window(3.0)
     s, d = tj.Structure.content("c2"), tj.Design(u_y=0.05)

@@ -283,3 +283,20 @@ def test_bad_input_is_rejected(synthetic):
     assert tt.parse_bounds(["T_h=0.5:3.0"]) == {"T_h": (0.5, 3.0)}
     with pytest.raises(tj.ParameterError, match="NAME=LO:HI"):
         tt.parse_bounds(["T_h=0.5"])
+
+
+def test_true_peaks_of_a_suite_run_on_the_record_axis():
+    """tune's true peaks over records of different lengths and dt (one at 0.02 s:
+    2 substeps) are one runner call per evaluation size, not one compile per
+    record, and equal `peaks` at the optimum record by record."""
+    recs = [tj.synthetic_record(duration=4.0, seed=s, name=f"s{s}") for s in (1, 2, 3)]
+    a = np.asarray(recs[1].accel)
+    recs[1] = tj.Record(a[::2], 0.02, name="coarse")
+    recs[2] = recs[2].window(3.0)
+    tj.runner.clear_cache()
+    r = tj.tune(tj.Structure(), tj.Design(T_h=1.5), recs, "mean", vary=("T_h",),
+                bounds={"T_h": (1.0, 2.5)}, starts=2, smooth=64.0, max_steps=20)  # fmt: skip
+    assert tj.runner.cache_info()["misses"] <= 2  # the starts, the polish stencil
+    got = [float(tj.peaks(tj.Structure(), r.design, x).a_c_max_g) for x in recs]
+    np.testing.assert_allclose(r.a_c_max_g_records, got, rtol=1e-12)
+    assert r.a_c_max_g == pytest.approx(np.mean(got), rel=1e-12)

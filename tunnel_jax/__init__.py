@@ -17,6 +17,21 @@ precision settings (float64, one host device per core, the compilation cache).
 """
 
 from ._config import configure
+from .assess import (
+    Fragility,
+    FragilityCI,
+    HazardCurve,
+    bootstrap_capacities,
+    bootstrap_fragility,
+    fit_capacities,
+    fit_fragility,
+    fragilities,
+    ida_capacities,
+    mean_annual_frequency,
+    power_law_hazard,
+    probability_of_exceedance,
+    read_hazard_curve,
+)
 from .ground import (
     G_RECORD,
     AbstractGroundMotion,

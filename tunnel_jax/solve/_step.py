@@ -141,6 +141,10 @@ def spectral_bound(
 
 
 def _host_bound(structure, design, system, values) -> float:
+    # the bound is a host computation in float64, whatever the study's precision
+    structure, design = jax.tree.map(
+        lambda x: np.asarray(x, dtype=np.float64), (structure, design)
+    )
     if not values:  # one configuration
         from ..studies._linear import linear_matrices
         from ..systems._model import Model

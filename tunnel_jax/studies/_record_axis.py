@@ -190,3 +190,38 @@ def run_records(
                      config=("records", names, system, uniform_dt, uniform_sub),
                      chunk_size=chunk_size, shard=shard, sidecar=sidecar,
                      store=store, progress=progress, desc=desc, order=order)  # fmt: skip
+
+
+def run_record_points(
+    structure,
+    design,
+    records: Sequence[Record],
+    substeps: np.ndarray,
+    fields: Sequence[str],
+    points: np.ndarray,
+    system,
+) -> dict[str, np.ndarray]:
+    """Every record at every design point of `points` (p, k) (values of `fields`,
+    not a grid: e.g. a tuner's starts) in one runner call.
+
+    **Returns:** the peaks over (record, point): a dict of (r, p) arrays.
+    """
+    stack = RecordStack.build(records, substeps)
+    pts = np.asarray(points, dtype=float).reshape(-1, len(fields))
+    r, p = len(records), pts.shape[0]
+    k = np.repeat(np.arange(r, dtype=np.int32), p)
+    vals = (k, np.ones(r * p), stack.dt[k], stack.steps[k], stack.substeps[k],
+            *(np.tile(pts[:, i], r) for i in range(len(fields))))  # fmt: skip
+    order = np.argsort(-(stack.steps[k].astype(np.int64) * stack.substeps[k]),
+                       kind="stable")  # fmt: skip
+    dts, subs = np.unique(stack.dt), np.unique(stack.substeps)
+    uniform_dt = float(dts[0]) if dts.size == 1 else None
+    uniform_sub = int(subs[0]) if subs.size == 1 else None
+    names = tuple(fields)
+    fn = _point_fn(structure, design, stack.accel, names, system, uniform_dt,
+                   uniform_sub)  # fmt: skip
+    chunk = VARIED_CHUNK if np.unique(vals[3] * vals[4]).size > 1 else None
+    res = run_batch(fn, vals, statics=(structure, design, stack.accel),
+                    config=("records", names, system, uniform_dt, uniform_sub),
+                    chunk_size=chunk, progress=False, order=order)  # fmt: skip
+    return {key: v.reshape(r, p) for key, v in res.items()}

@@ -25,6 +25,7 @@ from ._objective import (
     peak_values,
     values,
 )
+from ._record_axis import run_record_points
 
 
 _RHO0, _RHO_MAX = 10.0, 1e4  # augmented-Lagrangian penalty: first and largest
@@ -303,11 +304,25 @@ def _true_objective(thetas, structure, design, records, vary, system, substeps,
                     objective):  # fmt: skip
     """The true peaks (`tunnel_jax.peaks`) at every start's result: a_c/g and
     u2/(2 l_x) per start and record (inf where the run failed), the objective and
-    the worst u2 per start."""
+    the worst u2 per start. The records run as one runner call with the record as
+    an axis (one compile for a whole suite); frequency bands by their transfer
+    function."""
     n_starts, n_rec = thetas.shape[0], len(records)
     a_true = np.empty((n_starts, n_rec))
     u_true = np.empty((n_starts, n_rec))
+    sampled = [j for j, r in enumerate(records) if not isinstance(r, FrequencyBand)]
+    if sampled:  # every record at every start: one runner call (the record axis)
+        res = run_record_points(structure, design, [records[j] for j in sampled],
+                                np.asarray([substeps[j] for j in sampled]), vary,
+                                np.asarray(thetas), system)  # fmt: skip
+        for i, j in enumerate(sampled):
+            a, u = res["a_c_max_g"][i], res["u2_norm"][i]
+            bad = res["failed"][i] | ~np.isfinite(a) | ~np.isfinite(u)
+            a_true[:, j] = np.where(bad, np.inf, a)
+            u_true[:, j] = np.where(bad, np.inf, u)
     for j, rec in enumerate(records):
+        if not isinstance(rec, FrequencyBand):
+            continue
         a, u, failed = _true_peaks(jnp.asarray(thetas), structure, design,
                                    _anonymous(rec), vary, system, substeps[j])  # fmt: skip
         a, u = np.asarray(a), np.asarray(u)

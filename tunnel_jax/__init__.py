@@ -10,6 +10,8 @@ The layers, each importing only from those below it:
   solve;
 - `runner`: the one batch runner (plan, chunk, shard, store, resume, label);
 - `studies`: maps, suites, IDA, frequency response, sensitivities, tuning, Pareto;
+- `stochastic`: ground spectra, the Lyapunov (equivalent-linear) response,
+  stochastic maps;
 - `plot`, `figures`, `cli`, `validate`.
 """
 
@@ -80,6 +82,15 @@ from .solve import (
     peaks,
     simulate,
     steady_state,
+)
+from .stochastic import (
+    AbstractGroundSpectrum,
+    CloughPenzien,
+    KanaiTajimi,
+    StochasticResponse,
+    WhiteNoise,
+    pga_to_S0,
+    stochastic_response,
 )
 from .studies import (
     EnergyBalance,

@@ -1,0 +1,29 @@
+"""Random-vibration design: stationary ground spectra as white-noise filters, the
+response covariance from a Lyapunov equation (the Bouc-Wen link by its statistically
+equivalent linear element), stochastic maps on the runner and a Monte Carlo check."""
+
+from ._lyapunov import lyapunov, lyapunov_kron
+from ._response import PEAK_FACTORS, StochasticResponse, stochastic_response
+from ._spectra import (
+    AbstractGroundSpectrum,
+    CloughPenzien,
+    KanaiTajimi,
+    WhiteNoise,
+    davenport_peak_factor,
+    pga_to_S0,
+)
+
+
+__all__ = [
+    "PEAK_FACTORS",
+    "AbstractGroundSpectrum",
+    "CloughPenzien",
+    "KanaiTajimi",
+    "StochasticResponse",
+    "WhiteNoise",
+    "davenport_peak_factor",
+    "lyapunov",
+    "lyapunov_kron",
+    "pga_to_S0",
+    "stochastic_response",
+]

@@ -138,3 +138,109 @@ def test_linear_rms_equals_frequency_integral(system, design, psd):
     for k, v in ref.items():
         np.testing.assert_allclose(res.rms[k], v, rtol=1e-6, err_msg=k)
     assert set(ref) <= set(res.rms)
+
+
+HYST = tj.Design()  # c2 maps: hardening beta = -0.5, u_y = 0.2 m, psi = 0
+
+
+def test_equivalent_linear_fixed_point():
+    res = stochastic_response(S, HYST, KT, "hmdi")
+    assert bool(res.converged) and bool(res.stable)
+    assert 2 <= int(res.n_steps) <= 10
+    # the coefficients are Wen's closed form of the converged statistics
+    from tunnel_jax.stochastic._equivalent import bouc_wen_equivalent
+    from tunnel_jax.stochastic._response import _link_statistics
+
+    st = _link_statistics(tj.Model(S, HYST, "hmdi"), KT, (res.c_eq, res.k_eq))
+    c, k = bouc_wen_equivalent(*st, HYST.u_y, HYST.A, HYST.beta, HYST.gamma)
+    np.testing.assert_allclose([c, k], [res.c_eq, res.k_eq], rtol=1e-9)
+    # the plain (relaxed) iteration reaches the same fixed point
+    it = stochastic_response(S, HYST, KT, "hmdi", method="iteration")
+    for key in ("a_c", "u2", "stroke", "z"):
+        np.testing.assert_allclose(it.rms[key], res.rms[key], rtol=1e-8)
+    # psi = 0: the link has no elastic stiffness, Delta_h and u_h drift
+    assert np.isinf(res.rms["u_h"]) and np.isinf(res.rms["Delta_h"])
+    assert all(np.isfinite(res.rms[k]) for k in ("a_c", "u2", "stroke", "z"))
+    # expected peaks: Davenport's factor of the output's own crossing rate
+    p = res.peak_factor["a_c"]
+    assert 2.0 < float(p) < 4.5
+    np.testing.assert_allclose(res.peak["a_c"], p * res.rms["a_c"], rtol=1e-14)
+
+
+def test_equivalent_linear_hysteresis_direction():
+    """Equivalent linearisation of Wen's n = 1 law: softening (beta > 0) lowers
+    the secant stiffness c_eq (z per Delta_h) below the tangent A / u_y,
+    hardening raises it."""
+    soft = stochastic_response(S, HYST.replace(beta=0.5), KT, "hmdi")
+    hard = stochastic_response(S, HYST.replace(beta=-0.5), KT, "hmdi")
+    a = float(HYST.A / HYST.u_y)
+    assert float(soft.c_eq) < a < float(hard.c_eq)
+    assert float(soft.k_eq) < 0 and float(hard.k_eq) < 0
+
+
+def _a_c(T_h, eta_I, beta):
+    d = HYST.replace(T_h=T_h, eta_I=eta_I, beta=beta)
+    return stochastic_response(S, d, KT, "hmdi").rms["a_c"]
+
+
+def test_implicit_gradients_against_central_differences():
+    x = (2.0, 0.2, -0.5)
+    g = jax.jit(jax.grad(_a_c, argnums=(0, 1, 2)))(*x)
+    h = 1e-5
+    for i in range(3):
+        xp, xm = list(x), list(x)
+        xp[i] += h
+        xm[i] -= h
+        fd = (_a_c(*xp) - _a_c(*xm)) / (2 * h)
+        np.testing.assert_allclose(g[i], fd, rtol=1e-5, err_msg=str(i))
+    # and through the spectrum's parameters
+    gs = jax.grad(
+        lambda S0: stochastic_response(
+            S, HYST, KanaiTajimi(S0, 5 * np.pi, 0.6), "hmdi"
+        ).rms["u2"]  # fmt: skip
+    )(0.01)
+    f = lambda S0: stochastic_response(S, HYST, KanaiTajimi(S0, 5 * np.pi, 0.6),
+                                       "hmdi").rms["u2"]  # fmt: skip
+    np.testing.assert_allclose(gs, (f(0.01 + 1e-7) - f(0.01 - 1e-7)) / 2e-7,
+                               rtol=1e-5)  # fmt: skip
+
+
+def test_jit_vmap():
+    T = jnp.linspace(1.0, 3.0, 5)
+    v = jax.jit(jax.vmap(lambda t: _a_c(t, 0.2, -0.5)))(T)
+    for t, vi in zip(T, v, strict=True):
+        np.testing.assert_allclose(vi, _a_c(float(t), 0.2, -0.5), rtol=1e-9)
+
+
+def test_bad_inputs():
+    with pytest.raises(tj.ParameterError, match="KanaiTajimi.S0 = -1.0"):
+        KanaiTajimi(-1.0, 5.0, 0.6)
+    with pytest.raises(tj.ParameterError, match="zeta_f"):
+        CloughPenzien(0.01, 5.0, 0.6, 1.0, 0.0)
+    with pytest.raises(tj.ParameterError, match="psd must be"):
+        stochastic_response(S, HYST, "kanai-tajimi", "hmdi")
+    with pytest.raises(tj.ParameterError, match="peak_factor"):
+        stochastic_response(S, HYST, KT, "hmdi", peak_factor="gumbel")
+    with pytest.raises(tj.ParameterError, match="duration = -1.0"):
+        stochastic_response(S, HYST, KT, "hmdi", duration=-1.0)
+    with pytest.raises(tj.ParameterError, match="Design.n = 2.0"):
+        stochastic_response(S, HYST.replace(n=2.0), KT, "hmdi")
+    with pytest.raises(tj.ParameterError, match="pga = 0.0"):
+        pga_to_S0(0.0, 20.0, KT)
+    with pytest.raises(tj.ParameterError, match="system"):
+        stochastic_response(S, HYST, KT, "tmd")
+
+
+def test_monte_carlo_small():
+    """A few designs against 256 stationary records each (the full 5 x 5 check
+    with 10^4 records is benchmarks/stochastic_monte_carlo.py)."""
+    from tunnel_jax.stochastic._montecarlo import monte_carlo
+
+    for d in (HYST.replace(psi=1.0, zeta_h=0.05), HYST, HYST.replace(T_h=1.0)):
+        el = stochastic_response(S, d, KT, "hmdi")
+        mc = monte_carlo(S, d, KT, "hmdi", n_records=256, duration=25.0, skip=12.0)
+        assert mc["failed"] == 0
+        for k in ("a_c", "u2", "stroke", "z"):
+            m = mc[k]
+            assert abs(float(el.rms[k]) / m["rms"] - 1) < 0.1, (k, m)
+            assert m["se"] < 0.03 * m["rms"]

@@ -141,7 +141,7 @@ def _link_statistics(model, psd, lin):
     return s_dd, s_z, bv @ P @ zr
 
 
-def _fixed_point(model, psd, max_steps, rtol, atol, relaxation):
+def _fixed_point(model, psd, max_steps, rtol, atol, relaxation, method):
     d = model.design
 
     def update(theta, args):
@@ -160,14 +160,24 @@ def _fixed_point(model, psd, max_steps, rtol, atol, relaxation):
     s_dd, s_z, _ = jax.lax.stop_gradient(_link_statistics(model, psd, None))
     c0, k0 = bouc_wen_equivalent(s_dd, s_z, 0.0 * s_dd, d.u_y, d.A, d.beta, d.gamma)
     theta0 = jax.lax.stop_gradient(jnp.stack([c0 * d.u_y, k0 * d.u_y]))
-    sol = optx.fixed_point(
-        update,
-        optx.FixedPointIteration(rtol=rtol, atol=atol),
-        theta0,
-        args=(model, psd),
-        max_steps=max_steps,
-        throw=False,
-    )
+    if method == "newton":
+        sol = optx.root_find(
+            lambda theta, args: update(theta, args) - theta,
+            optx.Newton(rtol=rtol, atol=atol),
+            theta0,
+            args=(model, psd),
+            max_steps=max_steps,
+            throw=False,
+        )
+    else:
+        sol = optx.fixed_point(
+            update,
+            optx.FixedPointIteration(rtol=rtol, atol=atol),
+            theta0,
+            args=(model, psd),
+            max_steps=max_steps,
+            throw=False,
+        )
     theta = sol.value
     lin = (theta[0] / d.u_y, theta[1] / d.u_y)
     ok = sol.result == optx.RESULTS.successful
@@ -217,6 +227,7 @@ def stochastic_response(
     rtol: float = 1e-10,
     atol: float = 1e-12,
     relaxation: float = 0.7,
+    method: str = "newton",
 ) -> StochasticResponse:
     """The stationary random response to a ground spectrum (Lyapunov equation).
 
@@ -248,7 +259,9 @@ def stochastic_response(
     system = _check(structure, design, psd, system, duration, peak_factor)
     model = Model(structure, design, system)
     if system.n_hysteretic:
-        lin, ok, steps = _fixed_point(model, psd, max_steps, rtol, atol, relaxation)
+        lin, ok, steps = _fixed_point(
+            model, psd, max_steps, rtol, atol, relaxation, method
+        )
     else:
         lin, ok, steps = None, jnp.asarray(True), jnp.asarray(0)
     A, B, rows, iz, b, P = _covariance(model, psd, lin)

@@ -244,3 +244,42 @@ def test_monte_carlo_small():
             m = mc[k]
             assert abs(float(el.rms[k]) / m["rms"] - 1) < 0.1, (k, m)
             assert m["se"] < 0.03 * m["rms"]
+
+
+def test_stochastic_map_labels_references_minima():
+    T_h, eta_I = np.linspace(1.0, 3.0, 4), np.array([0.0, 0.2, 0.4])
+    ds = tj.stochastic_map(S, HYST, KT, ("T_h", T_h), ("eta_I", eta_I),
+                           progress=False)  # fmt: skip
+    assert ds["a_c_max_g"].dims == ("T_h", "eta_I")
+    assert int(ds["failed"].sum()) == 0
+    # each point is stochastic_response
+    r = stochastic_response(S, HYST.replace(T_h=T_h[2], eta_I=eta_I[1]), KT, "hmdi")
+    np.testing.assert_allclose(ds["a_c_rms"].values[2, 1], r.rms["a_c"], rtol=1e-9)
+    np.testing.assert_allclose(ds["a_c_max_g"].values[2, 1], r.peak["a_c"] / S.g,
+                               rtol=1e-9)  # fmt: skip
+    np.testing.assert_allclose(ds["u2_norm"].values[2, 1], r.peak["u2"] / (2 * S.l_x),
+                               rtol=1e-9)  # fmt: skip
+    # references: scalars (T_h, eta_I do not enter them)
+    ref = stochastic_response(S, HYST, KT, "isolated")
+    np.testing.assert_allclose(ds["ref_isolated_a_c_rms_g"], ref.rms["a_c"] / S.g,
+                               rtol=1e-9)  # fmt: skip
+    assert ds["ref_fixed_a_c_max_g"].ndim == 0
+    # minima as performance_map's
+    v = ds["a_c_max_g"].values
+    i, j = np.unravel_index(np.argmin(v), v.shape)
+    assert float(ds["min_a_c_max_g"]) == v[i, j]
+    assert float(ds["argmin_a_c_max_g_T_h"]) == T_h[i]
+    assert ds.attrs["psd"] == "KanaiTajimi" and ds.attrs["system"] == "hmdi"
+    with pytest.raises(tj.ParameterError, match="same field"):
+        tj.stochastic_map(S, HYST, KT, ("T_h", T_h), ("T_h", T_h))
+    with pytest.raises(tj.ParameterError, match="not a field"):
+        tj.stochastic_map(S, HYST, KT, ("T_hh", T_h), ("eta_I", eta_I))
+
+
+def test_stochastic_map_linear_system_axis_in_reference():
+    ds = tj.stochastic_map(S, HYST, KT, ("T_is", [1.5, 2.5]),
+                           ("zeta_is", [0.05, 0.1, 0.2]), system="isolated",
+                           progress=False)  # fmt: skip
+    assert ds["ref_isolated_a_c_rms_g"].dims == ("T_is", "zeta_is")
+    np.testing.assert_allclose(ds["ref_isolated_a_c_rms_g"], ds["a_c_rms_g"])
+    assert np.isnan(ds["z_rms"]).all()

@@ -90,6 +90,7 @@ from .stochastic import (
     StochasticResponse,
     WhiteNoise,
     pga_to_S0,
+    stochastic_map,
     stochastic_response,
 )
 from .studies import (

@@ -3,6 +3,8 @@ response covariance from a Lyapunov equation (the Bouc-Wen link by its statistic
 equivalent linear element), stochastic maps on the runner and a Monte Carlo check."""
 
 from ._lyapunov import lyapunov, lyapunov_kron
+from ._map import STOCHASTIC_VARIABLES, stochastic_map
+from ._montecarlo import MeanSquare, monte_carlo, stationary_record
 from ._response import PEAK_FACTORS, StochasticResponse, stochastic_response
 from ._spectra import (
     AbstractGroundSpectrum,
@@ -16,14 +18,19 @@ from ._spectra import (
 
 __all__ = [
     "PEAK_FACTORS",
+    "STOCHASTIC_VARIABLES",
     "AbstractGroundSpectrum",
     "CloughPenzien",
     "KanaiTajimi",
+    "MeanSquare",
     "StochasticResponse",
     "WhiteNoise",
     "davenport_peak_factor",
     "lyapunov",
     "lyapunov_kron",
+    "monte_carlo",
     "pga_to_S0",
+    "stationary_record",
+    "stochastic_map",
     "stochastic_response",
 ]

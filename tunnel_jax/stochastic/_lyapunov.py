@@ -21,6 +21,10 @@ _NEUTRAL = 1e-11
 
 
 def _solve(A, Q):
+    # LAPACK's eigensolver may not return on non-finite input: solve a harmless
+    # matrix instead and return NaN.
+    bad = ~jnp.all(jnp.isfinite(A))
+    A = jnp.where(bad, -jnp.eye(A.shape[0], dtype=A.dtype), A)
     lam, V = jnp.linalg.eig(A)
     Vinv = jnp.linalg.inv(V)
     Qt = Vinv @ Q.astype(V.dtype) @ Vinv.conj().T
@@ -31,7 +35,12 @@ def _solve(A, Q):
     neutral = jnp.abs(den) <= _NEUTRAL * jnp.max(jnp.abs(lam))
     X = jnp.where(neutral, 0.0, -Qt / jnp.where(neutral, 1.0, den))
     P = (V @ X @ V.conj().T).real
-    return 0.5 * (P + P.T)
+    return 0.5 * (P + P.T), bad
+
+
+def _primal(A, Q):
+    P, bad = _solve(A, Q)
+    return jnp.where(bad, jnp.nan, P)
 
 
 @jax.custom_jvp
@@ -47,17 +56,17 @@ def lyapunov(A: Float[Array, "n n"], Q: Float[Array, "n n"]) -> Float[Array, "n 
     |lambda| <= 1e-11 max |lambda|) is left out. Differentiable (forward and reverse), jit-
     and vmap-able; the derivative is a second Lyapunov solve with the same A.
     """
-    return _solve(A, Q)
+    return _primal(A, Q)
 
 
 @lyapunov.defjvp
 def _lyapunov_jvp(primals, tangents):
     A, Q = primals
     dA, dQ = tangents
-    P = _solve(A, Q)
+    P = _primal(A, Q)
     dA = jnp.zeros_like(A) if type(dA) is jax.custom_derivatives.SymbolicZero else dA
     rhs = dA @ P + P @ dA.T + dQ
-    return P, _solve(A, rhs)
+    return P, _solve(A, rhs)[0]  # linear in rhs (transposable)
 
 
 def lyapunov_kron(A: Float[Array, "n n"], Q: Float[Array, "n n"]) -> Array:

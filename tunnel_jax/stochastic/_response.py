@@ -144,17 +144,20 @@ def _link_statistics(model, psd, lin):
 def _fixed_point(model, psd, max_steps, rtol, atol, relaxation, method):
     d = model.design
 
-    def update(theta, args):
+    def wen(theta, args):
+        """The closed form of the statistics of the system with theta."""
         model, psd = args
         d = model.design
         lin = (theta[0] / d.u_y, theta[1] / d.u_y)
         s_dd, s_z, e_dz = _link_statistics(model, psd, lin)
         c_eq, k_eq = bouc_wen_equivalent(s_dd, s_z, e_dz, d.u_y, d.A, d.beta,
                                          d.gamma)  # fmt: skip
-        new = jnp.stack([c_eq * d.u_y, k_eq * d.u_y])
+        return jnp.stack([c_eq * d.u_y, k_eq * d.u_y])
+
+    def update(theta, args):
         # The plain iteration alternates about the fixed point (a contraction of
         # about -0.4 on the paper's designs); relaxation damps it.
-        return theta + relaxation * (new - theta)
+        return theta + relaxation * (wen(theta, args) - theta)
 
     # Start from the initial-tangent system (z = A Delta_h / u_y, E[Delta_h' z] = 0).
     s_dd, s_z, _ = jax.lax.stop_gradient(_link_statistics(model, psd, None))
@@ -162,7 +165,7 @@ def _fixed_point(model, psd, max_steps, rtol, atol, relaxation, method):
     theta0 = jax.lax.stop_gradient(jnp.stack([c0 * d.u_y, k0 * d.u_y]))
     if method == "newton":
         sol = optx.root_find(
-            lambda theta, args: update(theta, args) - theta,
+            lambda theta, args: wen(theta, args) - theta,
             optx.Newton(rtol=rtol, atol=atol),
             theta0,
             args=(model, psd),
@@ -180,7 +183,7 @@ def _fixed_point(model, psd, max_steps, rtol, atol, relaxation, method):
         )
     theta = sol.value
     lin = (theta[0] / d.u_y, theta[1] / d.u_y)
-    ok = sol.result == optx.RESULTS.successful
+    ok = (sol.result == optx.RESULTS.successful) & jnp.all(jnp.isfinite(theta))
     return lin, ok, sol.stats["num_steps"]
 
 
@@ -248,7 +251,13 @@ def stochastic_response(
     - `peak_factor`: `"davenport"`: E[max |x|] = p sigma, p = sqrt(2 ln N) +
       0.5772 / sqrt(2 ln N), N = 2 nu0 T.
     - `max_steps`, `rtol`, `atol`: the fixed-point iteration's limits (on
-      (u_y c_eq, u_y k_eq)); `relaxation`: its damping factor in (0, 1].
+      theta = (u_y c_eq, u_y k_eq)).
+    - `method`: `"newton"` (default: `optimistix.root_find` with `optx.Newton` on
+      wen(theta) - theta, where wen is Wen's closed form of the statistics of the
+      system with theta; 3-8 steps) or `"iteration"` (`optimistix.fixed_point`
+      of the relaxed iteration theta + relaxation (wen(theta) - theta), 15-35
+      steps). Both differentiate implicitly (optimistix's `ImplicitAdjoint`).
+    - `relaxation`: the damping factor of `"iteration"`, in (0, 1].
 
     With psi = 0 the link has no elastic stiffness: Delta_h (and u_h) has no
     stationary variance (it drifts, as the hysteretic system does), and their RMS
@@ -280,7 +289,9 @@ def stochastic_response(
         for k in ("u_h", "Delta_h"):  # a neutral drift mode without psi k_h
             drift = design.psi == 0
             rms[k], peak[k] = (jnp.where(drift, jnp.inf, v) for v in (rms[k], peak[k]))
-    lam = jnp.linalg.eigvals(A).real
+    finite = jnp.all(jnp.isfinite(A))
+    lam = jnp.linalg.eigvals(jnp.where(finite, A, -jnp.eye(A.shape[0]))).real
+    lam = jnp.where(finite, lam, jnp.nan)
     # stable, apart from the neutral drift mode of psi = 0
     stable = jnp.max(jnp.where(jnp.abs(lam) <= 1e-11 * jnp.max(jnp.abs(lam)),
                                -1.0, lam)) < 0  # fmt: skip

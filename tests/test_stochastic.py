@@ -283,3 +283,27 @@ def test_stochastic_map_linear_system_axis_in_reference():
     assert ds["ref_isolated_a_c_rms_g"].dims == ("T_is", "zeta_is")
     np.testing.assert_allclose(ds["ref_isolated_a_c_rms_g"], ds["a_c_rms_g"])
     assert np.isnan(ds["z_rms"]).all()
+
+
+def test_cli_stochastic(capsys, tmp_path):
+    import json
+
+    from tunnel_jax.cli import main
+
+    rc = main(["stochastic", "--psd", "kanai-tajimi", "--S0", "0.01", "--omega-g",
+               "15.707963267948966", "--zeta-g", "0.6", "--json"])  # fmt: skip
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    ref = stochastic_response(S, HYST, KT, "hmdi")
+    np.testing.assert_allclose(out["rms"]["a_c"], ref.rms["a_c"], rtol=1e-8)
+    assert out["rms"]["u_h"] is None  # inf: psi = 0 drifts
+    rc = main(["stochastic", "--pga", "0.3", "--system", "isolated", "--x",
+               "T_is=1.5:3:3", "--y", "zeta_is=0.05:0.2:2", "--json",
+               "--out", str(tmp_path / "m.nc")])  # fmt: skip
+    assert rc == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["points"] == 6 and summary["failed"] == 0
+    assert (tmp_path / "m.nc").exists()
+    assert main(["stochastic", "--S0", "0.01", "--pga", "0.3"]) == 2
+    with pytest.raises(SystemExit):  # argparse: not a positive number
+        main(["stochastic", "--S0", "-1"])

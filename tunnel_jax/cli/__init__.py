@@ -2,8 +2,8 @@
 
 One module per command group: `_run` (simulate, demo), `_maps` (map, frf,
 spectrum), `_paper` (figure, validate), `_tune` (tune), `_assess`
-(target-spectrum, scale, ida, fragility); `_common` holds the shared
-option types, checks and messages.
+(target-spectrum, scale, ida, fragility), `_stochastic` (stochastic); `_common`
+holds the shared option types, checks and messages.
 
 Exit codes: 0 success; 2 bad input (parameters, files, output paths, an
 implausible record, a missing optional package); 3 a solver failure or no
@@ -253,7 +253,7 @@ def _add_tune(parser) -> None:
 def build_parser() -> argparse.ArgumentParser:
     import tunnel_jax as tj
 
-    from . import _assess
+    from . import _assess, _stochastic
 
     p = argparse.ArgumentParser(
         prog="tunnel-jax",
@@ -275,6 +275,7 @@ def build_parser() -> argparse.ArgumentParser:
                 _add_figure, _add_validate, _add_tune):  # fmt: skip
         add(parser)
     _assess.register(parser, common, add_progress, _SYSTEMS)
+    _stochastic.register(parser, common, add_progress, _SYSTEMS)
     return p
 
 

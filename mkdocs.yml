@@ -70,6 +70,7 @@ nav:
   - The paper's figures: figures.md
   - Reproduction report: reproduction.md
   - Beyond one machine: distributed.md
+  - Random vibration: stochastic.md
   - Notebooks:
       - Model and hysteresis: notebooks/1_model_and_hysteresis.ipynb
       - Harmonic response: notebooks/2_harmonic_response.ipynb
@@ -77,6 +78,7 @@ nav:
       - Gradient design: notebooks/4_gradient_design.ipynb
       - Code assessment: notebooks/5_code_assessment.ipynb
       - Reproduction report: notebooks/6_reproduction.ipynb
+      - Random vibration: notebooks/7_random_vibration.ipynb
   - API reference:
       - tunnel_jax: api/index.md
       - model: api/model.md
@@ -85,6 +87,7 @@ nav:
       - solve: api/solve.md
       - runner: api/runner.md
       - studies: api/studies.md
+      - stochastic: api/stochastic.md
       - assess: api/assess.md
       - reproduction: api/reproduction.md
       - plot and figures: api/plot.md

@@ -307,3 +307,21 @@ def test_cli_stochastic(capsys, tmp_path):
     assert main(["stochastic", "--S0", "0.01", "--pga", "0.3"]) == 2
     with pytest.raises(SystemExit):  # argparse: not a positive number
         main(["stochastic", "--S0", "-1"])
+
+
+def test_stochastic_tune():
+    from tunnel_jax.stochastic import stochastic_tune
+
+    r = stochastic_tune(S, HYST, KT, grid_points=5)
+    assert r.converged
+    # no better point on a fine map around it
+    ds = tj.stochastic_map(S, HYST, KT, ("T_h", np.linspace(2.3, 2.9, 13)),
+                           ("eta_I", [0.0, 0.02, 0.05]), progress=False)  # fmt: skip
+    assert r.a_c_g <= float(ds["min_a_c_rms_g"]) + 1e-9
+    assert 2.4 < r.values["T_h"] < 2.8 and r.values["eta_I"] < 0.02
+    # an active u2 limit (expected peak u2 / (2 l_x))
+    c = stochastic_tune(S, HYST, KT, limit_u2=0.0355, grid_points=5)
+    assert c.feasible and abs(c.u2_norm / 0.0355 - 1) < 2e-3
+    assert c.a_c_g > r.a_c_g
+    with pytest.raises(tj.ParameterError, match="objective"):
+        stochastic_tune(S, HYST, KT, objective="max")

@@ -14,6 +14,7 @@ from ._spectra import (
     davenport_peak_factor,
     pga_to_S0,
 )
+from ._tune import StochasticTuneResult, stochastic_tune
 
 
 __all__ = [
@@ -24,6 +25,7 @@ __all__ = [
     "KanaiTajimi",
     "MeanSquare",
     "StochasticResponse",
+    "StochasticTuneResult",
     "WhiteNoise",
     "davenport_peak_factor",
     "lyapunov",
@@ -33,4 +35,5 @@ __all__ = [
     "stationary_record",
     "stochastic_map",
     "stochastic_response",
+    "stochastic_tune",
 ]

@@ -144,7 +144,7 @@ HYST = tj.Design()  # c2 maps: hardening beta = -0.5, u_y = 0.2 m, psi = 0
 
 
 def test_equivalent_linear_fixed_point():
-    res = stochastic_response(S, HYST, KT, "hmdi")
+    res = stochastic_response(S, HYST, KT, "hmdi", method="newton")
     assert bool(res.converged) and bool(res.stable)
     assert 2 <= int(res.n_steps) <= 10
     # the coefficients are Wen's closed form of the converged statistics

@@ -76,18 +76,20 @@ def _point_dict(structure, res, system) -> dict:
     return out
 
 
-def _grid_response(structure, design, psd, axes, system, duration, **run_kw):
+def _grid_response(structure, design, psd, axes, system, duration, method="iteration",
+                   **run_kw):  # fmt: skip
     names = tuple(a.name for a in axes)
     values = grid(axes) or (np.zeros(1),)
 
     def one(*vals):
         s, d = with_fields(structure, design, dict(zip(names, vals, strict=True)))
-        res = stochastic_response(s, d, psd, system, duration=duration)
+        res = stochastic_response(s, d, psd, system, duration=duration,
+                                  method=method)  # fmt: skip
         return _point_dict(s, res, system)
 
     point = one if axes else (lambda _: one())
     return run_batch(point, values, statics=(structure, design, psd),
-                     config=("stochastic", names, system, float(duration)),
+                     config=("stochastic", names, system, float(duration), method),
                      **run_kw)  # fmt: skip
 
 
@@ -111,6 +113,7 @@ def stochastic_map(
     progress: bool | Callable[[int, int], None] = True,
     shard: bool | None = None,
     max_points: int = MAX_POINTS,
+    method: str = "iteration",
 ) -> xr.Dataset:
     """The stationary random response on a grid over two parameters.
 
@@ -126,6 +129,7 @@ def stochastic_map(
     - `x`, `y`: `(field_name, values)` as for `performance_map`.
     - `system`: `"hmdi"`, `"isolated"`, `"fixed"` or an `AbstractSystem`.
     - `duration`: the duration of the expected peaks (s).
+    - `method`: the fixed point's method, as for `stochastic_response`.
     - `chunk_size`, `progress`, `shard`, `max_points`: as for `performance_map`
       (but `shard` defaults to False for the HMDI: the equivalent-linear fixed
       point's loop under `shard_map` deadlocked on XLA:CPU with two host devices;
@@ -164,11 +168,12 @@ def stochastic_map(
         )
     axes = (xa, ya)
     if shard is None and system.n_hysteretic:
-        # The fixed point's loop under shard_map deadlocked on XLA:CPU with two
-        # host devices (measured); the HMDI map runs on one device by default.
+        # The fixed point's loop (either method) under shard_map hung on XLA:CPU
+        # with two host devices (measured); the HMDI map runs on one device by
+        # default.
         shard = False
     t0 = time.perf_counter()
-    buf = _grid_response(structure, design, psd, axes, system, duration,
+    buf = _grid_response(structure, design, psd, axes, system, duration, method,
                          chunk_size=chunk_size, shard=shard, progress=progress,
                          desc="stochastic map")  # fmt: skip
     ds = label(buf, axes, VAR_ATTRS)

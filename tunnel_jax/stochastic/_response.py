@@ -230,7 +230,7 @@ def stochastic_response(
     rtol: float = 1e-10,
     atol: float = 1e-12,
     relaxation: float = 0.7,
-    method: str = "newton",
+    method: str = "iteration",
 ) -> StochasticResponse:
     """The stationary random response to a ground spectrum (Lyapunov equation).
 
@@ -252,11 +252,13 @@ def stochastic_response(
       0.5772 / sqrt(2 ln N), N = 2 nu0 T.
     - `max_steps`, `rtol`, `atol`: the fixed-point iteration's limits (on
       theta = (u_y c_eq, u_y k_eq)).
-    - `method`: `"newton"` (default: `optimistix.root_find` with `optx.Newton` on
-      wen(theta) - theta, where wen is Wen's closed form of the statistics of the
-      system with theta; 3-8 steps) or `"iteration"` (`optimistix.fixed_point`
-      of the relaxed iteration theta + relaxation (wen(theta) - theta), 15-35
-      steps). Both differentiate implicitly (optimistix's `ImplicitAdjoint`).
+    - `method`: `"iteration"` (default: `optimistix.fixed_point` of the relaxed
+      iteration theta + relaxation (wen(theta) - theta), where wen is Wen's closed
+      form of the statistics of the system with theta; 15-35 steps) or
+      `"newton"` (`optimistix.root_find` with `optx.Newton` on wen(theta) - theta,
+      3-8 steps, about as fast per design; vmapped over a map grid on two host
+      devices it hung in our tests, probably in lineax's runtime check of a
+      non-finite solve). Both differentiate implicitly (`ImplicitAdjoint`).
     - `relaxation`: the damping factor of `"iteration"`, in (0, 1].
 
     With psi = 0 the link has no elastic stiffness: Delta_h (and u_h) has no

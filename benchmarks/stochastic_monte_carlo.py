@@ -24,6 +24,9 @@ from tunnel_jax.stochastic import KanaiTajimi, stochastic_response
 from tunnel_jax.stochastic._montecarlo import monte_carlo
 
 
+tj.configure(compilation_cache=True)
+
+
 KEYS = ("a_c", "u2", "stroke", "z")
 T_H = (1.0, 1.5, 2.0, 2.5, 3.0)
 ETA_I = (0.0, 0.1, 0.2, 0.3, 0.4)

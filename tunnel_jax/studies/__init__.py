@@ -9,11 +9,12 @@ from ._energy import EnergyBalance, energy_balance
 from ._frequency import frequency_response
 from ._ida import IM_KINDS, ida, intensity_measures
 from ._linear import isolated_resonance, transfer
-from ._maps import MAP_VARIABLES, performance_map, performance_map_suite
+from ._maps import MAP_VARIABLES, performance_map
 from ._objective import OUTPUTS, FrequencyBand, peak_function, sensitivities
 from ._pareto import ParetoFront, pareto_front, plot_pareto
 from ._scaled import scaled_map
 from ._sensitivity import sensitivity_map
+from ._suite import performance_map_suite
 from ._tune import DEFAULT_BOUNDS, TuneResult, parse_bounds, tune
 
 

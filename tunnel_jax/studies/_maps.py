@@ -1,5 +1,5 @@
-"""Performance maps: peak responses under one record, or a suite of records, on a
-grid over two fields of `Design` or `Structure` (Figs. 12-18).
+"""Performance maps: peak responses under one record on a grid over two fields of
+`Design` or `Structure` (Figs. 12-18); a whole record set is `studies._suite`.
 
 A recipe on the runner: the point function is `peaks` with the grid's two fields
 set; the reference levels are the same runner on the reference systems.
@@ -11,7 +11,7 @@ import json
 import os
 import time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 
 import numpy as np
 import xarray as xr
@@ -28,10 +28,10 @@ from ..runner._zarr import ZarrStore
 from ..solve._peaks import peaks
 from ..solve._step import check_substeps
 from ..systems._model import as_system
-from ._record_axis import check_records, resolve_substeps, run_records
+from ._record_axis import resolve_substeps
 
 
-__all__ = ["MAP_VARIABLES", "performance_map", "performance_map_suite"]
+__all__ = ["MAP_VARIABLES", "minima", "performance_map", "reference_levels"]
 
 #: Peak variables of a map, in the order they are stored, with their attributes.
 VAR_ATTRS = {
@@ -197,13 +197,7 @@ class _MapPlan:
                     stacklevel=7,  # the caller of performance_map
                 )
             dims = tuple(a.name for a in axes)
-            for k in keys:
-                v = np.where(failed, np.nan, res[k].reshape(shape))
-                attrs = VAR_ATTRS[k]
-                out[f"ref_{name}_{k}"] = xr.DataArray(
-                    v, dims=dims, attrs={"long_name": f"{attrs['long_name']}, "
-                                         f"{name} system", "units": attrs["units"]}
-                )  # fmt: skip
+            out.update(reference_levels(name, keys, res, failed, shape, dims))
         return out
 
     def assemble(self, buffers, wall_s: float) -> xr.Dataset:
@@ -249,6 +243,20 @@ class _MapPlan:
             return self.assemble(buffers, time.perf_counter() - t0)
 
         return stored_result(self.out, self.fingerprint, compute, wait=wait)
+
+
+def reference_levels(name, keys, res, failed, shape, dims) -> dict[str, xr.DataArray]:
+    """The reference levels `ref_<name>_<key>` of one reference system's runs
+    (NaN where a run failed), with their attributes."""
+    out = {}
+    for k in keys:
+        v = np.where(failed, np.nan, res[k].reshape(shape))
+        attrs = VAR_ATTRS[k]
+        out[f"ref_{name}_{k}"] = xr.DataArray(
+            v, dims=dims, attrs={"long_name": f"{attrs['long_name']}, {name} system",
+                                 "units": attrs["units"]}
+        )  # fmt: skip
+    return out
 
 
 def minima(ds: xr.Dataset, x: str, y: str) -> dict[str, xr.DataArray]:
@@ -339,238 +347,3 @@ def performance_map(
         max_points=max_points,
     )  # fmt: skip
     return plan.execute()
-
-
-def performance_map_suite(
-    structure: Structure,
-    design: Design,
-    records: Sequence[Record],
-    x: tuple[str, Float[ArrayLike, " nx"]],
-    y: tuple[str, Float[ArrayLike, " ny"]],
-    *,
-    system="hmdi",
-    substeps: int | str = "auto",
-    chunk_size: int | None = None,
-    out: str | os.PathLike | None = None,
-    progress: bool | Callable[[int, int], None] = True,
-    shard: bool | None = None,
-    max_points: int = MAX_POINTS,
-) -> xr.Dataset:
-    """`performance_map` under several records, with the record as an axis.
-
-    Every record x grid point runs in one runner call with one compiled function
-    (`studies._record_axis`): records of any lengths and sample intervals, each
-    with the substeps that its dt needs, the points ordered by their work; one
-    progress bar over the whole study. The references run the same way.
-
-    **Arguments:**
-
-    - `structure`, `design`, `x`, `y`, `system`, `chunk_size`, `progress`,
-      `shard`: as for `performance_map`.
-    - `records`: a non-empty sequence of `Record`s with distinct names.
-    - `substeps`: `"auto"` (default): per record, from its dt and the model's
-      spectrum over the grid; or an integer, refused where it is unstable.
-    - `out`: a netCDF path or `.zarr` store, as for `performance_map` (one
-      resumable store for the whole suite).
-    - `max_points`: the largest number of records x grid points accepted.
-
-    **Returns:** an `xarray.Dataset` with dims `(record, x name, y name)` (record
-    names as the coordinate, with `record_sha256`, `record_dt`, `record_n`,
-    `substeps` and `n_failed` over it), every variable of `performance_map` per
-    record (references and minima over `record`), and the envelopes
-    `<var>_max_over_records` and `<var>_mean_over_records` of each peak variable
-    over the records that did not fail at that point (NaN only where all failed),
-    `n_records_ok` (how many records did not fail at each point) and
-    `failed_any_record`. Warns once (`RuntimeWarning`), naming the records, if
-    any point failed.
-    """
-    plan = _SuitePlan(structure, design, records, x, y, system=system,
-                      substeps=substeps, chunk_size=chunk_size, out=out,
-                      progress=progress, shard=shard, max_points=max_points)  # fmt: skip
-    return plan.execute()
-
-
-class _SuitePlan:
-    """Everything a map over records needs, checked before anything runs."""
-
-    def __init__(self, structure, design, records, x, y, *, system, substeps,
-                 chunk_size, out, progress, shard, max_points, factors=None,
-                 study="map_suite"):  # fmt: skip
-        check_parameters(structure, design)
-        self.names = check_records(records)
-        self.records = list(records)
-        self.system = as_system(system)
-        self.substeps_arg = check_substeps(substeps)
-        self.x = parse_axis("x", x, structure, design, self.system)
-        self.y = parse_axis("y", y, structure, design, self.system)
-        if self.x.name == self.y.name:
-            raise ParameterError(
-                f"x and y are the same field {self.x.name!r}: choose two different "
-                "fields."
-            )
-        r = len(self.records)
-        f = np.ones(r) if factors is None else np.asarray(factors, dtype=float)
-        if f.shape != (r,) or not np.all(np.isfinite(f) & (f > 0)):
-            raise ParameterError(
-                f"factors must be {r} numbers > 0 (one per record), got "
-                f"{np.asarray(factors).tolist()!r}."
-            )
-        self.factors, self.study = f, study
-        n = r * self.x.values.size * self.y.values.size
-        if not (isinstance(max_points, int | float) and max_points >= 1):
-            raise ParameterError(f"max_points = {max_points!r} must be a number >= 1.")
-        if n > max_points:
-            raise ParameterError(
-                f"the suite has {r} records x {self.x.values.size} x "
-                f"{self.y.values.size} = {n} points, more than max_points = "
-                f"{int(max_points)}; use fewer values or raise max_points."
-            )
-        self.structure, self.design = structure, design
-        chunking(n, chunk_size, shard)  # checks chunk_size now
-        self.chunk_size, self.shard, self.progress = chunk_size, shard, progress
-        self.out = check_out(out)
-        self.substeps = resolve_substeps(structure, design, self.records, self.axes,
-                                         self.system, self.substeps_arg)  # fmt: skip
-        axes = (self.x.name, self.y.name)
-        attrs = {**scalar_fields(design, "design"), **scalar_fields(structure,
-                 "structure")}  # fmt: skip
-        self.fixed_attrs = {k: v for k, v in attrs.items()
-                            if k.split(".", 1)[1] not in axes}  # fmt: skip
-        self.fingerprint = {
-            "tunnel_jax_version": version(),
-            "study": study,
-            "system": self.system.name,
-            "substeps": [int(k) for k in self.substeps],
-            "x": [self.x.name, self.x.values.tolist()],
-            "y": [self.y.name, self.y.values.tolist()],
-            **{k: float.hex(v) for k, v in self.fixed_attrs.items()},
-            "records": self.names,
-            "record_sha256": [r.sha256() for r in self.records],
-            "factors": [float.hex(float(v)) for v in self.factors],
-        }
-
-    @property
-    def axes(self) -> tuple[Axis, Axis]:
-        return self.x, self.y
-
-    def _run(self, axes, system, substeps, **kw):
-        return run_records(self.structure, self.design, self.records,
-                           self.factors[:, None], axes, system, substeps, **kw)  # fmt: skip
-
-    def references(self) -> dict[str, xr.DataArray]:
-        """The non-isolated and isolated-only reference levels of every record,
-        over the axes that enter each reference system."""
-        out = {}
-        for name, keys in _REFERENCES:
-            system = as_system(name)
-            axes = [a for a in self.axes if a.name not in system.unread_fields]
-            subs = resolve_substeps(self.structure, self.design, self.records, axes,
-                                    system, "auto")  # fmt: skip
-            subs = np.maximum(subs, self.substeps)
-            res = self._run(axes, system, subs, progress=False)
-            shape = (len(self.records),) + tuple(a.values.size for a in axes)
-            failed = res["failed"].reshape(shape)
-            if failed.any():
-                bad = [self.names[i] for i in np.flatnonzero(failed.any(axis=tuple(
-                    range(1, failed.ndim))))]  # fmt: skip
-                warnings.warn(
-                    f"{int(failed.sum())} run(s) of the {name!r} reference system "
-                    f"failed under {bad}; their levels are NaN.",
-                    RuntimeWarning,
-                    stacklevel=7,  # the caller of the public function
-                )
-            dims = ("record",) + tuple(a.name for a in axes)
-            for k in keys:
-                v = np.where(failed, np.nan, res[k].reshape(shape))
-                attrs = VAR_ATTRS[k]
-                out[f"ref_{name}_{k}"] = xr.DataArray(
-                    v, dims=dims, attrs={"long_name": f"{attrs['long_name']}, "
-                                         f"{name} system", "units": attrs["units"]}
-                )  # fmt: skip
-        return out
-
-    def assemble(self, buffers, wall_s: float) -> xr.Dataset:
-        r = len(self.records)
-        rec = Axis("record", np.arange(r))
-        ds = label(buffers, (rec, *self.axes), VAR_ATTRS)
-        for k in MAP_VARIABLES:
-            if "note" in ds[k].attrs:
-                ds[k].attrs["note"] = f"not applicable to system {self.system.name!r}"
-        failed = ds["failed"].values
-        n_failed = failed.reshape(r, -1).sum(axis=1).astype(np.int32)
-        ds = ds.assign_coords(
-            record=("record", self.names),
-            record_sha256=("record", [x.sha256() for x in self.records]),
-            record_dt=("record", [float(x.dt) for x in self.records], {"units": "s"}),
-            record_n=("record", [int(x.n) for x in self.records]),
-            substeps=("record", np.asarray(self.substeps, dtype=np.int32),
-                      {"long_name": "RK4 steps per record sample"}),
-            n_failed=("record", n_failed, {"long_name": "failed grid points"}),
-        )  # fmt: skip
-        ds = ds.assign(self.references())
-        per = [minima(ds.isel(record=i), self.x.name, self.y.name) for i in range(r)]
-        for k in per[0]:
-            ds[k] = xr.concat([p[k] for p in per], dim="record").assign_attrs(
-                per[0][k].attrs
-            )
-        ds = envelopes(ds)
-        ds.attrs = {
-            **self.fixed_attrs,
-            "study": self.study,
-            "system": self.system.name,
-            "substeps_rule": str(self.substeps_arg),
-            "records": json.dumps(self.names),
-            "tunnel_jax_version": version(),
-            "created": now(),
-            "wall_time_s": float(wall_s),
-            "n_failed": np.int32(n_failed.sum()),
-            "fingerprint": json.dumps(self.fingerprint),
-        }
-        if n_failed.any():
-            which = ", ".join(f"{self.names[i]!r} ({int(n_failed[i])})"
-                              for i in np.flatnonzero(n_failed))  # fmt: skip
-            warnings.warn(
-                f"{int(n_failed.sum())} of {failed.size} map points failed, under "
-                f"{int(np.count_nonzero(n_failed))} of {r} records: {which}; they "
-                "are NaN and flagged in 'failed'.",
-                RuntimeWarning,
-                stacklevel=6,  # the caller of the public function
-            )
-        return ds
-
-    def execute(self) -> xr.Dataset | None:
-        def compute(sidecar, store):
-            t0 = time.perf_counter()
-            buffers = self._run(self.axes, self.system, self.substeps,
-                                chunk_size=self.chunk_size, shard=self.shard,
-                                progress=self.progress, desc="map suite",
-                                sidecar=sidecar, store=store)  # fmt: skip
-            if buffers is None:  # not process 0: it writes the result
-                return None
-            return self.assemble(buffers, time.perf_counter() - t0)
-
-        return stored_result(self.out, self.fingerprint, compute)
-
-
-def envelopes(ds: xr.Dataset) -> xr.Dataset:
-    """The envelopes over `record` of a map over records.
-
-    `<var>_max_over_records` and `<var>_mean_over_records` skip the records that
-    failed at a point (their peaks are NaN there): they are NaN only where every
-    record failed. `n_records_ok` counts, per point, the records whose run did
-    not fail, so an envelope over fewer records can be told apart;
-    `failed_any_record` flags the points where at least one failed."""
-    words = {"max": "maximum", "mean": "mean"}
-    for k in MAP_VARIABLES:
-        long_name, units = VAR_ATTRS[k]["long_name"], VAR_ATTRS[k]["units"]
-        for how, word in words.items():
-            v = getattr(ds[k], how)("record", skipna=True)
-            ds[f"{k}_{how}_over_records"] = v.assign_attrs(
-                long_name=f"{long_name}, {word} over records", units=units
-            )
-    ds["failed_any_record"] = ds["failed"].any("record")
-    ds["n_records_ok"] = (~ds["failed"]).sum("record").astype(np.int32)
-    ds["n_records_ok"].attrs.update(
-        long_name="number of records whose run did not fail", units="1"
-    )
-    return ds

@@ -11,7 +11,8 @@ from jaxtyping import ArrayLike, Float
 
 from ..ground._motion import Record
 from ..model._params import Design, Structure
-from ._maps import MAX_POINTS, _SuitePlan
+from ._maps import MAX_POINTS
+from ._suite import _SuitePlan
 
 
 __all__ = ["scaled_map"]

@@ -227,6 +227,7 @@ def test_cli_asks_for_all_cores_first(tmp_path):
 IMPORT = """
 import json, os, sys
 import jax, jax.numpy as jnp
+import numpy as np
 
 def state():
     return {"x64": bool(jax.config.jax_enable_x64),
@@ -246,9 +247,18 @@ y = f(jnp.ones(2))
 g = jax.jit(lambda a, b, i: (a.at[i].set(1.0), b.at[i].set(2.0)))
 a, b = g(jnp.zeros(4), jnp.zeros(4), 2)
 pk = tj.peaks(tj.Structure(), tj.Design(), tj.synthetic_record(duration=2.0))
+# a map: the runner's jit takes its per-compile XLA options (compiler_options())
+MAP = sys.argv[1] == "map"
+if MAP:
+    m = tj.performance_map(tj.Structure(), tj.Design(), tj.synthetic_record(duration=2.0),
+                           ("T_h", [1.5, 2.0]), ("eta_I", [0.1, 0.2]), progress=False)
+a2, b2 = g(jnp.zeros(4), jnp.zeros(4), 1)
 print(json.dumps({"before": before, "after": after, "dtype": str(y.dtype),
                   "devices": len(jax.devices()), "scatter": [float(a[2]), float(b[2])],
-                  "peaks_dtype": str(pk.a_c_max_g.dtype)}))
+                  "peaks_dtype": str(pk.a_c_max_g.dtype), "after_map": state(),
+                  "scatter_after_map": [float(a2[1]), float(b2[1])],
+                  "map_ok": bool(np.isfinite(m["a_c_max_g"].values).all()) if MAP else None,
+                  "options": tj._config.compiler_options()}))
 """
 
 
@@ -258,6 +268,7 @@ def test_import_changes_nothing(tmp_path, when):
     and the cache folder are the user's; a function the user had jitted keeps its
     dtype; the scatter program runs; the peaks follow the user's precision."""
     code = IMPORT.replace('sys.argv[1] == "start"', repr(when == "start"))
+    code = code.replace('sys.argv[1] == "map"', repr(when == "fresh"))
     for env in ({}, {"JAX_ENABLE_X64": "0"}):
         got = run_child(code, tmp_path, TUNNEL_JAX_HOST_DEVICES=None, **env)
         assert got["before"] == got["after"], got
@@ -265,6 +276,21 @@ def test_import_changes_nothing(tmp_path, when):
         assert got["after"]["cache_dir"] is None and got["devices"] == 1
         assert got["dtype"] == "float32" and got["peaks_dtype"] == "float32"
         assert got["scatter"] == [1.0, 2.0]
+        # a map ran with its per-compile options; the process is still the user's
+        assert got["map_ok"] is (True if when == "fresh" else None)
+        assert got["after_map"] == got["before"]
+        assert got["scatter_after_map"] == [1.0, 2.0]
+        assert got["options"] == {"xla_cpu_prefer_vector_width": "512"}
+
+
+@pytest.mark.parametrize("value", ["0", "off"])
+def test_per_compile_options_can_be_vetoed(monkeypatch, value):
+    monkeypatch.setenv("TUNNEL_JAX_XLA_DEFAULTS", value)
+    assert _config.compiler_options() is None
+    monkeypatch.delenv("TUNNEL_JAX_XLA_DEFAULTS")
+    assert _config.compiler_options() == {"xla_cpu_prefer_vector_width": "512"}
+    # no multi-output fusion per compile, ever: that one is only asked for
+    assert not any(MOF in v for v in _config.compiler_options().values())
 
 
 def test_precision_follows_the_users_x64(tmp_path):

@@ -25,10 +25,15 @@ the rest of the program.
   so only a process that runs tunnel-jax alone (the CLI, the benchmarks) should
   ask for them. Only before JAX starts a backend.
 
+Without `configure`, tunnel-jax's own compiled maps still take the XLA options that
+can be given per compile (`compiler_options()`, passed to `jax.jit` by the batch
+runner): they apply to those computations alone. Multi-output fusion cannot be given
+per compile with jaxlib 0.10.2, so it stays behind `xla_cpu_flags=True`.
+
 The environment variables `TUNNEL_JAX_XLA_DEFAULTS` (`0`: no flags even when
-asked), `TUNNEL_JAX_CACHE_DIR` (the cache folder, or `off`) and
-`TUNNEL_JAX_HOST_DEVICES` (N or `off`, overriding `host_devices="all"`) are read
-by `configure` alone.
+asked, and no per-compile options), `TUNNEL_JAX_CACHE_DIR` (the cache folder, or
+`off`) and `TUNNEL_JAX_HOST_DEVICES` (N or `off`, overriding `host_devices="all"`)
+are read by `configure` and `compiler_options` alone.
 """
 
 from __future__ import annotations
@@ -66,6 +71,33 @@ def xla_cpu_flags() -> list[str]:
     **Returns:** a list of `--flag=value` strings, in the form of `XLA_FLAGS`.
     """
     return list(_SAFE_FLAGS)
+
+
+#: The XLA:CPU option that tunnel-jax's own compiled maps take per compile
+#: (`jax.jit(..., compiler_options=...)`): it applies to those computations alone,
+#: never to the user's. Multi-output fusion cannot be given this way (jaxlib 0.10.2
+#: refuses every text form of `xla_backend_extra_options` per compile: "not a
+#: valid message value"), so it stays behind `configure(xla_cpu_flags=True)`.
+_PER_COMPILE = {"xla_cpu_prefer_vector_width": "512"}
+
+
+def compiler_options() -> dict[str, str] | None:
+    """The XLA options of tunnel-jax's compiled maps, given per compile.
+
+    512-bit vectors on XLA:CPU, on a jaxlib the option was checked on, unless
+    `TUNNEL_JAX_XLA_DEFAULTS` is `0`; None elsewhere (GPU, other jaxlibs). They
+    change no other program of the process.
+
+    **Returns:** a dict for `jax.jit(..., compiler_options=...)`, or None.
+    """
+    choice = os.environ.get("TUNNEL_JAX_XLA_DEFAULTS", "").strip().lower()
+    if choice in _OFF or (choice not in _ON and not _checked_jaxlib()):
+        return None
+    import jax
+
+    if jax.default_backend() != "cpu":
+        return None
+    return dict(_PER_COMPILE)
 
 
 def _checked_jaxlib(version: str | None = None) -> bool:
@@ -187,7 +219,7 @@ def enable_compilation_cache() -> Path | None:
     path = cache_dir()
     if path is None:
         return None
-    theirs = jax.config.jax_compilation_cache_dir
+    theirs = jax.config.jax_compilation_cache_dir  # type: ignore[attr-defined]
     if theirs and "TUNNEL_JAX_CACHE_DIR" not in os.environ:
         return Path(theirs)
     try:
@@ -268,7 +300,7 @@ def configure(
     """
     import jax
 
-    done: dict = {"x64": bool(jax.config.jax_enable_x64)}
+    done: dict = {"x64": bool(jax.config.jax_enable_x64)}  # type: ignore[attr-defined]
     n = _host_device_count(host_devices)
     if n is not None:
         if _backends_initialised():

@@ -10,12 +10,12 @@ import hashlib
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, ArrayLike, Float
+from jaxtyping import Array, ArrayLike, Float, Int
 
 from ..model._params import ParameterError, _as_float, _concrete
 
 
-__all__ = ["AbstractGroundMotion", "G_RECORD", "Harmonic", "Record"]
+__all__ = ["AbstractGroundMotion", "G_RECORD", "Harmonic", "Record", "RecordLabel"]
 
 #: Standard gravity, used to convert records given in g (the value the files use).
 G_RECORD = 9.80665
@@ -61,48 +61,161 @@ class Harmonic(AbstractGroundMotion):
         return 2 * jnp.pi / self.Omega
 
 
+class RecordLabel:
+    """The metadata of a `Record` (its name, and the names of a stack), kept out of
+    the traced structure.
+
+    Every label compares equal to every other and hashes alike, so two records
+    that differ only in their names have the same pytree structure: a function
+    jitted for one runs for the other without tracing again, and records of any
+    names stack under `jax.vmap`. Inside a transformation the name seen is that of
+    the record the function was first traced with: use it for messages only.
+
+    **Arguments:**
+
+    - `name`: the record's label, e.g. the file name.
+    - `names`: for a stack of records (`Record.stack`), the name of each.
+    """
+
+    __slots__ = ("name", "names")
+
+    def __init__(self, name: str = "record", names: tuple[str, ...] | None = None):
+        self.name = str(name)
+        self.names = None if names is None else tuple(str(n) for n in names)
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, RecordLabel)
+
+    def __hash__(self) -> int:
+        return hash(RecordLabel)
+
+    def __repr__(self) -> str:
+        return repr(self.name)
+
+
+def _as_count(x):
+    return None if x is None else jnp.asarray(x, dtype=jnp.int32)
+
+
 class Record(AbstractGroundMotion):
     """A sampled accelerogram, linearly interpolated between samples.
 
     Time starts at 0 with the first sample; outside the record the acceleration is
     0 after the end (and the first value before 0, which never happens in a solve).
+    A `Record` may also hold a stack of records (`Record.stack`): `accel` then has a
+    leading record axis, zero-padded to the longest, with `dt` and `n_valid` per
+    record; `jax.vmap` over it gives one record per call, and `peaks` takes it
+    whole.
 
     **Arguments:**
 
-    - `accel`: samples of xdd_G in m/s^2, shape (n,), n >= 2.
-    - `dt`: sample interval (s), > 0.
-    - `name`: a label (static), e.g. the file name.
+    - `accel`: samples of xdd_G in m/s^2, shape (n,), n >= 2; (r, n) for a stack.
+    - `dt`: sample interval (s), > 0; shape (r,) for a stack.
+    - `name`: a label, e.g. the file name. It is metadata (a `RecordLabel`), not
+      part of the traced structure: renaming a record never retraces.
+    - `n_valid`: the number of samples that belong to the record (the rest is
+      padding); None for all of them.
     """
 
-    accel: Float[Array, " n"] = eqx.field(converter=_as_float)
-    dt: Float[Array, ""] = eqx.field(converter=_as_float)
-    name: str = eqx.field(static=True, default="record")
+    accel: Float[Array, "*r n"] = eqx.field(converter=_as_float)
+    dt: Float[Array, "*r"] = eqx.field(converter=_as_float)
+    n_valid: Int[Array, "*r"] | None = eqx.field(converter=_as_count)
+    label: RecordLabel = eqx.field(static=True)
+
+    def __init__(self, accel, dt, name: str | RecordLabel = "record", n_valid=None):
+        self.accel = accel
+        self.dt = dt
+        self.n_valid = n_valid
+        self.label = name if isinstance(name, RecordLabel) else RecordLabel(name)
+
+    @property
+    def name(self) -> str:
+        """The record's label (metadata: not traced, see `RecordLabel`)."""
+        return self.label.name
 
     def __check_init__(self):
         a = _concrete(self.accel)
         if a is not None:
-            if a.ndim != 1 or a.shape[0] < 2:
+            if a.ndim < 1 or a.shape[-1] < 2:
                 raise ParameterError(
-                    f"Record {self.name!r}: accel must be 1-D with at least 2 samples, "
-                    f"got shape {a.shape}."
+                    f"Record {self.name!r}: accel must have at least 2 samples along "
+                    f"its last axis, got shape {a.shape}."
                 )
-            bad = np.flatnonzero(~np.isfinite(a))
+            bad = np.argwhere(~np.isfinite(a))
             if bad.size:
+                where = tuple(int(i) for i in bad[0])
                 raise ParameterError(
-                    f"Record {self.name!r}: sample {int(bad[0])} is {a[bad[0]]!r}; "
-                    "all samples must be finite."
+                    f"Record {self.name!r}: sample {where[-1] if a.ndim == 1 else where}"
+                    f" is {a[where]!r}; all samples must be finite."
                 )
         d = _concrete(self.dt)
         if d is not None and not (np.all(np.isfinite(d)) and np.all(d > 0)):
             raise ParameterError(f"Record {self.name!r}: dt = {d!r} must be > 0 (s).")
+        if a is not None and d is not None and d.ndim and d.shape != a.shape[:-1]:
+            raise ParameterError(
+                f"Record {self.name!r}: dt has shape {d.shape}; it must be a "
+                f"scalar or one per record, shape {a.shape[:-1]}."
+            )
+        m = None if self.n_valid is None else _concrete(self.n_valid)
+        if m is not None and a is not None:
+            if np.any(m < 2) or np.any(m > a.shape[-1]):
+                raise ParameterError(
+                    f"Record {self.name!r}: n_valid = {m!r} must be in [2, "
+                    f"{a.shape[-1]}] (the samples along accel's last axis)."
+                )
+
+    @classmethod
+    def stack(cls, records) -> Record:
+        """Records of any lengths and sample intervals as one batched `Record`.
+
+        The samples are zero-padded to the longest record; `dt` and `n_valid` hold
+        each record's interval and length, so each record, taken out of the stack
+        by `jax.vmap` or `peaks`, gives the same peaks as run alone.
+
+        **Arguments:**
+
+        - `records`: a non-empty sequence of single (1-D) `Record`s.
+
+        **Returns:** a `Record` with `accel` of shape (r, n_max), `dt` and `n_valid`
+        of shape (r,), and the records' names in `label.names`.
+        """
+        records = list(records)
+        if not records:
+            raise ParameterError("Record.stack needs at least one Record.")
+        for i, r in enumerate(records):
+            if not isinstance(r, Record):
+                raise ParameterError(
+                    f"Record.stack: records[{i}] is a {type(r).__name__}, not a Record."
+                )
+            if np.ndim(r.accel) != 1:
+                raise ParameterError(
+                    f"Record.stack: records[{i}] must be a single (1-D) Record, not "
+                    f"a stack (accel shape {np.shape(r.accel)})."
+                )
+        n_max = max(r.n for r in records)
+        dtype = jnp.result_type(*(r.accel for r in records))
+        accel = np.zeros((len(records), n_max), dtype=dtype)
+        for i, r in enumerate(records):
+            accel[i, : r.n_samples] = np.asarray(r.accel)[: r.n_samples]
+        dt = np.array([np.asarray(r.dt) for r in records], dtype=dtype)
+        n_valid = np.array([int(r.n_samples) for r in records], dtype=np.int32)
+        names = tuple(r.name for r in records)
+        label = RecordLabel(f"{len(records)} records", names)
+        return cls(accel, dt, label, n_valid)
 
     @property
     def n(self) -> int:
+        """Samples along the last axis of `accel` (the padded length of a stack)."""
         return self.accel.shape[-1]
 
     @property
+    def n_samples(self):
+        """Samples that belong to the record: `n_valid`, or `n` without padding."""
+        return self.n if self.n_valid is None else self.n_valid
+
+    @property
     def duration(self) -> Array:
-        return (self.n - 1) * self.dt
+        return (self.n_samples - 1) * self.dt
 
     @property
     def times(self) -> Array:
@@ -110,15 +223,30 @@ class Record(AbstractGroundMotion):
 
     @property
     def pga(self) -> Array:
-        """Peak ground acceleration, m/s^2."""
-        return jnp.max(jnp.abs(self.accel))
+        """Peak ground acceleration, m/s^2 (per record of a stack)."""
+        return jnp.max(jnp.abs(self.accel), axis=-1)
 
     def sha256(self) -> str:
         """Checksum of the samples (float64, m/s^2) and dt, for provenance."""
         h = hashlib.sha256()
         h.update(np.asarray(self.accel, dtype=np.float64).tobytes())
         h.update(np.asarray(self.dt, dtype=np.float64).tobytes())
+        if self.n_valid is not None:
+            h.update(np.asarray(self.n_valid, dtype=np.int64).tobytes())
         return h.hexdigest()
+
+    def astype(self, dtype) -> Record:
+        """The same record with samples and dt in `dtype` (e.g. `jnp.float32`).
+
+        **Arguments:**
+
+        - `dtype`: a floating dtype.
+
+        **Returns:** a new `Record`, the name and `n_valid` kept.
+        """
+        _check_float_dtype(dtype, "Record")
+        return Record(jnp.asarray(self.accel, dtype), jnp.asarray(self.dt, dtype),
+                      self.label, self.n_valid)  # fmt: skip
 
     def interval(self, i, frac):
         """xdd_G at time (i + frac) dt, for a sample index 0 <= i <= n - 2."""
@@ -127,21 +255,31 @@ class Record(AbstractGroundMotion):
         return a0 + frac * (a1 - a0)
 
     def acceleration(self, t):
+        last = self.n_samples - 1
         s = t / self.dt
-        i = jnp.clip(jnp.floor(s).astype(jnp.int32), 0, self.n - 2)
+        i = jnp.clip(jnp.floor(s).astype(jnp.int32), 0, last - 1)
         value = self.interval(i, s - i)
         # Zero after the end; the tolerance keeps the last sample despite rounding.
-        return jnp.where(s <= (self.n - 1) * (1 + 1e-9), value, 0.0)
+        return jnp.where(s <= last * (1 + 1e-9), value, jnp.zeros((), value.dtype))
 
     def scaled(self, factor: float) -> Record:
         """The same record with amplitudes multiplied by `factor`."""
-        return Record(self.accel * factor, self.dt, name=f"{self.name} x{factor:g}")
+        return Record(self.accel * factor, self.dt, name=f"{self.name} x{factor:g}",
+                      n_valid=self.n_valid)  # fmt: skip
 
     def window(self, t_end: float) -> Record:
         """The first `t_end` seconds of the record (whole samples)."""
+        if self.accel.ndim != 1:
+            raise ParameterError("Record.window takes a single record, not a stack.")
         n = int(np.floor(float(t_end) / float(self.dt) + 1e-9)) + 1
-        n = max(2, min(n, self.n))
+        n = max(2, min(n, int(self.n_samples)))
         return Record(self.accel[:n], self.dt, name=f"{self.name}[0:{t_end:g}s]")
+
+
+def _check_float_dtype(dtype, what: str) -> None:
+    if not jnp.issubdtype(dtype, jnp.floating):
+        raise ParameterError(f"{what}.astype: dtype = {dtype!r} must be a floating "
+                             "dtype (jnp.float32 or jnp.float64).")  # fmt: skip
 
 
 # --------------------------------------------------------------------------------------

@@ -159,6 +159,74 @@ class _Replaceable(eqx.Module):
             )
         return dataclasses.replace(self, **changes)
 
+    def astype(self, dtype):
+        """The same parameters with every leaf in `dtype` (e.g. `jnp.float32`): the
+        computations on them then run in that precision.
+
+        **Arguments:**
+
+        - `dtype`: a floating dtype.
+
+        **Returns:** a new module of the same type.
+        """
+        if not jnp.issubdtype(dtype, jnp.floating):
+            raise ParameterError(
+                f"{type(self).__name__}.astype: dtype = {dtype!r} must be a floating "
+                "dtype (jnp.float32 or jnp.float64)."
+            )
+        return jax.tree.map(lambda x: jnp.asarray(x, dtype), self)
+
+    @classmethod
+    def stack(cls, modules):
+        """Modules of this type stacked leaf by leaf along a new leading axis, so
+        that `jax.vmap(f)(stacked)` maps over them.
+
+        **Arguments:**
+
+        - `modules`: a non-empty sequence of modules of this type, each leaf of
+          the same shape across them.
+
+        **Returns:** one module whose every leaf has a leading axis of
+        `len(modules)`.
+        """
+        modules = list(modules)
+        if not modules:
+            raise ParameterError(f"{cls.__name__}.stack needs at least one module.")
+        for i, m in enumerate(modules):
+            if type(m) is not cls:
+                raise ParameterError(
+                    f"{cls.__name__}.stack: item {i} is a {type(m).__name__}, not a "
+                    f"{cls.__name__}."
+                )
+        return jax.tree.map(lambda *xs: jnp.stack(xs), *modules)
+
+    @classmethod
+    def in_axes(cls, *batched: str, axis: int = 0):
+        """The `in_axes` of `jax.vmap` for a module of this type whose fields
+        `batched` carry a batch axis and the others not, e.g.
+        `jax.vmap(f, in_axes=(None, Design.in_axes("T_h", "eta_I")))(structure,
+        Design(T_h=T_h_values, eta_I=eta_I_values))`.
+
+        **Arguments:**
+
+        - `batched`: the names of the batched fields.
+        - `axis`: their batch axis (default 0).
+
+        **Returns:** a module of this type with `axis` at the batched fields and
+        None at the others (a pytree prefix for `in_axes`).
+        """
+        names = cls.field_names()
+        unknown = sorted(set(batched) - set(names))
+        if unknown:
+            raise ParameterError(
+                f"{cls.__name__} has no field {unknown[0]!r}; known fields: "
+                f"{', '.join(names)}."
+            )
+        treedef = jax.tree.structure(cls())
+        return jax.tree.unflatten(
+            treedef, [axis if n in batched else None for n in names]
+        )
+
     @classmethod
     def field_names(cls) -> tuple[str, ...]:
         return tuple(f.name for f in dataclasses.fields(cls))
@@ -228,10 +296,10 @@ class Structure(_Replaceable):
         zeta_s: ArrayLike = 0.1,
         g: ArrayLike = 9.81,
     ):
-        self.m1, self.J1, self.l_x, self.l_y, self.l_z = m1, J1, l_x, l_y, l_z
-        self.m2, self.J2, self.l_x_star, self.l_y_star = m2, J2, l_x_star, l_y_star
-        self.m_c, self.x_c, self.y_c = m_c, x_c, y_c
-        self.K, self.zeta_s, self.g = K, zeta_s, g
+        self.m1, self.J1, self.l_x, self.l_y, self.l_z = m1, J1, l_x, l_y, l_z  # type: ignore[assignment]  # the field converter makes an Array
+        self.m2, self.J2, self.l_x_star, self.l_y_star = m2, J2, l_x_star, l_y_star  # type: ignore[assignment]  # the field converter makes an Array
+        self.m_c, self.x_c, self.y_c = m_c, x_c, y_c  # type: ignore[assignment]  # the field converter makes an Array
+        self.K, self.zeta_s, self.g = K, zeta_s, g  # type: ignore[assignment]  # the field converter makes an Array
 
     def __check_init__(self):
         _check(self, _STRUCTURE_RULES)
@@ -314,9 +382,9 @@ class Design(_Replaceable):
         n: ArrayLike = 1.0,
         u_y: ArrayLike = 0.2,
     ):
-        self.T_is, self.zeta_is, self.T_h, self.zeta_h = T_is, zeta_is, T_h, zeta_h
-        self.eta_h, self.eta_I, self.psi = eta_h, eta_I, psi
-        self.A, self.beta, self.gamma, self.n, self.u_y = A, beta, gamma, n, u_y
+        self.T_is, self.zeta_is, self.T_h, self.zeta_h = T_is, zeta_is, T_h, zeta_h  # type: ignore[assignment]  # the field converter makes an Array
+        self.eta_h, self.eta_I, self.psi = eta_h, eta_I, psi  # type: ignore[assignment]  # the field converter makes an Array
+        self.A, self.beta, self.gamma, self.n, self.u_y = A, beta, gamma, n, u_y  # type: ignore[assignment]  # the field converter makes an Array
 
     def __check_init__(self):
         _check(self, _DESIGN_RULES)

@@ -21,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 import xarray as xr
 
+from .._config import compiler_options
 from ..model._params import ParameterError
 from ._axes import Axis
 from ._provenance import field_attrs
@@ -90,7 +91,8 @@ def _compiled(point_fn, statics: tuple, config: tuple, n_shared: int = 0,
             fn = jax.vmap(point_fn)
         if shard:
             fn = _shard_mapped(fn, n_shared)
-        hit = _COMPILED[key] = (statics, jax.jit(fn))
+        options = compiler_options()
+        hit = _COMPILED[key] = (statics, jax.jit(fn, compiler_options=options))
     return hit[1]
 
 

@@ -108,7 +108,7 @@ def simulate(
     """
     import jax
 
-    if not jax.config.jax_enable_x64:
+    if not jax.config.jax_enable_x64:  # type: ignore[attr-defined]
         raise ParameterError(
             "simulate() is the float64 accuracy reference, but float64 is off in "
             "this process (jax_enable_x64 = False): call tunnel_jax.configure() or "
@@ -130,9 +130,15 @@ def simulate(
 
 def _output_times(ground, t_end, ts):
     if isinstance(ground, Record):
-        jump_ts = ground.times[1:-1]
+        if ground.accel.ndim != 1:
+            raise ParameterError(
+                "simulate() takes one record; for a stack of records "
+                f"({ground.name}) use peaks(), or jax.vmap over the stack."
+            )
+        times = ground.times[: int(ground.n_samples)]
+        jump_ts = times[1:-1]
         if ts is None:
-            ts = ground.times
+            ts = times
             if t_end is not None:
                 ts = ts[ts <= t_end + 1e-12]
     elif isinstance(ground, Harmonic):

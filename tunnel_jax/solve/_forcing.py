@@ -98,8 +98,8 @@ class HarmonicForcing(AbstractForcing):
 
     Omega: Float[Array, ""] = eqx.field(converter=_as_float)
     a: Float[Array, ""] = eqx.field(converter=_as_float)
-    steps_per_period: Int[Array, ""] = eqx.field(converter=jnp.asarray)
-    periods: Int[Array, ""] = eqx.field(converter=jnp.asarray, default=1)
+    steps_per_period: Int[ArrayLike, ""] = eqx.field(converter=jnp.asarray)
+    periods: Int[ArrayLike, ""] = eqx.field(converter=jnp.asarray, default=1)
 
     @classmethod
     def from_harmonic(cls, harmonic: Harmonic, steps_per_period, periods=1):

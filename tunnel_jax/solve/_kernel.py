@@ -53,6 +53,18 @@ def _finite(tree) -> Bool[Array, ""]:
     return jnp.all(jnp.stack(leaves)) if leaves else jnp.asarray(True)
 
 
+def compute_dtype(*trees):
+    """The floating dtype a computation on `trees` runs in: JAX's promotion of
+    their floating leaves (a float32 `Structure`, `Design` and `Record` give
+    float32; one float64 leaf, float64; Python floats are weak and follow)."""
+    leaves = [
+        x
+        for x in jax.tree.leaves(trees)
+        if isinstance(x, float) or jnp.issubdtype(jnp.result_type(x), jnp.floating)
+    ]
+    return jnp.result_type(*leaves) if leaves else jnp.result_type(float)
+
+
 def _blocked(body, carry, n_steps, block: int):
     """`fori_loop(0, n_steps, body, carry)` as n_steps // block blocks of `block`
     steps, then the remainder, each of its block - 1 steps masked by k < rest."""
@@ -110,6 +122,9 @@ def integrate(
     solver = FsalRK4()
     h = forcing.dt / substeps
     y0 = model.equilibrium() if y0 is None else tuple(y0)
+    # the state in the inputs' precision, so the loop's carry keeps its dtype
+    dtype = compute_dtype(model.structure, model.design, forcing)
+    y0 = jax.tree.map(lambda a: jnp.asarray(a, dtype), y0)
     n_steps = forcing.n_intervals if n_steps is None else n_steps
     accs = () if accumulator is None else accumulator
 

@@ -4,6 +4,7 @@ steady state (`steady_state`)."""
 from __future__ import annotations
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float
@@ -25,6 +26,10 @@ __all__ = [
     "peaks",
     "steady_state",
 ]
+
+
+#: Intervals per block of the kernel's loop for a padded record (`integrate(block=)`).
+_BLOCK = 64
 
 
 class SolverError(RuntimeError):
@@ -109,7 +114,8 @@ def peaks(
     **Arguments:**
 
     - `structure`, `design`: the parameters (any field may be batched by vmap).
-    - `record`: a `Record`.
+    - `record`: a `Record`; a stack of records (`Record.stack`) gives `Peaks`
+      with a leading record axis, each record run over its own samples.
     - `system`: `"fixed"`, `"isolated"`, `"hmdi"` or an `AbstractSystem`.
     - `substeps`: RK4 steps per record sample: `"auto"` (default), the smallest
       count that the model's spectrum allows for the record's dt (`solve._step`:
@@ -122,10 +128,21 @@ def peaks(
     if not isinstance(record, Record):
         raise ParameterError("peaks() needs a sampled Record; for harmonic input use "
                              "steady_state().")  # fmt: skip
+    if record.accel.ndim > 1:
+        # a stack of records (`Record.stack`): one record per lane
+        def one(r):
+            return peaks(structure, design, r, system, substeps=substeps, scale=scale)
+
+        return jax.vmap(one)(record)
     model = Model(structure, design, system)
     k, unstable = model_substeps(substeps, structure, design, model.system, record)
     forcing = SampledForcing.from_record(record, scale)
-    run = integrate(model, forcing, RunningMax(model.system.peak_outputs), substeps=k)
+    acc = RunningMax(model.system.peak_outputs)
+    if record.n_valid is None:
+        run = integrate(model, forcing, acc, substeps=k)
+    else:  # a padded record: exactly its own intervals (a traced trip count)
+        n = jnp.asarray(record.n_valid) - 1
+        run = integrate(model, forcing, acc, n_steps=n, substeps=k, block=_BLOCK)
     result, failed = run.result, run.failed
     if unstable is not None:
         failed = failed | unstable

@@ -298,17 +298,20 @@ def test_precision_follows_the_users_x64(tmp_path):
     import json
     import tunnel_jax as tj
     rec = tj.synthetic_record(duration=2.0)
+    fixed = tj.simulate(tj.Structure(), tj.Design(), rec)  # follows the inputs
     try:
-        tj.simulate(tj.Structure(), tj.Design(), rec)
+        tj.simulate(tj.Structure(), tj.Design(), rec, method="adaptive")
         msg = None
     except tj.ParameterError as e:
         msg = str(e)
     tj.configure()
-    th = tj.simulate(tj.Structure(), tj.Design(), rec)
-    print(json.dumps({"msg": msg, "dtype": str(th.outputs["a_c"].dtype)}))
+    th = tj.simulate(tj.Structure(), tj.Design(), rec, method="adaptive")
+    print(json.dumps({"msg": msg, "dtype": str(th.outputs["a_c"].dtype),
+                      "fixed_dtype": str(fixed.outputs["a_c"].dtype)}))
     """
     got = run_child(code, tmp_path)
     assert "float64 is off in this process" in got["msg"]
+    assert got["fixed_dtype"] == "float32"
     assert "tunnel_jax.configure()" in got["msg"]
     assert got["dtype"] == "float64"
 

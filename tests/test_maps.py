@@ -70,7 +70,8 @@ def test_map_cells_equal_single_peaks(base_map, rec):
         for k in PEAK_VARS:
             assert rel(base_map[k].values[i, j], getattr(pk, k)) < 1e-9, (k, i, j)
     i, j = 1, 2
-    ref = tj.simulate(S2, D.replace(T_h=X[1][i], eta_I=Y[1][j]), rec).peaks
+    ref = tj.simulate(S2, D.replace(T_h=X[1][i], eta_I=Y[1][j]), rec,
+                      method="adaptive").peaks  # fmt: skip
     for k in ("a_c_max", "u2_max", "stroke_max", "u_h_max"):
         assert rel(base_map[k].values[i, j], getattr(ref, k)) < 1e-3, k
 

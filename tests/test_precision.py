@@ -87,8 +87,9 @@ def test_performance_map_float32_stays_float32(record):
 
 def test_simulate_float32(record):
     S32, D32, R32 = cast((S, D, record), jnp.float32)
-    th64 = tj.simulate(S, D, record, "hmdi")
-    th32 = tj.simulate(S32, D32, R32, "hmdi")
+    th64 = tj.simulate(S, D, record, "hmdi")  # the same method, in float64
+    th32 = tj.simulate(S32, D32, R32, "hmdi")  # the fixed-step kernel, in float32
+    assert th32.peaks.a_c_max.dtype == jnp.float32
     err = _peak_errors(th64.peaks, th32.peaks)
     assert max(err.values()) < RTOL, err
 
@@ -97,5 +98,5 @@ def test_simulate_is_the_float64_reference(record):
     """The adaptive solve is the accuracy reference: float32 inputs are promoted
     (its tolerances are out of float32's reach), as its docstring says."""
     S32, D32, R32 = cast((S, D, record), jnp.float32)
-    th32 = tj.simulate(S32, D32, R32, "hmdi")
+    th32 = tj.simulate(S32, D32, R32, "hmdi", method="adaptive")
     assert th32.peaks.a_c_max.dtype == jnp.float64

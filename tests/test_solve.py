@@ -22,7 +22,7 @@ def rel(a, b):
 def test_fixed_step_matches_adaptive(case, kobe):
     """Test 4: the fixed-step running-peak path vs the adaptive solve, 0.1 %."""
     d = CASES[case]
-    ref = tj.simulate(S2, d, kobe).peaks
+    ref = tj.simulate(S2, d, kobe, method="adaptive").peaks
     fast = jax.jit(tj.peaks)(S2, d, kobe)
     assert not bool(fast.failed) and not bool(ref.failed)
     for k in KEYS:
@@ -31,7 +31,7 @@ def test_fixed_step_matches_adaptive(case, kobe):
 
 @pytest.mark.parametrize("system", ["fixed", "isolated"])
 def test_reference_systems_fixed_step(system, kobe):
-    ref = tj.simulate(S2, tj.Design(), kobe, system).peaks
+    ref = tj.simulate(S2, tj.Design(), kobe, system, method="adaptive").peaks
     fast = tj.peaks(S2, tj.Design(), kobe, system, substeps=2)
     assert rel(fast.a_c_max, ref.a_c_max) < 1e-3
     if system == "isolated":

@@ -98,7 +98,7 @@ def _coarse(rec, dt):
 
 def _peaks_vs_adaptive(structure, design, rec, system, substeps):
     pk = tj.peaks(structure, design, rec, system, substeps=substeps)
-    th = tj.simulate(structure, design, rec, system)
+    th = tj.simulate(structure, design, rec, system, method="adaptive")
     keys = ("a_c", "u2") if system != "fixed" else ("a_c",)
     out = {}
     for k in keys:

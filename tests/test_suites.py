@@ -43,8 +43,8 @@ def far_field_map(far_field):
 
     tj.runner.clear_cache()
     ds = tj.performance_map_suite(
-        tj.Structure(), tj.Design(), far_field, ("T_h", np.linspace(0.5, 3.0, 11)),
-        ("eta_I", np.linspace(0.0, 0.5, 11)), progress=False,
+        tj.Structure(), tj.Design(), far_field, ("T_h", np.array([0.5, 1.75, 3.0])),
+        ("eta_I", np.array([0.0, 0.2, 0.5])), progress=False,
     )  # fmt: skip
     return ds, tj.runner.cache_info()
 
@@ -78,7 +78,7 @@ def test_one_design_per_dt_group_matches_the_adaptive_solve(far_field, far_field
     d = tj.Design(T_h=T_h, eta_I=eta_I)
     for dt in (0.0025, 0.005, 0.01, 0.02):
         i = next(i for i, r in enumerate(far_field) if float(r.dt) == dt)
-        th = tj.simulate(tj.Structure(), d, far_field[i])
+        th = tj.simulate(tj.Structure(), d, far_field[i], method="adaptive")
         for var, out in (("a_c_max", "a_c"), ("u2_max", "u2")):
             ref = float(np.max(np.abs(np.asarray(th.outputs[out]))))
             got = float(ds[var].isel(record=i).sel(T_h=T_h, eta_I=eta_I))

@@ -4,7 +4,14 @@ record selection / scaling.
 """
 
 from . import records, suites
-from ._motion import G_RECORD, AbstractGroundMotion, Harmonic, Record, synthetic_record
+from ._motion import (
+    G_RECORD,
+    AbstractGroundMotion,
+    Harmonic,
+    Record,
+    RecordLabel,
+    synthetic_record,
+)
 from ._scaling import (
     ScaledRecord,
     ScaledSuite,
@@ -48,6 +55,7 @@ __all__ = [
     "AbstractGroundMotion",
     "Harmonic",
     "Record",
+    "RecordLabel",
     "RecordFormatError",
     "Spectrum",
     "fema_p695_far_field",

@@ -6,6 +6,7 @@ from ._accumulators import (
     AbstractAccumulator,
     PeakTime,
     RunningMax,
+    Samples,
     SmoothMax,
     Windowed,
 )
@@ -38,6 +39,7 @@ __all__ = [
     "Peaks",
     "RunningMax",
     "SampledForcing",
+    "Samples",
     "SmoothMax",
     "SolverError",
     "TimeHistory",

@@ -1,8 +1,10 @@
 """Running accumulators of the one kernel: what a run keeps of its outputs.
 
-An accumulator sees the outputs (the dict of `Dynamics.outputs`) at t = 0 and at
-the end of every interval, and keeps a small state in the kernel's carry; nothing
-is stored per step. Several accumulators can be given as a tuple.
+An accumulator sees the outputs (the dict of `Dynamics.outputs`, with the state
+tuple under `"y"`) at t = 0 and at the end of every interval, and keeps a small
+state in the kernel's carry; nothing is stored per step. `Samples` keeps every
+sample (a time history from the fixed-step kernel). Several accumulators can be
+given as a tuple.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ __all__ = [
     "AbstractAccumulator",
     "PeakTime",
     "RunningMax",
+    "Samples",
     "SmoothMax",
     "Windowed",
 ]
@@ -154,3 +157,34 @@ class Windowed(AbstractAccumulator):
 
     def finish(self, state):
         return self.inner.finish(state)
+
+
+class Samples(AbstractAccumulator):
+    """Every output, and the state, at every sample: a time history.
+
+    The buffers (`n` values of each output and of each state component) live in
+    the kernel's carry and are written in place, one sample per interval
+    (`lax.dynamic_update_index_in_dim`: no scatter). `finish` gives the dict of
+    outputs, each of shape (n,), with the state tuple under `"y"`.
+
+    **Arguments:**
+
+    - `n`: the number of samples kept: the run's intervals + 1.
+    """
+
+    n: int = eqx.field(static=True)
+
+    def init(self, out, t):
+        def buffer(x):
+            b = jnp.zeros((self.n,) + jnp.shape(x), jnp.result_type(x))
+            return jax.lax.dynamic_update_index_in_dim(b, x, 0, 0)
+
+        return jax.tree.map(buffer, out)
+
+    def update(self, state, out, i, t):
+        return jax.tree.map(
+            lambda b, x: jax.lax.dynamic_update_index_in_dim(b, x, i, 0), state, out
+        )
+
+    def finish(self, state):
+        return state

@@ -1,5 +1,6 @@
-"""The adaptive solve for time histories: Tsit5 with a PID controller, steps
-clipped at the record's kinks, output at the record's samples."""
+"""`simulate`: time histories by the fixed-step kernel (`_history`, the default
+for a record) or by the adaptive reference solve: Tsit5 with a PID controller,
+steps clipped at the record's kinks, output at the record's samples."""
 
 from __future__ import annotations
 
@@ -13,33 +14,13 @@ from jaxtyping import Array, Float
 from ..ground._motion import AbstractGroundMotion, Harmonic, Record
 from ..model._params import Design, ParameterError, Structure
 from ..systems._model import Model
+from ._history import TimeHistory, fixed_history
 from ._kernel import _finite
-from ._peaks import Peaks, SolverError, make_peaks
+from ._peaks import SolverError, make_peaks
+from ._step import model_substeps
 
 
 __all__ = ["TimeHistory", "simulate"]
-
-
-class TimeHistory(eqx.Module):
-    """Time histories of one run at the output instants.
-
-    **Fields:** `t` (s); `state`, a dict of every generalised coordinate, velocity
-    (`du1`, ...) and `z`; `outputs`, a dict of `a_c` (absolute content acceleration,
-    m/s^2), `u_c`, and where they apply `u2`, `stroke`, `u_h`, `a_h` (absolute),
-    `Delta_h`, `F_h`, `z`; `xdd_G`, the ground acceleration; `system`.
-    """
-
-    t: Float[Array, " n"]
-    state: dict[str, Float[Array, " n"]]
-    outputs: dict[str, Float[Array, " n"]]
-    xdd_G: Float[Array, " n"]
-    system: str = eqx.field(static=True)
-    peaks: Peaks
-
-    def __getitem__(self, key: str) -> Float[Array, " n"]:
-        if key in self.outputs:
-            return self.outputs[key]
-        return self.state[key]
 
 
 def _term(dyn, ground: AbstractGroundMotion):
@@ -80,15 +61,24 @@ def simulate(
     *,
     t_end: float | None = None,
     ts: Float[Array, " n"] | None = None,
-    rtol: float = 1e-8,
-    atol: float = 1e-10,
+    method: str = "auto",
+    substeps: int | str = "auto",
+    rtol: float | None = None,
+    atol: float | None = None,
     max_steps: int | None = None,
 ) -> TimeHistory:
-    """Time histories of one configuration by an error-controlled diffrax solve.
+    """Time histories of one configuration.
 
-    Tsit5 with a PID step-size controller; for a record, steps are clipped at every
-    sample (the kinks of the linear interpolation). The run starts at rest in the
-    static equilibrium under gravity and lasts as long as the record.
+    Two methods. `"fixed"`: the one fixed-step kernel (`integrate` with the
+    `Samples` accumulator), FSAL RK4 steps of dt / `substeps` with the outputs at
+    the record's samples: a pure program that the persistent compilation cache
+    keeps, in the precision of the inputs. Against the adaptive reference on Kobe
+    000 (dt = 0.01 s, Table 1, substeps `"auto"`) its peaks agree within 1e-4
+    (tests/test_history.py). `"adaptive"`: the accuracy reference, Tsit5 with a PID
+    step-size controller; for a record, steps are clipped at every sample (the
+    kinks of the linear interpolation); it runs in float64 whatever the precision
+    of the inputs. Either run starts at rest in the static equilibrium under
+    gravity and lasts as long as the record.
 
     **Arguments:**
 
@@ -97,22 +87,44 @@ def simulate(
     - `system`: `"fixed"`, `"isolated"`, `"hmdi"` or an `AbstractSystem`.
     - `t_end`: end time (s); default the record's duration (required for harmonic).
     - `ts`: output instants; default the record's samples (or 100 per period).
-    - `rtol`, `atol`: tolerances of the controller.
-    - `max_steps`: step budget; default 64 per output instant (at least 16384).
-
-    The adaptive solve is the accuracy reference: it runs in float64 whatever the
-    precision of the inputs (float32 inputs are promoted).
+    - `method`: `"auto"` (default: `"fixed"` for a record with its own samples as
+      the output instants, `"adaptive"` for other inputs, other instants `ts`, or
+      when `rtol`, `atol` or `max_steps` is given), `"fixed"` or `"adaptive"`.
+    - `substeps`: RK4 steps per sample of the fixed method (`"auto"`: the count
+      the model's spectrum needs for the record's dt, as `peaks`).
+    - `rtol`, `atol`: tolerances of the adaptive controller (default 1e-8, 1e-10).
+    - `max_steps`: adaptive step budget; default 64 per output instant (at least
+      16384).
 
     **Returns:** a `TimeHistory`. Raises `SolverError` if the solve fails, and
-    `ParameterError` if float64 is off in this process (`jax_enable_x64`).
+    `ParameterError` for the adaptive method if float64 is off in this process
+    (`jax_enable_x64`).
     """
     import jax
 
+    if method not in ("auto", "fixed", "adaptive"):
+        raise ParameterError(
+            f"method = {method!r} is unknown: use 'auto', 'fixed' or 'adaptive'."
+        )
+    adaptive_asked = not (rtol is None and atol is None and max_steps is None)
+    if method == "auto":
+        fixed = isinstance(ground, Record) and ts is None and not adaptive_asked
+        method = "fixed" if fixed else "adaptive"
+    if method == "fixed" and adaptive_asked:
+        raise ParameterError(
+            "rtol, atol and max_steps are the adaptive solve's: give them with "
+            "method='adaptive' (or 'auto'), not with method='fixed'."
+        )
+    rtol = 1e-8 if rtol is None else rtol
+    atol = 1e-10 if atol is None else atol
+    if method == "fixed":
+        return _simulate_fixed(structure, design, ground, system, t_end, ts, substeps)
     if not jax.config.jax_enable_x64:  # type: ignore[attr-defined]
         raise ParameterError(
-            "simulate() is the float64 accuracy reference, but float64 is off in "
-            "this process (jax_enable_x64 = False): call tunnel_jax.configure() or "
-            "jax.config.update('jax_enable_x64', True) first."
+            "simulate(method='adaptive') is the float64 accuracy reference, but "
+            "float64 is off in this process (jax_enable_x64 = False): call "
+            "tunnel_jax.configure() or jax.config.update('jax_enable_x64', True) "
+            "first."
         )
     model = Model(structure, design, system)
     ts, jump_ts = _output_times(ground, t_end, ts)
@@ -124,6 +136,31 @@ def simulate(
             f"the adaptive solve of system {str(model.system)!r} failed: it stopped "
             f"before t = {float(ts[-1]):g} s (max_steps = {max_steps}) or produced "
             "non-finite values. Check the parameters, or raise max_steps."
+        )
+    return th
+
+
+def _simulate_fixed(structure, design, record, system, t_end, ts, substeps):
+    """`simulate(method="fixed")`: the time history at the record's samples."""
+    if not isinstance(record, Record):
+        raise ParameterError(
+            "simulate(method='fixed') needs a sampled Record; a "
+            f"{type(record).__name__} input takes method='adaptive'."
+        )
+    if ts is not None:
+        raise ParameterError(
+            "simulate(method='fixed') gives the outputs at the record's samples; "
+            "for other output instants ts use method='adaptive'."
+        )
+    times, _ = _output_times(record, t_end, None)
+    n = int(times.shape[0])
+    model = Model(structure, design, system)
+    k, _ = model_substeps(substeps, structure, design, model.system, record)
+    th = fixed_history(model, record, n, int(k))
+    if bool(th.peaks.failed):
+        raise SolverError(
+            f"the fixed-step time history of system {str(model.system)!r} produced "
+            "non-finite values: check the parameters, or try method='adaptive'."
         )
     return th
 

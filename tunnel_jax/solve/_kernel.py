@@ -135,7 +135,9 @@ def integrate(
 
     def outputs(y, dy, ag):
         # dy = (q', q'', z') at the sample, carried by FsalRK4: no extra evaluation.
-        return dyn.outputs(y, dy[nd : 2 * nd], ag)
+        # The state rides along under "y" (what an accumulator does not read, XLA
+        # drops).
+        return {**dyn.outputs(y, dy[nd : 2 * nd], ag), "y": y}
 
     args0 = forcing.interval(first)
     dy0 = solver.init(term, 0.0, h, y0, args0)

@@ -262,7 +262,7 @@ def reference_peaks(structure, design, record, T_h, eta_I, rtol=1e-10, atol=1e-1
     out = []
     for T, E in zip(T_h, eta_I, strict=True):
         pk = tj.simulate(structure, design.replace(T_h=float(T), eta_I=float(E)),
-                         record, rtol=rtol, atol=atol).peaks  # fmt: skip
+                         record, rtol=rtol, atol=atol, method="adaptive").peaks  # fmt: skip
         out.append((float(pk.a_c_max_g), float(pk.u2_norm)))
     return np.array(out)
 

@@ -22,15 +22,9 @@ import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
 
+from _paths import KOBE
 
-KOBE = (
-    Path(__file__).resolve().parents[2]
-    / "shared"
-    / "records"
-    / "kobe_takarazuka_000.slammer_full_cmps2.txt"
-)
 
 CHILD = r"""
 import json, sys, time

@@ -1,6 +1,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -464,3 +465,86 @@ def test_windowed_map_reruns_its_minimum_on_the_full_record(syn3, capsys):
     pk = tj.peaks(tj.Structure.content("c2"), d, rec)
     assert full["a_c_max_g"] == pytest.approx(float(pk.a_c_max_g), rel=1e-12)
     assert full["a_c_max_g_windowed"] == got["min_a_c_max_g"]
+
+
+# ------------------------------------------------------------ start-up
+ROOT = Path(tj.__file__).resolve().parents[1]  # this checkout's tunnel_jax first
+HEAVY = ("jax", "jaxlib", "diffrax", "equinox", "matplotlib", "xarray")
+
+_NO_JAX_SCRIPT = """
+import contextlib, io, json, sys
+from tunnel_jax.cli import build_parser, main
+argvs = [["--version"], ["--help"], ["map", "--x"], ["tune", "--starts", "0"],
+         ["simulate", "--system", "nope"], ["simulate", "--set", "T_h=abc"]]
+sub = next(a for a in build_parser()._actions if hasattr(a, "choices") and
+           isinstance(a.choices, dict))
+argvs += [[name, "--help"] for name in sub.choices]
+codes = {}
+for argv in argvs:
+    with contextlib.redirect_stdout(io.StringIO()), \\
+         contextlib.redirect_stderr(io.StringIO()):
+        try:
+            codes[" ".join(argv)] = main(argv)
+        except SystemExit as e:
+            codes[" ".join(argv)] = e.code
+print(json.dumps({"codes": codes, "modules": sorted(sys.modules)}))
+"""
+
+
+def test_help_version_and_argument_errors_import_no_jax():
+    """`--version`, `--help` (of every command) and argument errors answer before
+    JAX, numpy or matplotlib is imported: checked on `sys.modules` in a new process
+    (benchmarks/cli_startup.py times them against `import jax, diffrax`)."""
+    p = subprocess.run([sys.executable, "-c", _NO_JAX_SCRIPT], cwd=ROOT,
+                       capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert p.returncode == 0, p.stderr[-2000:]
+    got = json.loads(p.stdout)
+    codes = got["codes"]
+    assert len(codes) >= 6 + 14 and codes.pop("--version") == 0
+    for argv in ("map --x", "tune --starts 0", "simulate --system nope",
+                 "simulate --set T_h=abc"):  # fmt: skip
+        assert codes.pop(argv) == 2, argv
+    assert set(codes.values()) == {0}, codes  # every --help
+    top = {m.split(".")[0] for m in got["modules"]}
+    assert not top & {*HEAVY, "numpy"}, sorted(top & {*HEAVY, "numpy"})
+
+
+def test_console_help_under_importtime_imports_no_jax():
+    """`python -X importtime -m tunnel_jax.cli --help`: the list of every module the
+    command imported has no JAX (nor diffrax, equinox, matplotlib, xarray)."""
+    p = subprocess.run([sys.executable, "-X", "importtime", "-m", "tunnel_jax.cli",
+                        "--help"], cwd=ROOT, capture_output=True, text=True,
+                       timeout=120)  # fmt: skip
+    assert p.returncode == 0 and "usage: tunnel-jax" in p.stdout
+    names = {line.rsplit("|", 1)[-1].strip() for line in p.stderr.splitlines()
+             if line.startswith("import time:")}  # fmt: skip
+    assert "tunnel_jax.cli" in names and "argparse" in names  # the list is read
+    assert not {n.split(".")[0] for n in names} & set(HEAVY)
+
+
+def test_import_tunnel_jax_is_lazy_and_keeps_every_name():
+    """`import tunnel_jax` imports no JAX; every name of `__all__` (and every
+    subpackage) loads on first use; the static imports read by type checkers and
+    griffe are the same names as the lazy table."""
+    import ast
+
+    code = ("import sys, tunnel_jax as tj; assert 'jax' not in sys.modules; "
+            "tj.peaks; assert 'jax' in sys.modules; import tunnel_jax.solve as s; "
+            "assert tj.peaks is s.peaks; print(len(tj.__all__))")  # fmt: skip
+    p = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                       text=True, timeout=120)  # fmt: skip
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert int(p.stdout) == len(tj.__all__) >= 97
+    for name in tj.__all__:
+        assert getattr(tj, name) is not None, name
+    assert set(tj.__all__) <= set(dir(tj)) and "configure" in tj.__all__
+    assert tj.runner.read_netcdf is not None and tj.figures.fig8 is not None
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        tj.nope  # noqa: B018
+    tree = ast.parse(Path(tj.__file__).read_text())
+    block = next(n for n in tree.body if isinstance(n, ast.If))  # if TYPE_CHECKING
+    static = {a.name: n.module for n in block.body for a in n.names}
+    assert static == tj._WHERE
+    from importlib.metadata import version
+
+    assert tj.__version__ == version("tunnel-jax")

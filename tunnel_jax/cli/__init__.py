@@ -28,6 +28,7 @@ from ._common import (
     common,
     distributed_args,
     finite_float,
+    parse_sets,
     positive_float,
     positive_int,
     record_args,
@@ -259,9 +260,31 @@ def _add_tune(parser) -> None:
     t.set_defaults(func=_tune.cmd_tune)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    import tunnel_jax as tj
+class _Version(argparse.Action):
+    """`--version`: the installed distribution's version (importlib.metadata, read
+    only when asked: `--help` and the commands do not pay for it), then exit 0."""
 
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, help=help)  # fmt: skip
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        import tunnel_jax
+
+        print(f"tunnel-jax {tunnel_jax.__version__}")
+        parser.exit()
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The `tunnel-jax` parser, every command's options included.
+
+    Cheap: neither JAX nor numpy is imported (the commands import what they need
+    when they run), so `--help`, `--version` and an argument error answer at once.
+
+    **Returns:**
+
+    The `argparse.ArgumentParser`; `parse_args` gives a namespace whose `func(args)`
+    runs the command and returns its exit code.
+    """
     from . import _assess, _stochastic
 
     p = argparse.ArgumentParser(
@@ -272,9 +295,7 @@ def build_parser() -> argparse.ArgumentParser:
         "feasible design, 4 validation outside its limits.",
         formatter_class=_Formatter,
     )
-    p.add_argument("--version", action="version",
-                   version=f"tunnel-jax {tj.__version__}",
-                   help="print the version and exit")  # fmt: skip
+    p.add_argument("--version", action=_Version, help="print the version and exit")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def parser(name, help):
@@ -289,7 +310,24 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run `tunnel-jax` with these arguments.
+
+    **Arguments:**
+
+    - `argv`: the arguments after the program name (without it: `sys.argv[1:]`).
+
+    **Returns:**
+
+    The exit code (0, 2, 3, 4 or 130; see the module's docstring). `--help`,
+    `--version` and argparse's errors raise `SystemExit` (0 or 2) before JAX is
+    imported; a malformed `--set NAME=VALUE` returns 2 before it too.
+    """
     args = build_parser().parse_args(argv)
+    try:
+        parse_sets(getattr(args, "set", None))
+    except InputError as e:
+        print(f"tunnel-jax: error: {e}", file=sys.stderr)
+        return EXIT_INPUT
     # The command line is a tunnel-jax process of its own: float64, one host device
     # per core (the runner shards every batch over them), the compilation cache and
     # the XLA:CPU flags, before anything starts a JAX backend.

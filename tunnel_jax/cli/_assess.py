@@ -8,8 +8,7 @@ import math
 import os
 import sys
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from ._common import (
     InputError,
@@ -29,6 +28,10 @@ from ._common import (
     substeps_arg,
     wrote,
 )
+
+
+if TYPE_CHECKING:
+    import numpy as np
 
 
 # ------------------------------------------------------------------ options
@@ -85,6 +88,8 @@ def build_target(args):
 
 def parse_values(text: str, what: str) -> np.ndarray:
     """Comma-separated numbers, or START:STOP:COUNT."""
+    import numpy as np
+
     if ":" in text:
         from ._common import parse_range
 
@@ -253,6 +258,8 @@ def scaled_records(args):
 
 # ------------------------------------------------------------------ commands
 def cmd_target_spectrum(args) -> int:
+    import numpy as np
+
     target = build_target(args)
     check_output_file(args.plot, "--plot")
     T = parse_values(args.periods, "--periods")
@@ -349,6 +356,8 @@ def _period_range(text: str) -> tuple[float, float]:
 
 
 def cmd_ida(args) -> int:
+    import numpy as np
+
     import tunnel_jax as tj
 
     start_distributed(args)
@@ -511,6 +520,8 @@ def cmd_fragility(args) -> int:
 
 
 def cmd_hazard_curve(args) -> int:
+    import numpy as np
+
     from tunnel_jax import assess
 
     check_output_file(args.out, "--out")

@@ -8,8 +8,11 @@ import math
 import os
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
+
+if TYPE_CHECKING:
+    import numpy as np
 
 
 EXIT_OK, EXIT_INPUT, EXIT_SOLVER, EXIT_DISAGREE = 0, 2, 3, 4
@@ -104,6 +107,8 @@ def build_parameters(content: str, sets: dict[str, float]):
 
 def parse_range(text: str, what: str) -> np.ndarray:
     """START:STOP:COUNT, both ends included."""
+    import numpy as np
+
     parts = text.split(":")
     try:
         lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])

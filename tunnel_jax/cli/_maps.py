@@ -7,8 +7,6 @@ import sys
 import time
 import warnings
 
-import numpy as np
-
 from ._common import (
     InputError,
     MissingExtra,
@@ -172,6 +170,8 @@ def _window_check(args, ds, structure, design, full, xname, yname, rule) -> dict
 
 def _combined(ds, xname, yname, rule) -> dict:
     """The minimum of a_c/g combined over the scaled records by the code's rule."""
+    import numpy as np
+
     how = "max" if rule[0] == "worst" else "mean"
     z = np.asarray(ds[f"a_c_max_g_{how}_over_records"].transpose(xname, yname))
     out = {"combination": rule[0], "combination_rule": rule[1]}
@@ -185,6 +185,8 @@ def _combined(ds, xname, yname, rule) -> dict:
 
 def _sig(v, digits: int = 4):
     """A number rounded to `digits` significant digits (text output)."""
+    import numpy as np
+
     if v is None or not np.isfinite(v):
         return v
     return float(f"{v:.{digits}g}")
@@ -202,6 +204,8 @@ def record_label(name: str) -> dict:
 
 
 def _minimum(ds, var, xname, yname) -> dict:
+    import numpy as np
+
     z = np.asarray(ds[var].transpose(xname, yname))
     if not np.isfinite(z).any():
         return {f"min_{var}": None}
@@ -214,6 +218,8 @@ def _map_summary(ds, xname, yname) -> dict:
     """Minima, their coordinates and the reference levels; for a map over records,
     one labelled row per record (name, RSN, component, dt, substeps, failed points,
     minima, references) and the minima of the envelopes."""
+    import numpy as np
+
     refs = ("ref_fixed_a_c_max_g", "ref_isolated_a_c_max_g", "ref_isolated_u2_norm")
     out = {}
     if "record" not in ds.dims:
@@ -271,6 +277,8 @@ def print_summary(summary: dict, file=None) -> None:
 
 
 def cmd_frf(args) -> int:
+    import numpy as np
+
     import tunnel_jax as tj
 
     structure, design = build_parameters(args.content, parse_sets(args.set))

@@ -7,8 +7,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 from ._common import (
     InputError,
     build_parameters,
@@ -25,6 +23,8 @@ from ._common import (
 
 def _write_csv(path: str, th) -> None:
     import csv
+
+    import numpy as np
 
     cols = {"t": th.t, "xdd_G": th.xdd_G, **th.state, **th.outputs}
     names = list(dict.fromkeys(cols))
@@ -89,6 +89,8 @@ DEMO_FILES = ("tunnel-jax-demo-map.png", "tunnel-jax-demo-time-histories.png")
 
 
 def cmd_demo(args) -> int:
+    import numpy as np
+
     import tunnel_jax as tj
 
     paths = None

@@ -6,8 +6,6 @@ import json
 import sys
 import time
 
-import numpy as np
-
 from ._common import (
     EXIT_SOLVER,
     InputError,
@@ -116,6 +114,8 @@ WINDOW_TOLERANCE = 0.05
 def window_check(args, structure, design, full, objective, windowed, what) -> dict:
     """The chosen design's peaks on the full records, beside the windowed value;
     a warning (stderr) when they differ by more than 5 %."""
+    import numpy as np
+
     import tunnel_jax as tj
 
     pks = [tj.peaks(structure, design, r, args.system) for r in full]
@@ -139,6 +139,7 @@ def _pareto(args, structure, design, records, objective, vary, bounds, result, k
             written) -> dict:  # fmt: skip
     """The Pareto sweep: its JSON and, with two fields, its plot over a map."""
     import matplotlib.pyplot as plt
+    import numpy as np
 
     from tunnel_jax import studies as _tune
 

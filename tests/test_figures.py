@@ -242,6 +242,101 @@ def test_frf_panel_draws_the_steady_state_curves(tmp_path, drawn):
         assert abs(float(vline.get_xdata()[0]) - 3.111) < 1e-3
 
 
+def _resonance(w, wn=3.3, zeta=0.05):
+    """|x / x_static| of a linear oscillator: a sharp peak in closed form."""
+    return 1 / np.sqrt((1 - (w / wn) ** 2) ** 2 + (2 * zeta * w / wn) ** 2)
+
+
+def _on_screen(w, y, top):
+    """Frequencies and values in pixels of a printed panel (`figures.PANEL_PX`)."""
+    width, height = figures.PANEL_PX
+    return (w - 0.5) / 7.5 * width, y / top * height
+
+
+def _distance_to_polyline(px, py, X, Y):
+    """The distance (pixels) of each point (px, py) to the polyline (X, Y)."""
+    best = np.full(px.shape, np.inf)
+    for k in range(len(X) - 1):
+        dx, dy = X[k + 1] - X[k], Y[k + 1] - Y[k]
+        t = np.clip(((px - X[k]) * dx + (py - Y[k]) * dy) / (dx * dx + dy * dy), 0, 1)
+        best = np.minimum(best, np.hypot(px - X[k] - t * dx, py - Y[k] - t * dy))
+    return best
+
+
+@pytest.mark.parametrize("zeta", [0.05, 0.08])
+def test_refined_curve_shows_no_corner_at_print_size(zeta):
+    """The passes of Figs. 8-9 (`_adaptive_frf`: a uniform pass, then one as large
+    where the curve bends) on a resonance in closed form, drawn on a printed panel
+    (7.2 in wide, three columns, 200 dpi): the polyline stays within 1.5 pixels of
+    the curve everywhere (under a third of the HMDI line's width, 5 pixels); below
+    half the top, where the curve bends gently, it turns by less than 10 degrees at
+    every vertex (near the top the curve itself turns by over 120 degrees within a
+    few pixels: the distance is the measure there); the top is reached to 1 %. The
+    recipe before this one (21 uniform, then 20 around the peak) was 3.6 and 2.4
+    pixels off and turned by up to 23 and 19 degrees below half the top."""
+    size = figures._pass_size(41)
+    w = np.linspace(0.5, 8.0, size)
+    new = figures.refine_omegas(w, [_resonance(w, zeta=zeta)], size, max_peaks=2)
+    assert new.size == size and not np.isin(new, w).any()
+    w = np.union1d(w, figures._fill(w, new, size))
+    assert w.size == 2 * size
+    fine = np.linspace(0.5, 8.0, 40_001)
+    top = _resonance(fine, zeta=zeta).max()
+    X, Y = _on_screen(w, _resonance(w, zeta=zeta), top)
+    assert _distance_to_polyline(*_on_screen(fine, _resonance(fine, zeta=zeta), top),
+                                 X, Y).max() < 1.5  # fmt: skip
+    seg = np.stack([np.diff(X), np.diff(Y)], axis=1)
+    turn = np.degrees(np.abs(np.arctan2(
+        seg[:-1, 0] * seg[1:, 1] - seg[:-1, 1] * seg[1:, 0],
+        np.sum(seg[:-1] * seg[1:], axis=1))))  # fmt: skip
+    assert turn[Y[1:-1] < 0.5 * figures.PANEL_PX[1]].max() < 10.0
+    assert Y.max() / figures.PANEL_PX[1] > 0.99
+
+
+def test_refine_omegas_spends_its_points_where_the_curve_bends():
+    """The straight parts of a curve get no point while a bend is left; a jump is
+    not split below `min_width` pixels; a curve that bends nowhere spreads them."""
+    w = np.linspace(0.5, 8.0, 31)
+    bend = np.where(w < 4.0, 1.0, 1.0 + (w - 4.0))  # a corner at 4 rad/s
+    new = figures.refine_omegas(w, [bend], 6, max_peaks=0)
+    assert new.size == 6 and np.all(np.abs(new - 4.0) < 0.25 + 1e-9)
+    jump = np.where(w < 4.1, 1.0, 2.0)
+    new = figures.refine_omegas(w, [jump], 40, max_peaks=0, min_width=4.0)
+    inside = new[(new > 3.75) & (new < 4.25)]
+    assert inside.size >= 1 and np.diff(np.union1d(w, new)).min() * 400 / 7.5 >= 4.0
+    assert figures.refine_omegas(w, [np.ones_like(w)], 5).size == 5
+
+
+def test_frf_passes_share_one_compiled_size(monkeypatch):
+    """Every call of `_adaptive_frf` runs the same number of frequencies (one
+    compiled solve for all passes, columns and figures): `FRF_PASSES` calls per
+    curve, the first uniform and with the marked point."""
+    import xarray as xr
+
+    from tunnel_jax.studies import _frequency
+
+    sizes = []
+
+    def fake(structure, design, omegas, systems):
+        w = np.asarray(omegas)
+        sizes.append(w.size)
+        peak = 2.4 if float(design.eta_I) > 0 else 2.8
+        a = 0.981 * _resonance(w, peak, 0.05)
+        return xr.Dataset(
+            {"a_c_max": (("system", "Omega"), a[None]),
+             "u2_max": (("system", "Omega"), 0.1 * a[None])},
+            coords={"system": ["hmdi"], "Omega": w},
+        ).assign(isolated_resonance=3.111)  # fmt: skip
+
+    monkeypatch.setattr(_frequency, "frequency_response", fake)
+    s, d = tj.Structure.content("c1"), tj.Design(T_is=2.0, eta_I=0.3, beta=-0.5)
+    iso, hmdi, hmd, res = figures._adaptive_frf(s, d, 41, extra=[3.1])
+    assert sizes == [figures._pass_size(41)] * (2 * figures.FRF_PASSES)
+    assert hmdi[0].size == figures.FRF_PASSES * sizes[0] and 3.1 in hmdi[0]
+    assert np.all(np.diff(hmdi[0]) > 0) and np.all(np.diff(hmd[0]) > 0)
+    assert res == 3.111
+
+
 @pytest.mark.parametrize(
     "name, panels",
     [

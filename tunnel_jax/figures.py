@@ -210,76 +210,164 @@ def fig2(out: Path, n: int, records: Path | None):
     plt.close(fig)
 
 
-def refine_omegas(
-    omegas, curves, n_new: int, *, max_peaks: int = 4, min_height: float = 0.2
-) -> np.ndarray:
-    """New frequencies around the local maxima of sampled response curves, so
-    that a second pass draws the resonance peaks instead of cutting them flat.
+#: (width, height) in pixels of one curve panel of Figs. 8-9 as printed: 7.2 in wide,
+#: three columns, 200 dpi (`_frf_panels`).
+PANEL_PX = (400.0, 320.0)
 
-    The true peak of a curve sampled at `omegas` lies between the neighbours of its
-    largest sample. Each local maximum (the `max_peaks` highest of each curve, down
-    to `min_height` of its top) gets a window one grid step wide centred on the
-    vertex of the parabola through the three samples (clipped to the neighbours);
-    overlapping windows are merged, and `n_new` points are shared among the windows
-    in proportion to their widths.
+
+def refine_omegas(
+    omegas,
+    curves,
+    n_new: int,
+    *,
+    max_peaks: int = 4,
+    min_height: float = 0.2,
+    tops=None,
+    size: tuple[float, float] = PANEL_PX,
+    min_width: float = 0.5,
+) -> np.ndarray:
+    """New frequencies where sampled response curves bend, so that a second pass
+    draws them without corners at print size and does not cut their peaks flat.
+
+    Each curve is placed in a panel of `size` pixels (Omega over the range of
+    `omegas` across, 0 to its `top` up). A polyline through samples deviates from
+    the smooth curve between two samples by about `L theta / 8` pixels (the sagitta
+    of an arc of chord `L` turning by `theta`), with `L` the segment's length on
+    screen and `theta` the larger turning angle at its two ends; splitting a segment
+    into `m` parts divides that by `m^2`. The `n_new` frequencies go, one by one,
+    to the segment (over all curves) of the largest remaining deviation, split into
+    equal parts; a part is never narrower than `min_width` pixels across (a jump of
+    a nonlinear curve stays a steep segment). A segment that holds the vertex of
+    the parabola through a local maximum and its neighbours (the `max_peaks`
+    highest maxima of each curve, down to `min_height` of its top; a maximum at an
+    end of the range counts) is cut at that vertex first, so that the top of a
+    resonance is sampled where it is.
 
     **Arguments:**
 
     - `omegas`: the increasing frequencies the curves were sampled at (rad/s).
     - `curves`: response arrays over `omegas` (NaN is ignored).
-    - `n_new`: how many frequencies to add.
-    - `max_peaks`: local maxima refined per curve (the highest).
-    - `min_height`: refine only maxima at least this fraction of the curve's top.
+    - `n_new`: how many frequencies to add (all are used while a segment can be
+      split).
+    - `max_peaks`: local maxima per curve whose parabola vertex is sampled.
+    - `min_height`: only maxima at least this fraction of the curve's top.
+    - `tops`: the value at the top of each curve's panel (without it: the curve's
+      maximum), e.g. one value for curves drawn on the same axes.
+    - `size`: (width, height) of a panel in pixels; default `PANEL_PX`.
+    - `min_width`: the narrowest part of a segment (pixels across).
 
     **Returns:** the new frequencies, sorted, none equal to one of `omegas` (call
     `frequency_response` with them and merge).
     """
     w = np.asarray(omegas, dtype=float)
-    windows = []
-    for c in curves:
-        c = np.asarray(c, dtype=float)
-        if c.shape != w.shape or w.size < 3:
-            continue
-        v = np.where(np.isfinite(c), c, -np.inf)
-        i = np.arange(1, w.size - 1)
-        peaks = i[(v[i] >= v[i - 1]) & (v[i] >= v[i + 1]) & np.isfinite(v[i])]
-        if v[0] > v[1]:  # rising towards the lower end of the range
-            peaks = np.append(peaks, 0)
-        if v[-1] > v[-2]:
-            peaks = np.append(peaks, w.size - 1)
-        peaks = peaks[v[peaks] >= min_height * np.max(v[np.isfinite(v)])]
-        for k in peaks[np.argsort(v[peaks])[::-1][:max_peaks]]:
-            a, b = w[max(k - 1, 0)], w[min(k + 1, w.size - 1)]
-            if 0 < k < w.size - 1:  # around the vertex of the parabola through 3
-                x, y = w[k - 1 : k + 2], v[k - 1 : k + 2]
-                den = (x[0] - x[1]) * (x[0] - x[2]) * (x[1] - x[2])
-                c2 = (x[2] * (y[1] - y[0]) + x[1] * (y[0] - y[2])
-                      + x[0] * (y[2] - y[1])) / den  # fmt: skip
-                c1 = (x[2] ** 2 * (y[0] - y[1]) + x[1] ** 2 * (y[2] - y[0])
-                      + x[0] ** 2 * (y[1] - y[2])) / den  # fmt: skip
-                top = -c1 / (2 * c2) if c2 < 0 else w[k]
-                half = 0.5 * max(w[k] - a, b - w[k])
-                a, b = max(a, top - half), min(b, top + half)
-            windows.append((a, b))
-    if not windows or n_new < 1:
+    if w.size < 2 or n_new < 1:
         return np.array([])
-    windows.sort()
-    merged = [list(windows[0])]
-    for lo, hi in windows[1:]:
-        if lo <= merged[-1][1]:
-            merged[-1][1] = max(merged[-1][1], hi)
-        else:
-            merged.append([lo, hi])
-    widths = np.array([hi - lo for lo, hi in merged])
-    share = np.maximum(1, np.floor(n_new * widths / widths.sum())).astype(int)
-    while share.sum() < n_new:  # the rest to the widest windows
-        share[np.argmax(widths / share)] += 1
-    while share.sum() > n_new and share.max() > 1:
-        share[np.argmax(share)] -= 1
-    new = np.concatenate([np.linspace(lo, hi, m + 2)[1:-1]
-                          for (lo, hi), m in zip(merged, share, strict=True)])  # fmt: skip
-    new = np.unique(new)
+    width, height = (float(v) for v in size)
+    x = (w - w[0]) / (w[-1] - w[0]) * width
+    dx = np.diff(x)
+    err = np.zeros(w.size - 1)  # the deviation of each segment, worst curve
+    cuts: dict[int, float] = {}  # segment -> the vertex of a peak inside it
+    tops = [None] * len(curves) if tops is None else list(tops)
+    for c, top in zip(curves, tops, strict=True):
+        c = np.asarray(c, dtype=float)
+        ok = np.isfinite(c)
+        if c.shape != w.shape or ok.sum() < 2:
+            continue
+        top = float(np.max(c[ok])) if top is None else float(top)
+        y = np.where(ok, c, np.nan) / (top if top > 0 else 1.0) * height
+        err = np.fmax(err, _segment_deviation(x, y))
+        for j, v in _peak_vertices(w, c, max_peaks, min_height):
+            cuts.setdefault(j, v)
+    err = np.where(np.isfinite(err), err, 0.0)
+    parts = np.ones(w.size - 1, dtype=int)
+    inner: dict[int, list[float]] = {}
+    for j, v in sorted(cuts.items(), key=lambda jv: -err[jv[0]])[:n_new]:
+        inner[j] = [v]  # the peak's vertex: one of the segment's new points
+        parts[j] = 2
+    for _ in range(n_new - len(inner)):
+        room = dx / (parts + 1) >= min_width
+        if not room.any():
+            break
+        score = np.where(room, err / parts**2, -np.inf)  # the deviation left
+        if score.max() <= 0:  # nothing bends: the widest parts
+            score = np.where(room, dx / parts, -np.inf)
+        j = int(np.argmax(score))
+        parts[j] += 1
+        inner.setdefault(j, [])
+    new = []
+    for j in inner:
+        new.extend(_split(w[j], w[j + 1], inner[j], parts[j] - 1))
+    new = np.unique(np.asarray(new, dtype=float))
     return new[~np.isclose(new[:, None], w[None, :], rtol=0, atol=1e-9).any(axis=1)]
+
+
+def _segment_deviation(x, y) -> np.ndarray:
+    """For a polyline through (x, y) in pixels: how far (pixels) the smooth curve
+    may be from each segment, `L max(theta_left, theta_right) / 8` (NaN where a
+    sample is missing; an end vertex does not turn)."""
+    d = np.stack([np.diff(x), np.diff(y)], axis=1)
+    length = np.hypot(d[:, 0], d[:, 1])
+    cross = d[:-1, 0] * d[1:, 1] - d[:-1, 1] * d[1:, 0]
+    dot = np.sum(d[:-1] * d[1:], axis=1)
+    theta = np.concatenate([[0.0], np.abs(np.arctan2(cross, dot)), [0.0]])
+    theta = np.where(np.isfinite(theta), theta, 0.0)
+    return length * np.maximum(theta[:-1], theta[1:]) / 8
+
+
+def _peak_vertices(w, c, max_peaks, min_height) -> list[tuple[int, float]]:
+    """(segment, Omega) of the vertex of the parabola through each local maximum
+    and its neighbours, the highest `max_peaks` down to `min_height` of the top;
+    a maximum at an end of the range gives the middle of its end segment."""
+    v = np.where(np.isfinite(c), c, -np.inf)
+    if w.size < 3 or not np.isfinite(v).any():
+        return []
+    i = np.arange(1, w.size - 1)
+    peaks = i[(v[i] >= v[i - 1]) & (v[i] >= v[i + 1]) & np.isfinite(v[i])]
+    if v[0] > v[1]:  # rising towards the lower end of the range
+        peaks = np.append(peaks, 0)
+    if v[-1] > v[-2]:
+        peaks = np.append(peaks, w.size - 1)
+    peaks = peaks[v[peaks] >= min_height * np.max(v[np.isfinite(v)])]
+    out = []
+    for k in peaks[np.argsort(v[peaks])[::-1][:max_peaks]]:
+        if k == 0 or k == w.size - 1:
+            j = 0 if k == 0 else w.size - 2
+            out.append((j, 0.5 * (w[j] + w[j + 1])))
+            continue
+        x, y = w[k - 1 : k + 2], v[k - 1 : k + 2]
+        den = (x[0] - x[1]) * (x[0] - x[2]) * (x[1] - x[2])
+        c2 = (x[2] * (y[1] - y[0]) + x[1] * (y[0] - y[2])
+              + x[0] * (y[2] - y[1])) / den  # fmt: skip
+        c1 = (x[2] ** 2 * (y[0] - y[1]) + x[1] ** 2 * (y[2] - y[0])
+              + x[0] ** 2 * (y[1] - y[2])) / den  # fmt: skip
+        top = -c1 / (2 * c2) if c2 < 0 else w[k]
+        # inside the segment on the vertex's side of the sample, off its ends
+        j = k - 1 if top < w[k] else k
+        lo, hi = w[j], w[j + 1]
+        top = min(max(top, lo + 0.05 * (hi - lo)), hi - 0.05 * (hi - lo))
+        out.append((j, float(top)))
+    return out
+
+
+def _split(lo: float, hi: float, fixed: list[float], n: int) -> list[float]:
+    """`n` points inside (lo, hi): `fixed`, and the others shared among the gaps
+    that `fixed` leaves in proportion to their widths, evenly inside each."""
+    edges = np.array([lo, *sorted(fixed), hi])
+    gaps = np.diff(edges)
+    count = np.zeros(gaps.size, dtype=int)
+    for _ in range(n - len(fixed)):
+        count[np.argmax(gaps / (count + 1))] += 1
+    out = list(fixed)
+    for a, b, k in zip(edges[:-1], edges[1:], count, strict=True):
+        out.extend(np.linspace(a, b, k + 2)[1:-1])
+    return out
+
+
+#: passes of `frequency_response` per HMD/HMDI curve of Figs. 8-9: a uniform one,
+#: then refinements where the curves bend (`refine_omegas`). Each pass is one call
+#: per curve, and a call costs about as much for 32 frequencies as for 20: the
+#: time of the figure follows the passes more than the frequencies.
+FRF_PASSES = 2
 
 
 def _adaptive_frf(structure, d, n, extra=()):
@@ -288,9 +376,11 @@ def _adaptive_frf(structure, d, n, extra=()):
 
     The isolated system is linear: its steady-state peaks are the exact transfer
     amplitudes (`linear_amplitudes`, equal to `frequency_response`'s to 1e-4), on a
-    dense grid at no cost. The HMD and HMDI: a uniform pass of n/2 + 1 frequencies
-    (plus `extra`), then one pass of n/2 more around the peaks of their four curves
-    (`refine_omegas`): about n each, as a uniform grid of n.
+    dense grid at no cost. The HMD and HMDI: `FRF_PASSES` passes of about 3n/4
+    frequencies each, the first uniform (with `extra`), each next one where their
+    four curves bend on the printed panels (`refine_omegas`, the a_c curves and the
+    u2 curves each on their common scale). Every pass has the same number of
+    frequencies, so that one compiled solve serves them all.
     """
     import xarray as xr
 
@@ -304,25 +394,46 @@ def _adaptive_frf(structure, d, n, extra=()):
         )
         return hmdi, hmd
 
-    omegas = np.union1d(_axis(0.5, 8.0, max(n // 2 + 1, 3)), np.asarray(extra, float))
-    hmdi, hmd = run(omegas)
-    # One refinement pass: each call compiles its own solve and the cost grows with
-    # the frequencies, so about n in all, half of them where the peaks are.
-    curves = [np.asarray(ds.sel(system="hmdi")[k]) for ds in (hmdi, hmd)
-              for k in ("a_c_max", "u2_max")]  # fmt: skip
-    new = refine_omegas(np.asarray(hmdi["Omega"]), curves, max(8, n // 2),
-                        max_peaks=2)  # fmt: skip
-    if new.size:
-        more = run(new)
-        hmdi, hmd = (
-            xr.concat([a, b], dim="Omega", data_vars="minimal", coords="minimal",
-                      compat="override").sortby("Omega")
-            for a, b in zip((hmdi, hmd), more, strict=True)
-        )  # fmt: skip
+    size = _pass_size(n)
+    extra = np.asarray(extra, float)
+    omegas = np.union1d(_axis(0.5, 8.0, size - extra.size), extra)
+    omegas = np.union1d(omegas, _fill(omegas, [], size - omegas.size))
     dense = np.union1d(_axis(0.5, 8.0, 400), omegas)
     a_c, u2 = linear_amplitudes(Model(structure, d, "isolated"), dense)
+    runs = [run(omegas)]
+    for _ in range(FRF_PASSES - 1):
+        hmdi, hmd = (xr.concat(list(ds), dim="Omega", data_vars="minimal",
+                               coords="minimal", compat="override").sortby("Omega")
+                     for ds in zip(*runs, strict=True))  # fmt: skip
+        w = np.asarray(hmdi["Omega"])
+        curves = [np.asarray(ds.sel(system="hmdi")[k]) for k in ("a_c_max", "u2_max")
+                  for ds in (hmdi, hmd)]  # fmt: skip
+        tops = [np.nanmax([a_c.max(), *curves[0], *curves[1]])] * 2
+        tops += [np.nanmax([u2.max(), *curves[2], *curves[3]])] * 2
+        new = refine_omegas(w, curves, size, max_peaks=2, tops=tops)
+        runs.append(run(_fill(w, new, size)))
+    hmdi, hmd = (xr.concat(list(ds), dim="Omega", data_vars="minimal",
+                           coords="minimal", compat="override").sortby("Omega")
+                 for ds in zip(*runs, strict=True))  # fmt: skip
     res = float(np.asarray(hmdi["isolated_resonance"]))
     return (dense, a_c, u2), _curve(hmdi, "hmdi"), _curve(hmd, "hmdi"), res
+
+
+def _pass_size(n: int) -> int:
+    """Frequencies per pass of `_adaptive_frf` for `n` per curve: about 3n/4, even
+    (a whole number per device on 2 devices); 32 for n = 41."""
+    return max(2 * ((3 * n + 7) // 8), 4)
+
+
+def _fill(done, new, size: int) -> np.ndarray:
+    """`new` (sorted, none in `done`) completed to `size` frequencies with the
+    middles of the widest gaps left among `done` and `new` (and cut to `size`)."""
+    new = list(np.sort(np.asarray(new, float))[:size])
+    while len(new) < size:
+        w = np.union1d(done, new)
+        k = int(np.argmax(np.diff(w)))
+        new.append(0.5 * (w[k] + w[k + 1]))
+    return np.sort(np.asarray(new))
 
 
 def _frf_panels(out, title, T_is, T_hs, beta, n, structure=None, point=None):

@@ -32,6 +32,27 @@ def test_simulate_json_matches_library(capsys, tmp_path):
     assert {"t", "a_c", "u2", "u_h", "F_h", "z", "phi1"} <= set(header)
 
 
+def test_simulate_reference_is_the_adaptive_solve(capsys, tmp_path):
+    require_file(KOBE)
+    path = tmp_path / "kobe4.txt"
+    np.savetxt(path, np.loadtxt(KOBE)[:401])
+    argv = ["simulate", "--record", str(path), "--dt", "0.01", "--units", "cm/s2",
+            "--json"]  # fmt: skip
+    rec = tj.read_one_column(path, 0.01, "cm/s2")
+    got = {}
+    for flag, method in (([], "fixed"), (["--reference"], "adaptive")):
+        assert main(argv + flag) == 0
+        got[method] = json.loads(capsys.readouterr().out)
+        ref = tj.simulate(tj.Structure.content("c2"), tj.Design(), rec, method=method)
+        assert got[method]["a_c_max"] == pytest.approx(float(ref.peaks.a_c_max),
+                                                      rel=1e-9)  # fmt: skip
+    # two methods, one answer to 1e-4, but not the same program
+    assert got["fixed"]["a_c_max"] == pytest.approx(
+        got["adaptive"]["a_c_max"], rel=1e-4
+    )
+    assert got["fixed"]["a_c_max"] != got["adaptive"]["a_c_max"]
+
+
 def test_simulate_json_fixed_has_nulls(capsys):
     assert main(["simulate", "--harmonic", "3.0", "--system", "fixed", "--json"]) == 0
     got = json.loads(capsys.readouterr().out)

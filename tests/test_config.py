@@ -241,6 +241,7 @@ if START:  # the user's JAX has started (a jitted function has run)
     f(jnp.ones(2)).block_until_ready()
 before = state()
 import tunnel_jax as tj
+from tunnel_jax._config import compiler_options
 after = state()
 y = f(jnp.ones(2))
 # the scatter program that multi-output fusion aborts (XLA Check failed)
@@ -258,7 +259,7 @@ print(json.dumps({"before": before, "after": after, "dtype": str(y.dtype),
                   "peaks_dtype": str(pk.a_c_max_g.dtype), "after_map": state(),
                   "scatter_after_map": [float(a2[1]), float(b2[1])],
                   "map_ok": bool(np.isfinite(m["a_c_max_g"].values).all()) if MAP else None,
-                  "options": tj._config.compiler_options()}))
+                  "options": compiler_options()}))
 """
 
 

@@ -93,6 +93,9 @@ def _add_simulate(parser) -> None:
                    help="length of the harmonic time histories written with --out "
                         "(without it: 20 periods, at least 60 s)")  # fmt: skip
     s.add_argument("--system", choices=_SYSTEMS, default="hmdi", help="the system")
+    s.add_argument("--reference", action="store_true",
+                   help="the adaptive diffrax solve (the accuracy reference) instead "
+                        "of the fixed-step kernel for a record")  # fmt: skip
     common(s)
     s.add_argument("--json", action="store_true", help="print the peaks as JSON")
     s.add_argument("--out", metavar="FILE.csv", help="write the time histories (CSV)")

@@ -45,7 +45,8 @@ def cmd_simulate(args) -> int:
     t0 = time.perf_counter()
     if args.record is not None:
         rec = load_record(args)
-        th = tj.simulate(structure, design, rec, args.system)
+        method = "adaptive" if args.reference else "fixed"
+        th = tj.simulate(structure, design, rec, args.system, method=method)
         peaks = th.peaks.as_dict()
         label = rec.name
     else:

@@ -2,6 +2,8 @@
 (Eq. 11 with Eq. 1, differentiated by JAX), exact transfer functions of the linear
 cases, and the energy balance of a hysteretic run."""
 
+import typing
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -30,6 +32,16 @@ def kinetic(s, c, system, qd):
     if system == "hmdi":
         T = T + 0.5 * (c.M_h + c.M_I) * qd[4] ** 2
     return T
+
+
+def test_system_name_literal_matches_alias_table():
+    """`SystemName` (the `Literal` in `SystemLike`) names exactly the systems that
+    `as_system` knows, in the order of `SYSTEMS`."""
+    from tunnel_jax.systems import SystemName, _model
+
+    assert typing.get_args(SystemName) == tj.SYSTEMS == tuple(_model._ALIASES)
+    for name in tj.SYSTEMS:
+        assert tj.as_system(name).name == name
 
 
 @pytest.mark.parametrize("system", tj.SYSTEMS)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import shutil
 from collections.abc import Callable
 from pathlib import Path
+from typing import Literal, overload
 
 import xarray as xr
 
@@ -52,10 +53,25 @@ def remove_result(out: Path) -> None:
         out.unlink(missing_ok=True)
 
 
+_Compute = Callable[[Sidecar | None, ZarrStore | None], xr.Dataset | None]
+
+
+@overload
 def stored_result(
     out: Path | None,
     fingerprint: dict,
-    compute: Callable[[Sidecar | None, ZarrStore | None], xr.Dataset | None],
+    compute: _Compute,
+    *,
+    wait: Literal[True] = True,
+) -> xr.Dataset: ...
+@overload
+def stored_result(
+    out: Path | None, fingerprint: dict, compute: _Compute, *, wait: bool
+) -> xr.Dataset | None: ...
+def stored_result(
+    out: Path | None,
+    fingerprint: dict,
+    compute: _Compute,
     *,
     wait: bool = True,
 ) -> xr.Dataset | None:
@@ -68,7 +84,8 @@ def stored_result(
     `jax.distributed` run (the runner's `run_batch(..., store=...)` returns
     None there). Process 0 writes the Dataset to `out` and removes the partial
     store; another process waits until `out` is complete and returns it read
-    back (or, with `wait=False`, None)."""
+    back (or, with `wait=False`, None). Without `out` such a process has nothing
+    to wait for: RuntimeError (None with `wait=False`)."""
     hit = cached(out, fingerprint)
     if hit is not None:
         return hit
@@ -77,8 +94,16 @@ def stored_result(
     if ds is None:  # not process 0: it writes the result
         if not wait:
             return None
+        if out is None:
+            raise RuntimeError(
+                "this process computed no result and there is no `out` to read "
+                "process 0's back from."
+            )
         wait_complete(out, fingerprint)
-        return cached(out, fingerprint)
+        done = cached(out, fingerprint)
+        if done is None:  # wait_complete returns once `out` holds it
+            raise RuntimeError(f"out = {str(out)!r} holds no complete result.")
+        return done
     if out is not None:
         write_result(ds, out)
         for s in (sidecar, store):

@@ -22,7 +22,7 @@ from ..runner._axes import parse_axis, with_fields
 from ..runner._provenance import now, scalar_fields, version
 from ..runner._runner import grid, label, run_batch, warn_failed
 from ..studies._maps import MAX_POINTS, minima
-from ..systems._model import as_system
+from ..systems._model import SystemLike, SystemName, as_system
 from ._response import _check, stochastic_response
 from ._spectra import AbstractGroundSpectrum
 
@@ -54,7 +54,7 @@ VAR_ATTRS = {
     "k_eq": {"long_name": "equivalent-linear Bouc-Wen k_eq", "units": "1/s"},
 }  # fmt: skip
 STOCHASTIC_VARIABLES: tuple[str, ...] = tuple(VAR_ATTRS)
-_REFERENCES = (
+_REFERENCES: tuple[tuple[SystemName, tuple[str, ...]], ...] = (
     ("fixed", ("a_c_max_g", "a_c_rms_g")),
     ("isolated", ("a_c_max_g", "u2_norm", "a_c_rms_g")),
 )
@@ -107,7 +107,7 @@ def stochastic_map(
     x: tuple,
     y: tuple,
     *,
-    system="hmdi",
+    system: SystemLike = "hmdi",
     duration: float = 20.0,
     chunk_size: int | None = None,
     progress: bool | Callable[[int, int], None] = True,

@@ -14,6 +14,8 @@ integral of S over |omega| <= omega_max.
 
 from __future__ import annotations
 
+from typing import Any
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -23,7 +25,7 @@ from ..model._params import ParameterError
 from ..solve._accumulators import AbstractAccumulator, Windowed
 from ..solve._forcing import SampledForcing
 from ..solve._kernel import integrate
-from ..systems._model import Model, as_system
+from ..systems._model import Model, SystemLike, as_system
 from ._spectra import AbstractGroundSpectrum
 
 
@@ -85,7 +87,7 @@ def monte_carlo(
     structure,
     design,
     psd: AbstractGroundSpectrum,
-    system="hmdi",
+    system: SystemLike = "hmdi",
     *,
     n_records: int = 10_000,
     duration: float = 30.0,
@@ -97,7 +99,7 @@ def monte_carlo(
     keys: tuple[str, ...] = ("a_c", "u2", "stroke", "z"),
     chunk_size: int | None = None,
     progress=False,
-) -> dict[str, dict[str, float]]:
+) -> dict[str, Any]:
     """RMS responses by Monte Carlo with the kernel (a check of
     `stochastic_response`).
 
@@ -150,8 +152,9 @@ def monte_carlo(
                     config=("mc", system, n, start, dt, substeps, omega_max, seed,
                             model_keys), chunk_size=chunk_size,
                     progress=progress, desc="Monte Carlo")  # fmt: skip
+    assert buf is not None  # None only with a store, on a process other than 0
     ok = ~buf["failed"]
-    out = {"failed": int((~ok).sum())}
+    out: dict[str, Any] = {"failed": int((~ok).sum())}
     for k in model_keys + ("xdd_G",):
         if k not in keys:
             continue

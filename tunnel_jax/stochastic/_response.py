@@ -21,7 +21,8 @@ import optimistix as optx
 from jaxtyping import Array, Float
 
 from ..model._params import Design, ParameterError, Structure, _concrete
-from ..systems._model import Model, as_system
+from ..systems._base import AbstractSystem
+from ..systems._model import Model, SystemLike, as_system
 from ._equivalent import bouc_wen_equivalent
 from ._lyapunov import lyapunov
 from ._spectra import AbstractGroundSpectrum, davenport_peak_factor
@@ -187,7 +188,9 @@ def _fixed_point(model, psd, max_steps, rtol, atol, relaxation, method):
     return lin, ok, sol.stats["num_steps"]
 
 
-def _check(structure, design, psd, system, duration, peak_factor):
+def _check(
+    structure, design, psd, system: SystemLike, duration, peak_factor
+) -> AbstractSystem:
     if not isinstance(psd, AbstractGroundSpectrum):
         raise ParameterError(
             f"psd must be a KanaiTajimi, CloughPenzien or WhiteNoise, got "
@@ -222,7 +225,7 @@ def stochastic_response(
     structure: Structure,
     design: Design,
     psd: AbstractGroundSpectrum,
-    system="hmdi",
+    system: SystemLike = "hmdi",
     *,
     duration: float = 20.0,
     peak_factor: str = "davenport",

@@ -14,6 +14,7 @@ import optimistix as optx
 from ..model._params import ParameterError
 from ..runner._axes import check_field, with_fields
 from ..studies._bounds import DEFAULT_BOUNDS
+from ..systems._model import SystemLike
 from ._response import _check, stochastic_response
 
 
@@ -53,7 +54,7 @@ def stochastic_tune(
     limit_u2: float | None = None,
     *,
     objective: str = "rms",
-    system="hmdi",
+    system: SystemLike = "hmdi",
     duration: float = 20.0,
     grid_points: int = 7,
     penalty: float = 1e3,

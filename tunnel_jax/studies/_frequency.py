@@ -26,7 +26,8 @@ from ..solve._accumulators import RunningMax, Windowed
 from ..solve._forcing import HarmonicForcing
 from ..solve._kernel import integrate
 from ..solve._peaks import make_peaks
-from ..systems._model import SYSTEMS, Model, as_system
+from ..systems._base import AbstractSystem
+from ..systems._model import SYSTEMS, Model, SystemLike, as_system
 from ._linear import isolated_resonance, slowest_decay
 from ._maps import VAR_ATTRS
 
@@ -116,7 +117,9 @@ def _check_measure(measure, sweep, duration, settle_time):
         )
 
 
-def _check(structure, design, omegas, systems, sweep, a, floats, ints, settle_time):
+def _check(
+    structure, design, omegas, systems, sweep, a, floats, ints, settle_time
+) -> tuple[np.ndarray, list[AbstractSystem], float]:
     check_parameters(structure, design)
     try:
         w = np.asarray(omegas, dtype=np.float64)
@@ -167,7 +170,7 @@ def frequency_response(
     design: Design,
     omegas: Float[ArrayLike, " n"],
     *,
-    systems: Sequence = ("isolated", "hmdi"),
+    systems: SystemLike | Sequence[SystemLike] = ("isolated", "hmdi"),
     a: float = 0.981,
     sweep: str = "none",
     measure: str = "steady",
@@ -249,6 +252,7 @@ def frequency_response(
     for i, system in enumerate(systems):
         model = Model(structure, design, system)
         if transient:
+            assert duration is not None  # _check_measure: a transient needs it
             periods = np.maximum(np.ceil(float(duration) / period - 1e-9), 1)
             periods = periods.astype(np.int64)
         else:
@@ -319,12 +323,14 @@ def _runs(model, w, n_per, periods, a, m, sweep, progress, transient=False) -> d
         # The model is traced, not a constant: the figures' many designs then
         # share one compiled function.
         fn = _transient_point if transient else _point
-        return run_batch(
+        res = run_batch(
             fn, (w, n_per, periods), shared=(model, jnp.asarray(a),
             jnp.asarray(m)), config=("frf", transient),
             order=np.argsort(periods * n_per),
             progress=progress, desc=f"frf {model.system.name}",
         )  # fmt: skip
+        assert res is not None  # None only with a store, on a process other than 0
+        return res
     order = np.arange(w.size)[:: -1 if sweep == "down" else 1]
     out = _sweep(model, jnp.asarray(w[order]), a, jnp.asarray(n_per[order]),
                  jnp.asarray(periods[order]), m)  # fmt: skip

@@ -29,7 +29,7 @@ from ..runner._result import stored_result
 from ..runner._runner import chunking, warn_failed
 from ..runner._store import check_out
 from ..solve._step import check_substeps
-from ..systems._model import as_system
+from ..systems._model import SystemLike, as_system
 from ._maps import MAP_VARIABLES, VAR_ATTRS
 from ._record_axis import check_records, resolve_substeps, run_records
 
@@ -115,11 +115,12 @@ def _check_levels(levels) -> np.ndarray:
         raise ParameterError(
             f"levels[{i}] = {v[i]!r} is out of range: levels must be > 0 and finite (g)."
         )
-    i = np.flatnonzero(np.diff(v) <= 0)
-    if i.size:
+    down = np.flatnonzero(np.diff(v) <= 0)
+    if down.size:
+        j = int(down[0])
         raise ParameterError(
-            f"levels[{i[0] + 1}] = {v[i[0] + 1]!r} does not exceed levels[{i[0]}] = "
-            f"{v[i[0]]!r}: the levels must be strictly increasing."
+            f"levels[{j + 1}] = {v[j + 1]!r} does not exceed levels[{j}] = "
+            f"{v[j]!r}: the levels must be strictly increasing."
         )
     return v
 
@@ -198,7 +199,7 @@ def ida(
     period: float | None = None,
     zeta: float = 0.05,
     designs: Sequence[tuple[str, Float[ArrayLike, " k"]]] | None = None,
-    system="hmdi",
+    system: SystemLike = "hmdi",
     substeps: int | str = "auto",
     chunk_size: int | None = None,
     shard: bool | None = None,
@@ -292,7 +293,7 @@ def _assemble(plan, buffers, im_values, factor, wall_s, stacklevel) -> xr.Datase
     shape = (r, m) + tuple(a.values.size for a in plan.axes)
     dims = ("record", "level") + tuple(a.name for a in plan.axes)
     failed = buffers["failed"].reshape(shape)
-    data = {}
+    data: dict[str, tuple] = {}
     for k in MAP_VARIABLES:
         if k in buffers:
             v = np.where(failed, np.nan, buffers[k].reshape(shape))

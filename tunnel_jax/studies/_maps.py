@@ -12,6 +12,7 @@ import os
 import time
 import warnings
 from collections.abc import Callable
+from typing import Literal, overload
 
 import numpy as np
 import xarray as xr
@@ -27,7 +28,7 @@ from ..runner._store import Sidecar, check_out
 from ..runner._zarr import ZarrStore
 from ..solve._peaks import peaks
 from ..solve._step import check_substeps
-from ..systems._model import as_system
+from ..systems._model import SystemLike, SystemName, as_system
 from ._record_axis import resolve_substeps
 
 
@@ -47,7 +48,10 @@ VAR_ATTRS = {
 }  # fmt: skip
 MAP_VARIABLES: tuple[str, ...] = tuple(VAR_ATTRS)
 MAX_POINTS = 4_000_000
-_REFERENCES = (("fixed", ("a_c_max_g",)), ("isolated", ("a_c_max_g", "u2_norm")))
+_REFERENCES: tuple[tuple[SystemName, tuple[str, ...]], ...] = (
+    ("fixed", ("a_c_max_g",)),
+    ("isolated", ("a_c_max_g", "u2_norm")),
+)
 
 
 def peak_dict(pk) -> dict:
@@ -229,6 +233,10 @@ class _MapPlan:
                     stacklevel=7)  # fmt: skip
         return ds
 
+    @overload
+    def execute(self, wait: Literal[True] = True) -> xr.Dataset: ...
+    @overload
+    def execute(self, wait: bool) -> xr.Dataset | None: ...
     def execute(self, wait: bool = True) -> xr.Dataset | None:
         """The map: computed (this process's share of it under jax.distributed),
         assembled and written by process 0; other processes wait for it and
@@ -285,7 +293,7 @@ def performance_map(
     x: tuple[str, Float[ArrayLike, " nx"]],
     y: tuple[str, Float[ArrayLike, " ny"]],
     *,
-    system="hmdi",
+    system: SystemLike = "hmdi",
     substeps: int | str = "auto",
     chunk_size: int | None = None,
     out: str | os.PathLike | None = None,

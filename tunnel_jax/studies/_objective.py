@@ -67,7 +67,8 @@ from ..solve._forcing import SampledForcing
 from ..solve._kernel import _finite, integrate
 from ..solve._peaks import SolverError
 from ..solve._step import check_substeps, record_substeps, spectral_bound
-from ..systems._model import Model, as_system
+from ..systems._base import AbstractSystem
+from ..systems._model import Model, SystemLike, as_system
 from ._linear import transfer
 
 
@@ -225,7 +226,7 @@ def _check_modules(structure, design) -> None:
                 )
 
 
-def _check_system(system):
+def _check_system(system: SystemLike) -> AbstractSystem:
     return as_system(system)
 
 
@@ -373,7 +374,7 @@ def peak_function(
     record: Record,
     fields: Sequence[str] | str,
     *,
-    system="hmdi",
+    system: SystemLike = "hmdi",
     output: str = "a_c_max_g",
     smooth: float | None = None,
     substeps: int | str = "auto",
@@ -458,7 +459,7 @@ def sensitivities(
     record: Record,
     fields: Sequence[str] | str,
     *,
-    system="hmdi",
+    system: SystemLike = "hmdi",
     output: str = "a_c_max_g",
     smooth: float | None = None,
     substeps: int | str = "auto",

@@ -210,8 +210,9 @@ def run_record_points(
     pts = np.asarray(points, dtype=float).reshape(-1, len(fields))
     r, p = len(records), pts.shape[0]
     k = np.repeat(np.arange(r, dtype=np.int32), p)
-    vals = (k, np.ones(r * p), stack.dt[k], stack.steps[k], stack.substeps[k],
-            *(np.tile(pts[:, i], r) for i in range(len(fields))))  # fmt: skip
+    cols = tuple(np.tile(pts[:, i], r) for i in range(len(fields)))
+    vals: tuple[np.ndarray, ...] = (k, np.ones(r * p), stack.dt[k], stack.steps[k],
+                                    stack.substeps[k], *cols)  # fmt: skip
     order = np.argsort(-(stack.steps[k].astype(np.int64) * stack.substeps[k]),
                        kind="stable")  # fmt: skip
     dts, subs = np.unique(stack.dt), np.unique(stack.substeps)
@@ -224,4 +225,5 @@ def run_record_points(
     res = run_batch(fn, vals, statics=(structure, design, stack.accel),
                     config=("records", names, system, uniform_dt, uniform_sub),
                     chunk_size=chunk, progress=False, order=order)  # fmt: skip
+    assert res is not None  # None only with a store, on a process other than 0
     return {key: v.reshape(r, p) for key, v in res.items()}

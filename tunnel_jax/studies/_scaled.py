@@ -11,6 +11,7 @@ from jaxtyping import ArrayLike, Float
 
 from ..ground._motion import Record
 from ..model._params import Design, Structure
+from ..systems._model import SystemLike
 from ._maps import MAX_POINTS
 from ._suite import _SuitePlan
 
@@ -26,7 +27,7 @@ def scaled_map(
     x: tuple[str, Float[ArrayLike, " nx"]],
     y: tuple[str, Float[ArrayLike, " ny"]],
     *,
-    system="hmdi",
+    system: SystemLike = "hmdi",
     substeps: int | str = "auto",
     chunk_size: int | None = None,
     shard: bool | None = None,

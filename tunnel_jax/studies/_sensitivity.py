@@ -19,6 +19,7 @@ from ..runner._axes import Axis, parse_axis
 from ..runner._provenance import field_attrs, now, scalar_fields, version
 from ..runner._runner import grid, run_batch
 from ..solve._step import check_substeps, record_substeps, spectral_bound
+from ..systems._model import SystemLike
 from ._objective import (
     FrequencyBand,
     _anonymous,
@@ -83,13 +84,13 @@ def _unit(o: str) -> str:
 def sensitivity_map(
     structure: Structure,
     design: Design,
-    record: Record,
+    record: Record | FrequencyBand,
     x: tuple[str, Float[ArrayLike, " nx"]],
     y: tuple[str, Float[ArrayLike, " ny"]],
     wrt: Sequence[str] | str = ("T_h", "eta_I"),
     output: str | Sequence[str] = "a_c_max_g",
     *,
-    system="hmdi",
+    system: SystemLike = "hmdi",
     smooth: float | None = None,
     substeps: int | str = "auto",
     progress: bool = False,
@@ -153,6 +154,7 @@ def sensitivity_map(
                     config=("sensitivity", fields, base, wrt_idx, system, substeps,
                             smooth, outputs), progress=progress,
                     desc="sensitivity map")  # fmt: skip
+    assert res is not None  # None only with a store, on a process other than 0
     wall = time.perf_counter() - t0
     shape = (xv.size, yv.size)
     failed = res["failed"]

@@ -23,7 +23,7 @@ from ..runner._result import stored_result
 from ..runner._runner import chunking, label
 from ..runner._store import check_out
 from ..solve._step import check_substeps
-from ..systems._model import as_system
+from ..systems._model import SystemLike, as_system
 from ._maps import (
     _REFERENCES,
     MAP_VARIABLES,
@@ -45,7 +45,7 @@ def performance_map_suite(
     x: tuple[str, Float[ArrayLike, " nx"]],
     y: tuple[str, Float[ArrayLike, " ny"]],
     *,
-    system="hmdi",
+    system: SystemLike = "hmdi",
     substeps: int | str = "auto",
     chunk_size: int | None = None,
     out: str | os.PathLike | None = None,
@@ -229,7 +229,7 @@ class _SuitePlan:
             )
         return ds
 
-    def execute(self) -> xr.Dataset | None:
+    def execute(self) -> xr.Dataset:
         def compute(sidecar, store):
             t0 = time.perf_counter()
             buffers = self._run(self.axes, self.system, self.substeps,

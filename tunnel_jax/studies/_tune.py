@@ -20,6 +20,8 @@ from ..ground._motion import Record
 from ..model._params import Design, ParameterError, Structure
 from ..solve._peaks import SolverError
 from ..solve._step import check_substeps, record_substeps, spectral_bound
+from ..systems._base import AbstractSystem
+from ..systems._model import SystemLike
 from ._bounds import DEFAULT_BOUNDS, _check_bounds, _check_starts, parse_bounds
 from ._objective import (
     FrequencyBand,
@@ -112,14 +114,14 @@ class TuneResult:
 def tune(
     structure: Structure,
     design: Design,
-    records: Record | Sequence[Record],
+    records: Record | FrequencyBand | Sequence[Record | FrequencyBand],
     objective: Literal["mean", "worst", "single"] = "mean",
     vary: Sequence[str] | str = ("T_h", "eta_I"),
     bounds: Mapping[str, tuple[float, float]] | None = None,
     limit_u2: float | None = None,
     starts: int | Float[ArrayLike, "n k"] = 8,
     *,
-    system="hmdi",
+    system: SystemLike = "hmdi",
     smooth: float | Sequence[float] = (64.0, 256.0, 1024.0),
     substeps: int | str = "auto",
     max_steps: int = 200,
@@ -190,15 +192,15 @@ def tune(
                        atol=atol, feas_tol=feas_tol),
     )  # fmt: skip
     lo, hi = _check_bounds(bounds, vary, structure, design)
-    substeps = box_substeps(substeps, structure, design, records, vary, lo, hi,
-                            system)  # fmt: skip
+    per_record = box_substeps(substeps, structure, design, records, vary, lo, hi,
+                              system)  # fmt: skip
     theta0 = _check_starts(starts, structure, design, vary, lo, hi)
     problem = _Problem(
         structure, design, tuple(_anonymous(r) for r in records), jnp.asarray(lo),
-        jnp.asarray(hi), vary, system, substeps, objective,
+        jnp.asarray(hi), vary, system, per_record, objective,
     )  # fmt: skip
     true = lambda th: _true_objective(th, structure, design, records, vary, system,
-                                      substeps, objective)  # fmt: skip
+                                      per_record, objective)  # fmt: skip
     solve = _Schedule(problem, lo, hi, limit, limit_u2 is not None, max_steps,
                       max_outer, rtol, atol, feas_tol)  # fmt: skip
     thetas, ok, settled = solve.run(theta0, schedule, true)
@@ -258,8 +260,11 @@ def tune(
     )
 
 
-def _check_tune(structure, design, records, objective, vary, system, smooth,
-                substeps, limit_u2, numbers):  # fmt: skip
+def _check_tune(structure, design, records, objective, vary, system: SystemLike,
+                smooth, substeps, limit_u2, numbers,
+                ) -> tuple[AbstractSystem, tuple[Record | FrequencyBand, ...],
+                           tuple[str, ...], tuple[float, ...], int | str,
+                           float]:  # fmt: skip
     """The checked (system, records, vary, p schedule, substeps, limit)."""
     system = _check_system(system)
     if set(Design.field_names()) <= system.unread_fields:
@@ -320,7 +325,16 @@ def _check_tune(structure, design, records, objective, vary, system, smooth,
     return system, records, vary, schedule, substeps, limit
 
 
-def box_substeps(substeps, structure, design, records, vary, lo, hi, system):
+def box_substeps(
+    substeps: int | str,
+    structure: Structure,
+    design: Design,
+    records: Sequence[Record | FrequencyBand],
+    vary: Sequence[str],
+    lo: np.ndarray,
+    hi: np.ndarray,
+    system: AbstractSystem,
+) -> tuple[int, ...]:
     """Substeps per record for a search inside the box [lo, hi] of the `vary`
     fields: the spectral bound (`solve._step`) over 5 points per field (3 for 4
     fields, the corners and the centre for more), which brackets the extremes of

@@ -3,7 +3,15 @@
 
 from ._base import AbstractSystem
 from ._frame import HMDIFrame, IsolatedFrame
-from ._model import DOFS, SYSTEMS, Dynamics, Model, as_system
+from ._model import (
+    DOFS,
+    SYSTEMS,
+    Dynamics,
+    Model,
+    SystemLike,
+    SystemName,
+    as_system,
+)
 from ._tunnel import NonIsolatedTunnel
 
 
@@ -16,5 +24,7 @@ __all__ = [
     "IsolatedFrame",
     "Model",
     "NonIsolatedTunnel",
+    "SystemLike",
+    "SystemName",
     "as_system",
 ]

@@ -6,6 +6,9 @@
 
 from __future__ import annotations
 
+import typing
+from typing import Literal, TypeAlias
+
 import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
@@ -23,17 +26,30 @@ from ._frame import HMDIFrame, IsolatedFrame
 from ._tunnel import NonIsolatedTunnel
 
 
-__all__ = ["DOFS", "SYSTEMS", "Dynamics", "Model", "as_system"]
+__all__ = [
+    "DOFS",
+    "SYSTEMS",
+    "Dynamics",
+    "Model",
+    "SystemLike",
+    "SystemName",
+    "as_system",
+]
+
+#: The name of one of the paper's systems.
+SystemName: TypeAlias = Literal["fixed", "isolated", "hmdi"]
+#: What a public function takes as `system`: an alias or a system object.
+SystemLike: TypeAlias = SystemName | AbstractSystem
 
 #: The alias table: the only place where a system's name is interpreted.
 _ALIASES: dict[str, AbstractSystem] = {
     s.name: s for s in (NonIsolatedTunnel(), IsolatedFrame(), HMDIFrame())
 }
-SYSTEMS: tuple[str, ...] = tuple(_ALIASES)
-DOFS: dict[str, tuple[str, ...]] = {k: v.dofs for k, v in _ALIASES.items()}
+SYSTEMS: tuple[SystemName, ...] = typing.get_args(SystemName)
+DOFS: dict[str, tuple[str, ...]] = {k: _ALIASES[k].dofs for k in SYSTEMS}
 
 
-def as_system(system: str | AbstractSystem) -> AbstractSystem:
+def as_system(system: SystemLike) -> AbstractSystem:
     """The system object for an alias (`"fixed"`, `"isolated"`, `"hmdi"`) or a
     system object itself.
 
@@ -68,7 +84,9 @@ class Model(eqx.Module):
     design: Design
     system: AbstractSystem = eqx.field(static=True)
 
-    def __init__(self, structure, design, system="hmdi"):
+    def __init__(
+        self, structure: Structure, design: Design, system: SystemLike = "hmdi"
+    ) -> None:
         check_parameters(structure, design)
         self.structure = structure
         self.design = design

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..model._params import Design, ParameterError, Structure, calibrate
-from ..systems._model import DOFS, SYSTEMS, as_system
+from ..systems._model import DOFS, SYSTEMS, SystemName, as_system
 
 
 _INSTALL_HINT = (
@@ -51,7 +51,7 @@ def _scalar(name: str, x) -> float:
     return float(a)
 
 
-def _check_system(system: str) -> None:
+def _check_system(system: SystemName) -> None:
     if system not in SYSTEMS:
         raise ParameterError(
             f"system = {system!r} is unknown: use one of {', '.join(SYSTEMS)}."
@@ -68,7 +68,7 @@ class OpenSeesModel:
     for a linear link or no link); `gravity` (whether gravity was applied).
     """
 
-    system: str
+    system: SystemName
     nodes: dict[str, int]
     dofs: dict[str, tuple[int, int]]
     values: dict[str, float]
@@ -121,7 +121,7 @@ def _bouc_wen_material(ops, tag, bw: Mapping[str, float], tol, max_iter) -> None
 def build_model(
     structure: Structure,
     design: Design,
-    system: str = "hmdi",
+    system: SystemName = "hmdi",
     *,
     gravity: bool = True,
     bw_tol: float = 1e-12,
@@ -298,7 +298,7 @@ def _static_setup(ops, tol: float = 1e-12, max_iter: int = 50) -> None:
 
 # ------------------------------------------------------------- model checks
 def assembled_matrices(
-    structure: Structure, design: Design, system: str = "hmdi"
+    structure: Structure, design: Design, system: SystemName = "hmdi"
 ) -> dict[str, np.ndarray]:
     """The M, C and K that OpenSees assembles, in tunnel-jax's DOF order.
 
@@ -328,7 +328,7 @@ def assembled_matrices(
 
 
 def natural_periods(
-    structure: Structure, design: Design, system: str = "isolated"
+    structure: Structure, design: Design, system: SystemName = "isolated"
 ) -> np.ndarray:
     """Undamped natural periods (s, descending) of the OpenSees model by `ops.eigen`.
 

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..ground._motion import Record
 from ..model._params import Design, Structure
+from ..systems._model import SystemName
 from ._build import _check_system
 from ._run import run_opensees
 
@@ -44,7 +45,7 @@ def run_both(
     structure: Structure,
     design: Design,
     record: Record,
-    system: str = "hmdi",
+    system: SystemName = "hmdi",
     *,
     substeps: int = 10,
 ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
@@ -86,7 +87,7 @@ def compare(
     structure: Structure,
     design: Design,
     record: Record,
-    system: str = "hmdi",
+    system: SystemName = "hmdi",
     case_name: str | None = None,
     *,
     substeps: int = 10,
@@ -121,7 +122,7 @@ def convergence_check(
     structure: Structure,
     design: Design,
     record: Record,
-    system: str = "hmdi",
+    system: SystemName = "hmdi",
     case_name: str | None = None,
     *,
     substeps: tuple[int, int] = (10, 20),
@@ -145,7 +146,7 @@ class Case(NamedTuple):
     name: str
     structure: Structure
     design: Design
-    system: str
+    system: SystemName
     record: str
 
 

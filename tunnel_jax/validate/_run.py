@@ -11,7 +11,7 @@ import numpy as np
 
 from ..ground._motion import Record
 from ..model._params import Design, ParameterError, Structure
-from ..systems._model import DOFS, Model
+from ..systems._model import DOFS, Model, SystemName
 from ._build import (
     _PAT_GROUND,
     _PAT_INERTER,
@@ -135,7 +135,7 @@ def run_opensees(
     structure: Structure,
     design: Design,
     record: Record,
-    system: str = "hmdi",
+    system: SystemName = "hmdi",
     *,
     substeps: int = 10,
     gravity: bool = True,

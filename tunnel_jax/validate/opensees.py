@@ -66,6 +66,7 @@ import numpy as np
 
 from ..ground._motion import Record
 from ..model._params import Design, Structure
+from ..systems._model import SystemName
 from ._build import (
     OpenSeesModel,
     _scalar,
@@ -122,7 +123,7 @@ def overlay_plot(
     record: Record,
     path: str | os.PathLike,
     *,
-    systems: Sequence[str] = ("isolated", "hmdi"),
+    systems: Sequence[SystemName] = ("isolated", "hmdi"),
     substeps: int = 10,
     histories: Mapping[str, tuple[Mapping, Mapping]] | None = None,
     title: str | None = None,

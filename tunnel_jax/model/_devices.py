@@ -8,7 +8,7 @@ import math
 import diffrax
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, ArrayLike, Float
+from jaxtyping import Array, ArrayLike, Float, Real
 
 from ._params import ParameterError
 
@@ -22,32 +22,53 @@ __all__ = [
 ]
 
 
-def kelvin_voigt(k, c, delta, delta_dot):
-    """Force of a Kelvin-Voigt element, F = k Delta + c dDelta/dt (Eq. 2)."""
+#: A device parameter or state: a number or an array, broadcast with the others
+#: (under `jax.vmap`, a scalar).
+_In = Real[ArrayLike, "*#batch"]
+#: A law's value, of the inputs' broadcast shape; a JAX array where an input is one.
+_Out = Real[ArrayLike, "*batch"]
+
+
+def kelvin_voigt(k: _In, c: _In, delta: _In, delta_dot: _In) -> _Out:
+    """Force of a Kelvin-Voigt element, F = k Delta + c dDelta/dt (Eq. 2).
+
+    **Arguments:** the stiffness `k` (N/m), the damping `c` (N s/m), the
+    deformation `delta` (m) and its rate `delta_dot` (m/s), broadcast together.
+    """
     return k * delta + c * delta_dot
 
 
-def bouc_wen_rate(delta_dot, z, u_y, A, beta, gamma, n):
+def bouc_wen_rate(
+    delta_dot: _In, z: _In, u_y: _In, A: _In, beta: _In, gamma: _In, n: _In
+) -> Float[Array, "*batch"]:
     """dz/dt of the Bouc-Wen law in the paper's convention (Eq. 4).
 
     dz/dt = (dDelta/dt / u_y) [A - |z|^n (beta + gamma sign(dDelta/dt z))].
     beta < 0 is hardening and beta > 0 softening (Sect. 2.3.1).
 
     **Arguments:** the relative velocity `delta_dot` (m/s), the hysteretic variable
-    `z` (dimensionless) and the parameters `u_y` (m), `A`, `beta`, `gamma`, `n`.
+    `z` (dimensionless) and the parameters `u_y` (m), `A`, `beta`, `gamma`, `n`,
+    broadcast together.
 
-    **Returns:** dz/dt (1/s).
+    **Returns:** dz/dt (1/s), a JAX array.
     """
     az = jnp.abs(z)
     # |z|^n; n = 1 (the paper's value) without the cost of a power.
     azn = jnp.where(n == 1, az, az**n)
-    return delta_dot / u_y * (A - azn * (beta + gamma * jnp.sign(delta_dot * z)))
+    rate = delta_dot / u_y * (A - azn * (beta + gamma * jnp.sign(delta_dot * z)))
+    return jnp.asarray(rate)  # already one (the jnp terms); typed as one
 
 
-def bouc_wen_force(delta, delta_dot, z, k_h, c_h, psi, u_y):
+def bouc_wen_force(
+    delta: _In, delta_dot: _In, z: _In, k_h: _In, c_h: _In, psi: _In, u_y: _In
+) -> _Out:
     """Restoring force of the hysteretic link (Eq. 3).
 
     F_h = psi k_h Delta_h + k_h u_y (1 - psi) z + c_h dDelta_h/dt.
+
+    **Arguments:** the link deformation `delta` (m), its rate `delta_dot` (m/s),
+    the hysteretic variable `z`, and `k_h` (N/m), `c_h` (N s/m), `psi`, `u_y` (m),
+    broadcast together.
     """
     return psi * k_h * delta + k_h * u_y * (1 - psi) * z + c_h * delta_dot
 
@@ -98,7 +119,7 @@ def hysteresis_loop(
     z = sol.ys
     delta = amplitude * jnp.sin(omega * ts)
     delta_dot = amplitude * omega * jnp.cos(omega * ts)
-    force = bouc_wen_force(delta, delta_dot, z, k_h, c_h, psi, u_y)
+    force = jnp.asarray(bouc_wen_force(delta, delta_dot, z, k_h, c_h, psi, u_y))
     return delta, z, force
 
 

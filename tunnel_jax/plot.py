@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import matplotlib
 
 
@@ -167,7 +169,7 @@ def _nice_levels(lo: float, hi: float, n: int) -> np.ndarray:
     """About `n` contour levels at round values, the first <= lo, the last >= hi."""
     from matplotlib.ticker import MaxNLocator
 
-    ticks = MaxNLocator(n, steps=[1, 2, 2.5, 5, 10]).tick_values(lo, hi)
+    ticks = np.asarray(MaxNLocator(n, steps=[1, 2, 2.5, 5, 10]).tick_values(lo, hi))
     ticks = ticks[
         (ticks >= ticks[ticks <= lo].max()) & (ticks <= ticks[ticks >= hi].min())
     ]
@@ -520,7 +522,7 @@ def ida_curves(ds, path: str | None = None, *, quantity: str = "a_c_max_g"):
     return fig
 
 
-_DESIGN_STYLES = [
+_DESIGN_STYLES: list[dict[str, Any]] = [
     dict(color="k", lw=1.8, ls="-"),
     dict(color="k", lw=1.4, ls="--"),
     dict(color="k", lw=1.2, ls=":"),

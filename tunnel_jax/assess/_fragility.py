@@ -118,6 +118,14 @@ class FragilityCI:
     seed: int
 
 
+def _interval(samples: list[float], level) -> tuple[np.ndarray, tuple[float, float]]:
+    """The bootstrap samples as an array and their central `level` percentile
+    interval (lo, hi)."""
+    v = np.array(samples)
+    lo, hi = np.percentile(v, [(1 - level) / 2 * 100, (1 + level) / 2 * 100])
+    return v, (float(lo), float(hi))
+
+
 def _counts(im, exceed, n):
     im = np.asarray(im, dtype=float)
     if im.ndim != 1 or im.size < 2:
@@ -315,7 +323,8 @@ def bootstrap_fragility(
     rng = np.random.default_rng(seed)
     r = e.shape[0]
     nn = np.full(x.size, float(r))
-    thetas, betas = [], []
+    thetas: list[float] = []
+    betas: list[float] = []
     failed = 0
     for _ in range(n_boot):
         rows = rng.integers(0, r, size=r)
@@ -331,15 +340,15 @@ def bootstrap_fragility(
             f"{failed} of {n_boot} bootstrap resamples had no finite fit; the data "
             "are too sparse for a bootstrap interval."
         )
-    thetas, betas = np.array(thetas), np.array(betas)
-    q = [(1 - level) / 2 * 100, (1 + level) / 2 * 100]
+    theta_v, theta_ci = _interval(thetas, level)
+    beta_v, beta_ci = _interval(betas, level)
     return FragilityCI(
         fit=fit,
         level=float(level),
-        theta_ci=tuple(float(v) for v in np.percentile(thetas, q)),
-        beta_ci=tuple(float(v) for v in np.percentile(betas, q)),
-        thetas=thetas,
-        betas=betas,
+        theta_ci=theta_ci,
+        beta_ci=beta_ci,
+        thetas=theta_v,
+        betas=beta_v,
         n_failed=failed,
         seed=int(seed),
     )
@@ -542,7 +551,9 @@ def bootstrap_capacities(
     fit = fit_capacities(c, cen)
     y = np.log(c)
     rng = np.random.default_rng(seed)
-    thetas, betas, failed = [], [], 0
+    thetas: list[float] = []
+    betas: list[float] = []
+    failed = 0
     for _ in range(n_boot):
         rows = rng.integers(0, c.size, size=c.size)
         res = _cens_mle(y[rows][~cen[rows]], y[rows][cen[rows]])
@@ -556,11 +567,9 @@ def bootstrap_capacities(
             f"{failed} of {n_boot} bootstrap resamples had no finite fit; the data "
             "are too sparse for a bootstrap interval."
         )
-    thetas, betas = np.array(thetas), np.array(betas)
-    q = [(1 - level) / 2 * 100, (1 + level) / 2 * 100]
+    theta_v, theta_ci = _interval(thetas, level)
+    beta_v, beta_ci = _interval(betas, level)
     return FragilityCI(
-        fit=fit, level=float(level),
-        theta_ci=tuple(float(v) for v in np.percentile(thetas, q)),
-        beta_ci=tuple(float(v) for v in np.percentile(betas, q)),
-        thetas=thetas, betas=betas, n_failed=failed, seed=int(seed),
+        fit=fit, level=float(level), theta_ci=theta_ci, beta_ci=beta_ci,
+        thetas=theta_v, betas=beta_v, n_failed=failed, seed=int(seed),
     )  # fmt: skip

@@ -152,7 +152,8 @@ def read_hazard_curve(path: str | Path) -> HazardCurve:
     path = Path(path)
     if not path.is_file():
         raise ParameterError(f"hazard curve file {str(path)!r} not found.")
-    rows, lines = [], []
+    rows: list[tuple[float, float]] = []
+    lines: list[int] = []
     for lineno, im, rate in two_column_rows(path, "im  annual_rate", ("im", "rate")):
         if rows and im <= rows[-1][0]:
             raise ParameterError(

@@ -286,15 +286,15 @@ def _one(ds, lim, im, hazard, n_boot, level, seed, method) -> LimitStateFragilit
     with np.errstate(invalid="ignore", divide="ignore"):  # 0 * log 0 terms
         try:
             cap_fit = fit_capacities(cap, cen)
-            ci = bootstrap_capacities(cap, cen, n_boot=n_boot, level=level,
-                                      seed=seed)  # fmt: skip
-            cap_ci = (ci.theta_ci, ci.beta_ci)
+            boot = bootstrap_capacities(cap, cen, n_boot=n_boot, level=level,
+                                        seed=seed)  # fmt: skip
+            cap_ci = (boot.theta_ci, boot.beta_ci)
         except ParameterError as err:
             notes.append(f"capacities: {err}")
         try:
             st_fit = fit_fragility(im, e)
-            ci = bootstrap_fragility(im, e, n_boot=n_boot, level=level, seed=seed)
-            st_ci = (ci.theta_ci, ci.beta_ci)
+            boot = bootstrap_fragility(im, e, n_boot=n_boot, level=level, seed=seed)
+            st_ci = (boot.theta_ci, boot.beta_ci)
         except ParameterError as err:
             notes.append(f"stripes: {err}")
     warns += _warnings(cap_fit, e, "capacities")

@@ -485,7 +485,7 @@ def _select(sp: _Spectra, keys, n, lo_f, hi_f, fraction):
     """
     R, c, err = sp.R, sp.c, sp.err
     # one component per station: the smallest misfit
-    best = {}
+    best: dict[object, int] = {}
     for i, k in enumerate(keys):
         if k not in best or err[i] < err[best[k]]:
             best[k] = i
@@ -497,19 +497,19 @@ def _select(sp: _Spectra, keys, n, lo_f, hi_f, fraction):
     sel = cand[:n]
     factors = finish(sel)
     if factors is None:  # greedy: the station raising the attainable minimum most
-        sel = []
+        chosen: list[int] = []
         pool = list(cand)
         for _ in range(n):
             scores = [
                 (
-                    _min_ratio(np.full(len(sel) + 1, hi_f), R[sel + [i]]),
+                    _min_ratio(np.full(len(chosen) + 1, hi_f), R[chosen + [i]]),
                     -err[i],
                 )
                 for i in pool
             ]
             k = max(range(len(pool)), key=lambda q: scores[q])
-            sel.append(pool.pop(k))
-        sel = np.array(sel)
+            chosen.append(pool.pop(k))
+        sel = np.array(chosen)
         factors = finish(sel)
         if factors is None:  # pragma: no cover - the bound allows it, the search failed
             raise ParameterError(

@@ -346,6 +346,7 @@ def response_spectrum(
     A `Spectrum` with `periods`, `zeta`, `Sd` (m), `Sv` (m/s), `Sa` (m/s^2) and
     `PSa_g` (g), each spectral ordinate with the shape of `periods`.
     """
+    accel: Float[ArrayLike, " n"]
     if isinstance(record_or_accel, Record):
         accel, rec_dt = record_or_accel.accel, record_or_accel.dt
         if dt is not None:
@@ -410,14 +411,14 @@ def response_spectra(
     if periods.ndim != 1:
         raise ParameterError(f"periods must be 1-D, got shape {periods.shape}.")
     dts = np.array([float(r.dt) for r in records])
-    Sd = [None] * len(records)
+    sd_rows: dict[int, Array] = {}
     for d in np.unique(dts):  # one batch per dt: padding only within a group
         group = np.flatnonzero(dts == d)
         n = max(records[i].n for i in group)
-        accel = np.zeros((group.size, n))
+        padded = np.zeros((group.size, n))
         for row, i in enumerate(group):
-            accel[row, : records[i].n] = np.asarray(records[i].accel, dtype=float)
-        accel = jnp.asarray(accel)
+            padded[row, : records[i].n] = np.asarray(records[i].accel, dtype=float)
+        accel = jnp.asarray(padded)
         dt = jnp.full(group.size, d)
         n_valid = jnp.asarray([records[i].n for i in group])
         if points_per_period is None:
@@ -434,6 +435,6 @@ def response_spectra(
                 np.array([d]),
             )
         for row, i in enumerate(group):
-            Sd[i] = part[row]
-    Sd = jnp.stack(Sd)
+            sd_rows[int(i)] = part[row]
+    Sd = jnp.stack([sd_rows[i] for i in range(len(records))])
     return _as_spectrum(periods, zeta, Sd)

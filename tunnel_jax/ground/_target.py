@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import abc
 import math
+from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -354,6 +356,15 @@ class TabulatedSpectrum(AbstractTargetSpectrum):
     values: tuple[float, ...] = eqx.field(static=True, converter=_float_tuple)
     source: str = eqx.field(static=True, default="table")
 
+    if TYPE_CHECKING:  # the converters take any 1-D table; mypy reads the fields
+
+        def __init__(
+            self,
+            periods: Float[ArrayLike, " k"] | Sequence[float],
+            values: Float[ArrayLike, " k"] | Sequence[float],
+            source: str = "table",
+        ) -> None: ...
+
     def __check_init__(self):
         p, v = np.asarray(self.periods, float), np.asarray(self.values, float)
         where = f" ({self.source})"
@@ -399,7 +410,7 @@ class TabulatedSpectrum(AbstractTargetSpectrum):
         path = Path(path)
         if not path.is_file():
             raise ParameterError(f"target spectrum file {str(path)!r} not found.")
-        rows = []
+        rows: list[tuple[float, float]] = []
         for lineno, T, Sa in two_column_rows(path, "T [s]  Sa [g]", ("T", "Sa"),
                                              (" s", " g")):  # fmt: skip
             if rows and T <= rows[-1][0]:

@@ -59,7 +59,7 @@ def initialize(
         return True
     if num_processes == 1 and process_id in (None, 0):
         return False
-    if None in given:
+    if coordinator is None or num_processes is None or process_id is None:
         raise ParameterError(
             "a multi-process run needs the coordinator (HOST:PORT), the number of "
             "processes and this process's id together (or none of them under "

@@ -8,6 +8,7 @@ import json
 import os
 import zipfile
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import xarray as xr
@@ -18,7 +19,7 @@ from ..model._params import ParameterError
 __all__ = ["Sidecar", "cached", "check_out", "read_netcdf", "write_netcdf"]
 
 
-def _netcdf_engine() -> str:
+def _netcdf_engine() -> Literal["h5netcdf", "scipy"]:
     if importlib.util.find_spec("h5netcdf") and importlib.util.find_spec("h5py"):
         return "h5netcdf"
     return "scipy"  # pragma: no cover - fallback when h5py is absent
@@ -118,7 +119,9 @@ class Sidecar:
     def save(self, buffers: dict[str, np.ndarray]) -> None:
         tmp = self.path.with_name(self.path.name + ".tmp")
         with open(tmp, "wb") as f:
-            np.savez(f, fingerprint=np.array(json.dumps(self.fingerprint)), **buffers)
+            fingerprint = np.array(json.dumps(self.fingerprint))
+            # numpy's stub matches **buffers against savez's allow_pickle: bool too
+            np.savez(f, fingerprint=fingerprint, **buffers)  # type: ignore[arg-type]
         os.replace(tmp, self.path)
 
     def remove(self) -> None:

@@ -163,7 +163,8 @@ def _write_all(writes) -> None:
 def _packing(layout: dict) -> dict[str, list]:
     """{output: [dtype name, first column, shape of one point]}: the outputs
     packed by dtype into one 2-D array each, in the layout's order."""
-    out, used = {}, {}
+    out: dict[str, list] = {}
+    used: dict[str, int] = {}
     for k, (shape, dtype) in layout.items():
         dt = np.dtype(dtype).name
         start = used.get(dt, 0)
@@ -276,6 +277,13 @@ class ZarrStore:
         return self.chunk_size
 
     # -- chunks -------------------------------------------------------------
+    @property
+    def _chunk(self) -> int:
+        """The store's chunk size, known once `prepare` has run."""
+        if self.chunk_size is None:
+            raise RuntimeError(f"{self.path}: the store is not prepared.")
+        return self.chunk_size
+
     def done_chunks(self) -> np.ndarray:
         """The completed-chunk mask (reads only the mask)."""
         zarr = _need_zarr()
@@ -298,8 +306,8 @@ class ZarrStore:
         array on each call: 20-46 ms a chunk against about 5 ms (measured,
         benchmarks/store_scaling.py), 6-9 % of a map's time on 2 cores. The
         layout is the one xarray reads (`dimension_names`)."""
-        a = c * self.chunk_size
-        b = min(a + self.chunk_size, self.n)
+        a = c * self._chunk
+        b = min(a + self._chunk, self.n)
         arrays = self._arrays()
         packed = {dt: np.empty((b - a, arrays[dt].shape[1]), arrays[dt].dtype)
                   for dt in {v[0] for v in self.packing.values()}}  # fmt: skip
@@ -326,11 +334,11 @@ class ZarrStore:
             read_s = time.perf_counter() - t
             if on_new is not None:
                 new = np.flatnonzero(now & ~seen)
-                on_new(int(sum(self.chunk_points(c) for c in new)))
+                on_new(sum(self.chunk_points(int(c)) for c in new))
             seen = now
 
     def chunk_points(self, c: int) -> int:
-        return min(self.chunk_size, self.n - c * self.chunk_size)
+        return min(self._chunk, self.n - c * self._chunk)
 
     def gather(self) -> dict[str, np.ndarray]:
         """The flat results in grid order, with `done`."""
@@ -344,7 +352,7 @@ class ZarrStore:
             buf = np.empty_like(v)
             buf[order] = v
             out[k] = buf
-        done = np.repeat(np.asarray(arrays["chunk_done"][:]), self.chunk_size)
+        done = np.repeat(np.asarray(arrays["chunk_done"][:]), self._chunk)
         out["done"] = np.empty(self.n, dtype=bool)
         out["done"][order] = done[: self.n]
         return out

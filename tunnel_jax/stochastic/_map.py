@@ -93,8 +93,8 @@ def _grid_response(structure, design, psd, axes, system, duration, method="itera
                      **run_kw)  # fmt: skip
 
 
-def _psd_attrs(psd) -> dict:
-    out = {"psd": type(psd).__name__}
+def _psd_attrs(psd) -> dict[str, str | float]:
+    out: dict[str, str | float] = {"psd": type(psd).__name__}
     for f in dataclasses.fields(psd):
         out[f"psd.{f.name}"] = float(np.asarray(getattr(psd, f.name)))
     return out

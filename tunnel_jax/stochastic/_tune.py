@@ -10,6 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
+from jaxtyping import Array
 
 from ..model._params import ParameterError
 from ..runner._axes import check_field, with_fields
@@ -135,8 +136,9 @@ def stochastic_tune(
     start = pts[i]
     frac = np.clip((start - np.asarray(lo)) / np.asarray(hi - lo), 1e-6, 1 - 1e-6)
     phi0 = jnp.asarray(np.arcsin(np.sqrt(frac)))
-    sol = optx.minimise(loss, optx.BFGS(rtol=rtol, atol=atol), phi0,
-                        max_steps=max_steps, throw=False)  # fmt: skip
+    sol: optx.Solution[Array, None] = optx.minimise(
+        loss, optx.BFGS(rtol=rtol, atol=atol), phi0, max_steps=max_steps, throw=False
+    )
     theta = np.asarray(lo + (hi - lo) * jnp.sin(sol.value) ** 2)
     a_t, u2_t, ok_t = (np.asarray(v) for v in evaluate(jnp.asarray(theta)))
 

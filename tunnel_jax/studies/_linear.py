@@ -40,7 +40,7 @@ def linear_matrices(model: Model) -> dict[str, Array]:
 
 
 def transfer(
-    model: Model, omegas: Float[ArrayLike, " n"], a: float = 1.0
+    model: Model, omegas: Float[ArrayLike, " n"], a: Float[ArrayLike, ""] = 1.0
 ) -> dict[str, Complex[Array, " n"]]:
     """Complex steady-state amplitudes of the outputs under a e^{i Omega t}.
 

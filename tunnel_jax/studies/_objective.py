@@ -429,12 +429,14 @@ def peak_function(
 _AUTO_FWD_MAX = 16  # forward mode up to this many fields (see `sensitivities`)
 
 
-def _pick_mode(mode: str, k: int) -> str:
+def _pick_mode(mode: str, k: int) -> Literal["fwd", "rev"]:
     if mode == "auto":
         return "fwd" if k <= _AUTO_FWD_MAX else "rev"
-    if mode not in ("fwd", "rev"):
-        raise ParameterError(f"mode = {mode!r} is unknown: use 'auto', 'fwd' or 'rev'.")
-    return mode
+    if mode == "fwd":
+        return "fwd"
+    if mode == "rev":
+        return "rev"
+    raise ParameterError(f"mode = {mode!r} is unknown: use 'auto', 'fwd' or 'rev'.")
 
 
 @eqx.filter_jit

@@ -5,6 +5,8 @@ and the true peaks at the optima."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -78,12 +80,14 @@ class _Problem(eqx.Module):
 _HISTORY = ("lagrangian", "objective", "violation")
 
 
-def _minimise(problem, phi0, args, solver, max_steps):
+def _minimise(
+    problem, phi0: Array, args, solver, max_steps: int
+) -> tuple[Array, Array, Array, dict[str, Array]]:
     """BFGS from phi0 with the per-step history (optimistix's iteration, written
     out with the solver's public init/step/terminate so that it can record)."""
     import optimistix as optx
 
-    tags = frozenset()
+    tags: frozenset[object] = frozenset()
     options: dict = {}
     f_struct = jax.ShapeDtypeStruct((), phi0.dtype)
     aux_struct = jax.eval_shape(lambda: problem(phi0, args)[1])
@@ -190,13 +194,19 @@ class _Schedule:
     """The augmented-Lagrangian BFGS solves of every start through the p schedule,
     then the limit correction (see `run`)."""
 
+    # Per start, set by `_stage`: whether BFGS converged, and the objective's
+    # auxiliaries at the optimum (`"c"`: the constraints).
+    ok: Array
+    aux: dict[str, Array]
+
     def __init__(self, problem, lo, hi, limit, constrained, max_steps, max_outer,
-                 rtol, atol, feas_tol):  # fmt: skip
+                 rtol, atol, feas_tol) -> None:  # fmt: skip
         self.problem, self.lo, self.hi = problem, lo, hi
         self.limit, self.constrained = limit, constrained
         self.max_steps, self.max_outer = max_steps, max_outer
         self.rtol, self.atol, self.feas_tol = rtol, atol, feas_tol
-        self.parts: list[dict[str, np.ndarray]] = []
+        # Per BFGS solve: the history arrays and k, and the scalars smooth, outer.
+        self.parts: list[dict[str, Any]] = []
 
     def run(self, theta0, schedule, true):
         """The starts' optima, whether BFGS converged, whether the multipliers

@@ -148,8 +148,8 @@ def build_model(
     _check_system(system)
     # What to build follows from the system's DOFs: a frame where it has u2, the
     # HMDI where it has u_h.
-    dofs = as_system(system).dofs
-    has_frame, has_hmdi = "u2" in dofs, "u_h" in dofs
+    system_dofs = as_system(system).dofs
+    has_frame, has_hmdi = "u2" in system_dofs, "u_h" in system_dofs
     ops = _ops()
     v = _values(structure, design)
     ops.wipe()
@@ -299,7 +299,7 @@ def _static_setup(ops, tol: float = 1e-12, max_iter: int = 50) -> None:
 # ------------------------------------------------------------- model checks
 def assembled_matrices(
     structure: Structure, design: Design, system: SystemName = "hmdi"
-) -> dict[str, np.ndarray]:
+) -> dict[str, np.ndarray | tuple[str, ...]]:
     """The M, C and K that OpenSees assembles, in tunnel-jax's DOF order.
 
     Uses the `GimmeMCK` integrator on a fresh model without gravity. K holds the
@@ -310,7 +310,7 @@ def assembled_matrices(
     """
     ops = _ops()
     info = build_model(structure, design, system, gravity=False)
-    out = {}
+    out: dict[str, np.ndarray | tuple[str, ...]] = {}
     for key, coef in (("M", (1.0, 0.0, 0.0)), ("C", (0.0, 1.0, 0.0)),
                       ("K", (0.0, 0.0, 1.0))):  # fmt: skip
         _static_setup(ops)

@@ -29,11 +29,11 @@ RECORD_FILES: dict[str, tuple[str, float, str]] = {
 }
 
 
-def _tj_histories(structure, design, record, system) -> dict[str, np.ndarray]:
+def _tj_histories(structure, design, record, system) -> dict[str, np.ndarray | float]:
     from ..solve._adaptive import simulate
 
     th = simulate(structure, design, record, system)
-    out = {"t": np.asarray(th.t)}
+    out: dict[str, np.ndarray | float] = {"t": np.asarray(th.t)}
     out.update({k: np.asarray(v) for k, v in th.outputs.items()})
     out["a_c_peak"] = float(th.peaks.a_c_max)
     if th.peaks.u2_max is not None:
@@ -48,7 +48,7 @@ def run_both(
     system: SystemName = "hmdi",
     *,
     substeps: int = 10,
-) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+) -> tuple[dict[str, np.ndarray | float], dict[str, np.ndarray]]:
     """`(tunnel_jax, opensees)` time histories of one case (dicts of numpy arrays;
     the tunnel-jax one is `simulate(...).outputs` plus `t`, `a_c_peak`,
     `u2_peak`)."""

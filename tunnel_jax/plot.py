@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 import matplotlib
@@ -35,7 +36,9 @@ STYLES = {
 }
 
 
-def time_histories(histories: dict, path: str | None = None, *, g: float = 9.81):
+def time_histories(
+    histories: dict, path: str | os.PathLike | None = None, *, g: float = 9.81
+):
     """Draw a_c/g, u2 and u_h against time for several runs.
 
     **Arguments:**
@@ -69,7 +72,7 @@ def time_histories(histories: dict, path: str | None = None, *, g: float = 9.81)
     return fig
 
 
-def hysteresis(th, path: str | None = None, *, ax=None):
+def hysteresis(th, path: str | os.PathLike | None = None, *, ax=None):
     """HMDI hysteresis loop: F_h against Delta_h (Fig. 14, right column).
 
     **Arguments:** a `TimeHistory` of the `"hmdi"` system, an optional PNG path and
@@ -222,7 +225,7 @@ def keep_inside(fig, pad: float = 2.0) -> None:
 
 def performance_map(
     ds,
-    path: str | None = None,
+    path: str | os.PathLike | None = None,
     *,
     variables=("a_c_max_g", "u2_norm"),
     levels: int = 14,
@@ -337,7 +340,7 @@ def _along(da, xname, yname):
 
 def frequency_response(
     curves: dict,
-    path: str | None = None,
+    path: str | os.PathLike | None = None,
     *,
     resonance: float | None = None,
     g: float = 9.81,
@@ -405,7 +408,7 @@ def frequency_response(
     return fig
 
 
-def record_and_spectrum(records, path: str | None = None, *, zeta: float = 0.05,
+def record_and_spectrum(records, path: str | os.PathLike | None = None, *, zeta: float = 0.05,
                         periods=None):  # fmt: skip
     """A record's time history beside its pseudo-acceleration spectrum (Fig. 11).
 
@@ -443,7 +446,7 @@ def record_and_spectrum(records, path: str | None = None, *, zeta: float = 0.05,
     return fig
 
 
-def target_spectrum(spectrum, path: str | None = None, *, periods=None):
+def target_spectrum(spectrum, path: str | os.PathLike | None = None, *, periods=None):
     """A code target spectrum Sa(T) (g).
 
     **Arguments:** `spectrum`: an `AbstractTargetSpectrum`; `path`: PNG to write
@@ -464,7 +467,7 @@ def target_spectrum(spectrum, path: str | None = None, *, periods=None):
     return fig
 
 
-def scaled_suite(suite, path: str | None = None):
+def scaled_suite(suite, path: str | os.PathLike | None = None):
     """The scaled spectra of a `ScaledSuite`, their mean, the target and the 90 %
     line over the period range.
 
@@ -496,7 +499,9 @@ def scaled_suite(suite, path: str | None = None):
     return fig
 
 
-def ida_curves(ds, path: str | None = None, *, quantity: str = "a_c_max_g"):
+def ida_curves(
+    ds, path: str | os.PathLike | None = None, *, quantity: str = "a_c_max_g"
+):
     """IDA curves: the intensity level against a peak, one line per record, and
     the median over the records.
 
@@ -531,7 +536,7 @@ _DESIGN_STYLES: list[dict[str, Any]] = [
 ]
 
 
-def fragility_curves(curves: dict, path: str | None = None, *, im_label="IM (g)",
+def fragility_curves(curves: dict, path: str | os.PathLike | None = None, *, im_label="IM (g)",
                      im_max=None):  # fmt: skip
     """Fragility curves of several designs (and limit states) on one plot, with
     the observed exceedance fractions as markers.

@@ -26,6 +26,7 @@ products per step and the scan over the samples is unchanged.
 from __future__ import annotations
 
 import functools
+from collections.abc import Sequence
 
 import equinox as eqx
 import jax
@@ -311,7 +312,7 @@ def _as_spectrum(periods, zeta, Sd) -> Spectrum:
 
 def response_spectrum(
     record_or_accel: Record | Float[ArrayLike, " n"],
-    periods: Float[ArrayLike, " m"],
+    periods: Float[ArrayLike, " m"] | Sequence[float],
     zeta: Float[ArrayLike, ""] = 0.05,
     dt: Float[ArrayLike, ""] | None = None,
     *,
@@ -380,7 +381,7 @@ def response_spectrum(
 
 def response_spectra(
     records: list[Record],
-    periods: Float[ArrayLike, " m"],
+    periods: Float[ArrayLike, " m"] | Sequence[float],
     zeta: Float[ArrayLike, ""] = 0.05,
     *,
     points_per_period: int | None = 100,

@@ -356,7 +356,7 @@ def v2a_components(path: PathLike) -> list[str]:
     return [b.component for b in _v2a_blocks(path, lines, None)]
 
 
-def read_v2a(path: PathLike, component: str) -> Record:
+def read_v2a(path: PathLike, component: str | None) -> Record:
     """Read one component of a GeoNet Volume 2 (corrected) `.V2A` accelerogram.
 
     Each component block has 16 text header lines (line 13: `Component N00E ...`),
@@ -369,7 +369,8 @@ def read_v2a(path: PathLike, component: str) -> Record:
 
     - `path`: the `.V2A` file.
     - `component`: the component name as written in the file, e.g. `"N00E"`,
-      `"N90W"`, `"Up"` (case-insensitive).
+      `"N90W"`, `"Up"` (case-insensitive); None is refused with the list of the
+      file's components.
 
     **Returns:**
 
@@ -450,7 +451,7 @@ def read_record(
         return read_at2(path)
     if kind == "v2a":
         _reject(path, "V2A", dt=dt, units=units)
-        return read_v2a(path, component)  # type: ignore[arg-type]
+        return read_v2a(path, component)
     _reject(path, kind, component=component)
     if kind == "csv":
         _reject(path, "CSV", dt=dt)

@@ -75,17 +75,17 @@ def bouc_wen_force(
 
 def hysteresis_loop(
     ts: Float[ArrayLike, " n"],
-    amplitude: float,
+    amplitude: Real[ArrayLike, ""],
     *,
-    omega: float = 1.0,
-    k_h: float = 1.0,
-    c_h: float = 0.0,
-    psi: float = 0.0,
-    A: float = 1.0,
-    beta: float = -0.5,
-    gamma: float = 0.25,
-    n: float = 1.0,
-    u_y: float = 0.1,
+    omega: Real[ArrayLike, ""] = 1.0,
+    k_h: Real[ArrayLike, ""] = 1.0,
+    c_h: Real[ArrayLike, ""] = 0.0,
+    psi: Real[ArrayLike, ""] = 0.0,
+    A: Real[ArrayLike, ""] = 1.0,
+    beta: Real[ArrayLike, ""] = -0.5,
+    gamma: Real[ArrayLike, ""] = 0.25,
+    n: Real[ArrayLike, ""] = 1.0,
+    u_y: Real[ArrayLike, ""] = 0.1,
     rtol: float = 1e-10,
     atol: float = 1e-12,
 ) -> tuple[Float[Array, " n"], Float[Array, " n"], Float[Array, " n"]]:
@@ -95,7 +95,8 @@ def hysteresis_loop(
     integrated with an error-controlled diffrax solve from z(0) = 0.
 
     **Arguments:** sample times `ts` (s, increasing from 0), the displacement
-    `amplitude` (m), `omega` (rad/s) and the link parameters.
+    `amplitude` (m), `omega` (rad/s) and the link parameters (scalars, traced under
+    the function's `jax.jit`; only `rtol` and `atol` are static).
 
     **Returns:** `(delta, z, F_h)` at `ts`.
     """
@@ -117,7 +118,7 @@ def hysteresis_loop(
         max_steps=1_000_000,
     )
     z = sol.ys
-    delta = amplitude * jnp.sin(omega * ts)
+    delta = jnp.asarray(amplitude * jnp.sin(omega * ts))
     delta_dot = amplitude * omega * jnp.cos(omega * ts)
     force = jnp.asarray(bouc_wen_force(delta, delta_dot, z, k_h, c_h, psi, u_y))
     return delta, z, force

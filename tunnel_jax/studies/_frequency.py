@@ -168,7 +168,7 @@ def _check(
 def frequency_response(
     structure: Structure,
     design: Design,
-    omegas: Float[ArrayLike, " n"],
+    omegas: Float[ArrayLike, " n"] | Sequence[float],
     *,
     systems: SystemLike | Sequence[SystemLike] = ("isolated", "hmdi"),
     a: float = 0.981,

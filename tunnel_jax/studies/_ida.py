@@ -193,7 +193,7 @@ def ida(
     structure: Structure,
     design: Design,
     records: Sequence[Record],
-    levels: Float[ArrayLike, " m"],
+    levels: Float[ArrayLike, " m"] | Sequence[float],
     *,
     im: str = "sa",
     period: float | None = None,

@@ -11,7 +11,7 @@ import json
 import os
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Literal, overload
 
 import numpy as np
@@ -290,8 +290,8 @@ def performance_map(
     structure: Structure,
     design: Design,
     record: Record,
-    x: tuple[str, Float[ArrayLike, " nx"]],
-    y: tuple[str, Float[ArrayLike, " ny"]],
+    x: tuple[str, Float[ArrayLike, " nx"] | Sequence[float]],
+    y: tuple[str, Float[ArrayLike, " ny"] | Sequence[float]],
     *,
     system: SystemLike = "hmdi",
     substeps: int | str = "auto",

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+from typing import Any
+
 import matplotlib
 
 
@@ -33,7 +36,9 @@ STYLES = {
 }
 
 
-def time_histories(histories: dict, path: str | None = None, *, g: float = 9.81):
+def time_histories(
+    histories: dict, path: str | os.PathLike | None = None, *, g: float = 9.81
+):
     """Draw a_c/g, u2 and u_h against time for several runs.
 
     **Arguments:**
@@ -67,7 +72,7 @@ def time_histories(histories: dict, path: str | None = None, *, g: float = 9.81)
     return fig
 
 
-def hysteresis(th, path: str | None = None, *, ax=None):
+def hysteresis(th, path: str | os.PathLike | None = None, *, ax=None):
     """HMDI hysteresis loop: F_h against Delta_h (Fig. 14, right column).
 
     **Arguments:** a `TimeHistory` of the `"hmdi"` system, an optional PNG path and
@@ -167,7 +172,7 @@ def _nice_levels(lo: float, hi: float, n: int) -> np.ndarray:
     """About `n` contour levels at round values, the first <= lo, the last >= hi."""
     from matplotlib.ticker import MaxNLocator
 
-    ticks = MaxNLocator(n, steps=[1, 2, 2.5, 5, 10]).tick_values(lo, hi)
+    ticks = np.asarray(MaxNLocator(n, steps=[1, 2, 2.5, 5, 10]).tick_values(lo, hi))
     ticks = ticks[
         (ticks >= ticks[ticks <= lo].max()) & (ticks <= ticks[ticks >= hi].min())
     ]
@@ -220,7 +225,7 @@ def keep_inside(fig, pad: float = 2.0) -> None:
 
 def performance_map(
     ds,
-    path: str | None = None,
+    path: str | os.PathLike | None = None,
     *,
     variables=("a_c_max_g", "u2_norm"),
     levels: int = 14,
@@ -335,7 +340,7 @@ def _along(da, xname, yname):
 
 def frequency_response(
     curves: dict,
-    path: str | None = None,
+    path: str | os.PathLike | None = None,
     *,
     resonance: float | None = None,
     g: float = 9.81,
@@ -403,7 +408,7 @@ def frequency_response(
     return fig
 
 
-def record_and_spectrum(records, path: str | None = None, *, zeta: float = 0.05,
+def record_and_spectrum(records, path: str | os.PathLike | None = None, *, zeta: float = 0.05,
                         periods=None):  # fmt: skip
     """A record's time history beside its pseudo-acceleration spectrum (Fig. 11).
 
@@ -441,7 +446,7 @@ def record_and_spectrum(records, path: str | None = None, *, zeta: float = 0.05,
     return fig
 
 
-def target_spectrum(spectrum, path: str | None = None, *, periods=None):
+def target_spectrum(spectrum, path: str | os.PathLike | None = None, *, periods=None):
     """A code target spectrum Sa(T) (g).
 
     **Arguments:** `spectrum`: an `AbstractTargetSpectrum`; `path`: PNG to write
@@ -462,7 +467,7 @@ def target_spectrum(spectrum, path: str | None = None, *, periods=None):
     return fig
 
 
-def scaled_suite(suite, path: str | None = None):
+def scaled_suite(suite, path: str | os.PathLike | None = None):
     """The scaled spectra of a `ScaledSuite`, their mean, the target and the 90 %
     line over the period range.
 
@@ -494,7 +499,9 @@ def scaled_suite(suite, path: str | None = None):
     return fig
 
 
-def ida_curves(ds, path: str | None = None, *, quantity: str = "a_c_max_g"):
+def ida_curves(
+    ds, path: str | os.PathLike | None = None, *, quantity: str = "a_c_max_g"
+):
     """IDA curves: the intensity level against a peak, one line per record, and
     the median over the records.
 
@@ -520,7 +527,7 @@ def ida_curves(ds, path: str | None = None, *, quantity: str = "a_c_max_g"):
     return fig
 
 
-_DESIGN_STYLES = [
+_DESIGN_STYLES: list[dict[str, Any]] = [
     dict(color="k", lw=1.8, ls="-"),
     dict(color="k", lw=1.4, ls="--"),
     dict(color="k", lw=1.2, ls=":"),
@@ -529,7 +536,7 @@ _DESIGN_STYLES = [
 ]
 
 
-def fragility_curves(curves: dict, path: str | None = None, *, im_label="IM (g)",
+def fragility_curves(curves: dict, path: str | os.PathLike | None = None, *, im_label="IM (g)",
                      im_max=None):  # fmt: skip
     """Fragility curves of several designs (and limit states) on one plot, with
     the observed exceedance fractions as markers.

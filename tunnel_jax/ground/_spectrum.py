@@ -26,6 +26,7 @@ products per step and the scan over the samples is unchanged.
 from __future__ import annotations
 
 import functools
+from collections.abc import Sequence
 
 import equinox as eqx
 import jax
@@ -311,7 +312,7 @@ def _as_spectrum(periods, zeta, Sd) -> Spectrum:
 
 def response_spectrum(
     record_or_accel: Record | Float[ArrayLike, " n"],
-    periods: Float[ArrayLike, " m"],
+    periods: Float[ArrayLike, " m"] | Sequence[float],
     zeta: Float[ArrayLike, ""] = 0.05,
     dt: Float[ArrayLike, ""] | None = None,
     *,
@@ -346,6 +347,7 @@ def response_spectrum(
     A `Spectrum` with `periods`, `zeta`, `Sd` (m), `Sv` (m/s), `Sa` (m/s^2) and
     `PSa_g` (g), each spectral ordinate with the shape of `periods`.
     """
+    accel: Float[ArrayLike, " n"]
     if isinstance(record_or_accel, Record):
         accel, rec_dt = record_or_accel.accel, record_or_accel.dt
         if dt is not None:
@@ -379,7 +381,7 @@ def response_spectrum(
 
 def response_spectra(
     records: list[Record],
-    periods: Float[ArrayLike, " m"],
+    periods: Float[ArrayLike, " m"] | Sequence[float],
     zeta: Float[ArrayLike, ""] = 0.05,
     *,
     points_per_period: int | None = 100,
@@ -410,14 +412,14 @@ def response_spectra(
     if periods.ndim != 1:
         raise ParameterError(f"periods must be 1-D, got shape {periods.shape}.")
     dts = np.array([float(r.dt) for r in records])
-    Sd = [None] * len(records)
+    sd_rows: dict[int, Array] = {}
     for d in np.unique(dts):  # one batch per dt: padding only within a group
         group = np.flatnonzero(dts == d)
         n = max(records[i].n for i in group)
-        accel = np.zeros((group.size, n))
+        padded = np.zeros((group.size, n))
         for row, i in enumerate(group):
-            accel[row, : records[i].n] = np.asarray(records[i].accel, dtype=float)
-        accel = jnp.asarray(accel)
+            padded[row, : records[i].n] = np.asarray(records[i].accel, dtype=float)
+        accel = jnp.asarray(padded)
         dt = jnp.full(group.size, d)
         n_valid = jnp.asarray([records[i].n for i in group])
         if points_per_period is None:
@@ -434,6 +436,6 @@ def response_spectra(
                 np.array([d]),
             )
         for row, i in enumerate(group):
-            Sd[i] = part[row]
-    Sd = jnp.stack(Sd)
+            sd_rows[int(i)] = part[row]
+    Sd = jnp.stack([sd_rows[i] for i in range(len(records))])
     return _as_spectrum(periods, zeta, Sd)

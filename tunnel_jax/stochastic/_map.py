@@ -22,7 +22,7 @@ from ..runner._axes import parse_axis, with_fields
 from ..runner._provenance import now, scalar_fields, version
 from ..runner._runner import grid, label, run_batch, warn_failed
 from ..studies._maps import MAX_POINTS, minima
-from ..systems._model import as_system
+from ..systems._model import SystemLike, SystemName, as_system
 from ._response import _check, stochastic_response
 from ._spectra import AbstractGroundSpectrum
 
@@ -54,7 +54,7 @@ VAR_ATTRS = {
     "k_eq": {"long_name": "equivalent-linear Bouc-Wen k_eq", "units": "1/s"},
 }  # fmt: skip
 STOCHASTIC_VARIABLES: tuple[str, ...] = tuple(VAR_ATTRS)
-_REFERENCES = (
+_REFERENCES: tuple[tuple[SystemName, tuple[str, ...]], ...] = (
     ("fixed", ("a_c_max_g", "a_c_rms_g")),
     ("isolated", ("a_c_max_g", "u2_norm", "a_c_rms_g")),
 )
@@ -93,8 +93,8 @@ def _grid_response(structure, design, psd, axes, system, duration, method="itera
                      **run_kw)  # fmt: skip
 
 
-def _psd_attrs(psd) -> dict:
-    out = {"psd": type(psd).__name__}
+def _psd_attrs(psd) -> dict[str, str | float]:
+    out: dict[str, str | float] = {"psd": type(psd).__name__}
     for f in dataclasses.fields(psd):
         out[f"psd.{f.name}"] = float(np.asarray(getattr(psd, f.name)))
     return out
@@ -107,7 +107,7 @@ def stochastic_map(
     x: tuple,
     y: tuple,
     *,
-    system="hmdi",
+    system: SystemLike = "hmdi",
     duration: float = 20.0,
     chunk_size: int | None = None,
     progress: bool | Callable[[int, int], None] = True,

@@ -10,10 +10,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
+from jaxtyping import Array
 
 from ..model._params import ParameterError
 from ..runner._axes import check_field, with_fields
 from ..studies._bounds import DEFAULT_BOUNDS
+from ..systems._model import SystemLike
 from ._response import _check, stochastic_response
 
 
@@ -53,7 +55,7 @@ def stochastic_tune(
     limit_u2: float | None = None,
     *,
     objective: str = "rms",
-    system="hmdi",
+    system: SystemLike = "hmdi",
     duration: float = 20.0,
     grid_points: int = 7,
     penalty: float = 1e3,
@@ -134,8 +136,9 @@ def stochastic_tune(
     start = pts[i]
     frac = np.clip((start - np.asarray(lo)) / np.asarray(hi - lo), 1e-6, 1 - 1e-6)
     phi0 = jnp.asarray(np.arcsin(np.sqrt(frac)))
-    sol = optx.minimise(loss, optx.BFGS(rtol=rtol, atol=atol), phi0,
-                        max_steps=max_steps, throw=False)  # fmt: skip
+    sol: optx.Solution[Array, None] = optx.minimise(
+        loss, optx.BFGS(rtol=rtol, atol=atol), phi0, max_steps=max_steps, throw=False
+    )
     theta = np.asarray(lo + (hi - lo) * jnp.sin(sol.value) ** 2)
     a_t, u2_t, ok_t = (np.asarray(v) for v in evaluate(jnp.asarray(theta)))
 

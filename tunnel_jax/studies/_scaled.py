@@ -11,6 +11,7 @@ from jaxtyping import ArrayLike, Float
 
 from ..ground._motion import Record
 from ..model._params import Design, Structure
+from ..systems._model import SystemLike
 from ._maps import MAX_POINTS
 from ._suite import _SuitePlan
 
@@ -22,11 +23,11 @@ def scaled_map(
     structure: Structure,
     design: Design,
     records: Sequence[Record],
-    factors: Float[ArrayLike, " r"],
-    x: tuple[str, Float[ArrayLike, " nx"]],
-    y: tuple[str, Float[ArrayLike, " ny"]],
+    factors: Float[ArrayLike, " r"] | Sequence[float],
+    x: tuple[str, Float[ArrayLike, " nx"] | Sequence[float]],
+    y: tuple[str, Float[ArrayLike, " ny"] | Sequence[float]],
     *,
-    system="hmdi",
+    system: SystemLike = "hmdi",
     substeps: int | str = "auto",
     chunk_size: int | None = None,
     shard: bool | None = None,

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..ground._motion import Record
 from ..model._params import Design, Structure
+from ..systems._model import SystemName
 from ._build import _check_system
 from ._run import run_opensees
 
@@ -28,11 +29,11 @@ RECORD_FILES: dict[str, tuple[str, float, str]] = {
 }
 
 
-def _tj_histories(structure, design, record, system) -> dict[str, np.ndarray]:
+def _tj_histories(structure, design, record, system) -> dict[str, np.ndarray | float]:
     from ..solve._adaptive import simulate
 
     th = simulate(structure, design, record, system)
-    out = {"t": np.asarray(th.t)}
+    out: dict[str, np.ndarray | float] = {"t": np.asarray(th.t)}
     out.update({k: np.asarray(v) for k, v in th.outputs.items()})
     out["a_c_peak"] = float(th.peaks.a_c_max)
     if th.peaks.u2_max is not None:
@@ -44,10 +45,10 @@ def run_both(
     structure: Structure,
     design: Design,
     record: Record,
-    system: str = "hmdi",
+    system: SystemName = "hmdi",
     *,
     substeps: int = 10,
-) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+) -> tuple[dict[str, np.ndarray | float], dict[str, np.ndarray]]:
     """`(tunnel_jax, opensees)` time histories of one case (dicts of numpy arrays;
     the tunnel-jax one is `simulate(...).outputs` plus `t`, `a_c_peak`,
     `u2_peak`)."""
@@ -86,7 +87,7 @@ def compare(
     structure: Structure,
     design: Design,
     record: Record,
-    system: str = "hmdi",
+    system: SystemName = "hmdi",
     case_name: str | None = None,
     *,
     substeps: int = 10,
@@ -121,7 +122,7 @@ def convergence_check(
     structure: Structure,
     design: Design,
     record: Record,
-    system: str = "hmdi",
+    system: SystemName = "hmdi",
     case_name: str | None = None,
     *,
     substeps: tuple[int, int] = (10, 20),
@@ -145,7 +146,7 @@ class Case(NamedTuple):
     name: str
     structure: Structure
     design: Design
-    system: str
+    system: SystemName
     record: str
 
 

@@ -139,6 +139,8 @@ if TYPE_CHECKING:  # the same names, for type checkers, editors and griffe
         IsolatedFrame,
         Model,
         NonIsolatedTunnel,
+        SystemLike,
+        SystemName,
         as_system,
     )
 
@@ -254,6 +256,8 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
         "IsolatedFrame",
         "Model",
         "NonIsolatedTunnel",
+        "SystemLike",
+        "SystemName",
         "as_system",
     ),
 }

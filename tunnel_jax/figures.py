@@ -20,6 +20,7 @@ from .ground.records import read_record
 from .model._devices import hysteresis_loop
 from .model._params import Design, ParameterError, Structure
 from .solve._adaptive import simulate
+from .systems._model import SystemName
 
 
 __all__ = [
@@ -294,10 +295,10 @@ def refine_omegas(
         j = int(np.argmax(score))
         parts[j] += 1
         inner.setdefault(j, [])
-    new = []
+    points: list[float] = []
     for j in inner:
-        new.extend(_split(w[j], w[j + 1], inner[j], parts[j] - 1))
-    new = np.unique(np.asarray(new, dtype=float))
+        points.extend(_split(w[j], w[j + 1], inner[j], parts[j] - 1))
+    new = np.unique(np.asarray(points, dtype=float))
     return new[~np.isclose(new[:, None], w[None, :], rtol=0, atol=1e-9).any(axis=1)]
 
 
@@ -504,7 +505,11 @@ def fig7(out: Path, n: int, records: Path | None):
     for K, gray in zip((16_667e3, 166_667e3, 1_666_667e3), grays, strict=True):
         s = Structure.content("c1", K=K)
         lab = f"K = {K / 1e3:,.0f} kN/m$^3$"
-        for system, lw in (("fixed", 0.8), ("isolated", 2.2)):
+        pairs: tuple[tuple[SystemName, float], ...] = (
+            ("fixed", 0.8),
+            ("isolated", 2.2),
+        )
+        for system, lw in pairs:
             a_c, _ = linear_amplitudes(Model(s, Design(T_is=2.0), system), omegas)
             name = Model(s, Design(), system).system.label.split()[0]
             ax.loglog(omegas, a_c / 9.81, color=gray, lw=lw, label=f"{name}, {lab}")

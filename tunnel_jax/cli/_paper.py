@@ -72,10 +72,10 @@ def cmd_figure(args) -> int:
     if skipped:
         print(f"figure all: records missing in {folder}; skipping "
               f"{', '.join(skipped)} (drawing the others):", file=sys.stderr)  # fmt: skip
-        for rec, why in messages.items():
-            if why is not None:
+        for rec, reason in messages.items():
+            if reason is not None:
                 users = ", ".join(n for n, m in skipped.items() if rec in m)
-                print(f"  {rec} ({users}): {why}", file=sys.stderr)
+                print(f"  {rec} ({users}): {reason}", file=sys.stderr)
     todo = [n for n in names if n not in skipped]
     show = progress_on(args)
     for k, name in enumerate(todo):

@@ -6,6 +6,7 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from ._common import (
     InputError,
@@ -142,7 +143,8 @@ def cmd_demo(args) -> int:
     print(f"2. Time histories of the three systems at the a_c optimum "
           f"(adaptive solver):\n   {best!r}")  # fmt: skip
     sys.stdout.flush()
-    histories, rows = {}, {}
+    histories: dict[str, Any] = {}
+    rows: dict[str, dict] = {}
     t0 = time.perf_counter()
     for system in tj.SYSTEMS:
         stage(args, f"demo: simulating the {system} system")
@@ -151,7 +153,7 @@ def cmd_demo(args) -> int:
         rows[system] = th.peaks.as_dict()
     print_peaks(rows)
     print(f"   three solves in {time.perf_counter() - t0:.1f} s (incl. compile)")
-    a = {k: rows[k]["a_c_max_g"] for k in rows}
+    a = {k: float(histories[k].peaks.a_c_max_g) for k in histories}
     print(
         f"In short: the best HMDI of the map lowers the peak content acceleration "
         f"a_c/g by {100 * (1 - a['hmdi'] / a['isolated']):.0f} % against isolation "

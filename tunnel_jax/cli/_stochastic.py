@@ -150,7 +150,7 @@ def cmd_stochastic(args) -> int:
         "failed": int(ds["failed"].sum()), "wall_time_s": elapsed,
         "psd": type(psd).__name__, "S0": float(psd.S0),
     }  # fmt: skip
-    for k in ds.data_vars:
+    for k in map(str, ds.data_vars):
         if k.startswith(("min_", "argmin_", "ref_")) and ds[k].ndim == 0:
             summary[k] = _f(ds[k])
     if args.json:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import sys
 import time
+from typing import Literal, cast
 
 from ._common import (
     EXIT_SOLVER,
@@ -18,6 +19,10 @@ from ._common import (
 )
 
 
+#: The tuner's objectives (argparse checks the choice).
+Objective = Literal["mean", "worst", "single"]
+
+
 def cmd_tune(args) -> int:
     """`tunnel-jax tune`: gradient-based design, optionally a Pareto sweep."""
     from tunnel_jax import studies as _tune
@@ -29,8 +34,8 @@ def cmd_tune(args) -> int:
     structure, design = build_parameters(args.content, sets)
     vary = _check_args(args)
     records, rule, full = _records(args)
-    objective = rule[0] if rule else (
-        args.objective or ("single" if len(records) == 1 else "mean"))  # fmt: skip
+    objective = cast(Objective, rule[0] if rule else (
+        args.objective or ("single" if len(records) == 1 else "mean")))  # fmt: skip
     kw = dict(system=args.system, starts=args.starts)
     t0 = time.perf_counter()
     stage(args, f"tune: {args.starts} starts over {', '.join(vary)} "
@@ -47,7 +52,7 @@ def cmd_tune(args) -> int:
             args, result.structure, result.design, full, objective,
             out["a_c_max_g"], "tune",
         )  # fmt: skip
-    written = []
+    written: list[tuple[str, str]] = []
     if args.pareto:
         out["pareto"] = _pareto(args, structure, design, records, objective, vary,
                                 bounds, result, kw, written)  # fmt: skip

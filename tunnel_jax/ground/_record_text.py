@@ -112,7 +112,7 @@ def _check_dt(dt: float | None, path: Path) -> float:
 def _make_record(accel: np.ndarray, dt: float, name: str, path: Path) -> Record:
     if accel.shape[0] < 2:
         raise _fail(path, f"found {accel.shape[0]} sample(s); at least 2 are needed")
-    return Record(np.asarray(accel, dtype=np.float64), dt, name=name)  # type: ignore[arg-type]  # eqx.field converters take array-likes
+    return Record(np.asarray(accel, dtype=np.float64), dt, name=name)
 
 
 def _data_lines(lines: Iterable[str], start: int = 0) -> Iterable[tuple[int, str]]:

@@ -50,7 +50,7 @@ def fema_p695_far_field(*, normalized: bool = False) -> list[Record]:
         if normalized:
             label += " normalised"
         accel = [float(v) * G_RECORD for v in row[column]]  # the package stores g
-        out.append(Record(accel, float(row["DT"]), name=label))  # type: ignore[arg-type]  # eqx.field converters take array-likes
+        out.append(Record(accel, float(row["DT"]), name=label))
     return out
 
 

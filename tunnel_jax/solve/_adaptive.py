@@ -13,7 +13,7 @@ from jaxtyping import Array, Float
 
 from ..ground._motion import AbstractGroundMotion, Harmonic, Record
 from ..model._params import Design, ParameterError, Structure
-from ..systems._model import Model
+from ..systems._model import Model, SystemLike
 from ._history import TimeHistory, fixed_history
 from ._kernel import _finite
 from ._peaks import SolverError, make_peaks
@@ -57,7 +57,7 @@ def simulate(
     structure: Structure,
     design: Design,
     ground: AbstractGroundMotion,
-    system="hmdi",
+    system: SystemLike = "hmdi",
     *,
     t_end: float | None = None,
     ts: Float[Array, " n"] | None = None,

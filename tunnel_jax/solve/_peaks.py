@@ -11,7 +11,7 @@ from jaxtyping import Array, Bool, Float
 
 from ..ground._motion import Harmonic, Record
 from ..model._params import Design, ParameterError, Structure, in_range
-from ..systems._model import Model
+from ..systems._model import Model, SystemLike
 from ._accumulators import RunningMax
 from ._forcing import HarmonicForcing, SampledForcing
 from ._kernel import integrate
@@ -96,7 +96,7 @@ def peaks(
     structure: Structure,
     design: Design,
     record: Record,
-    system="hmdi",
+    system: SystemLike = "hmdi",
     *,
     substeps: int | str = "auto",
     scale: float = 1.0,
@@ -172,7 +172,7 @@ def steady_state(
     structure: Structure,
     design: Design,
     harmonic: Harmonic,
-    system="hmdi",
+    system: SystemLike = "hmdi",
     *,
     settle_periods: int | None = None,
     measure_periods: int = 4,

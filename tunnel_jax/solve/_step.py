@@ -109,10 +109,9 @@ def spectral_bound_traced(structure: Structure, design: Design, system) -> Array
     **Returns:** a scalar: an upper bound on the largest |eigenvalue| of the
     linearised first-order system.
     """
-    from ..studies._linear import linear_matrices
     from ..systems._model import Model
 
-    m = linear_matrices(Model(structure, design, system))
+    m = Model(structure, design, system).linear_matrices()
     return _pencil_bound(m["M"], m["C"], m["K"])
 
 
@@ -145,12 +144,10 @@ def _host_bound(structure, design, system, values) -> float:
     structure, design = jax.tree.map(
         lambda x: np.asarray(x, dtype=np.float64), (structure, design)
     )
-    if not values:  # one configuration
-        from ..studies._linear import linear_matrices
-        from ..systems._model import Model
-
-        m = linear_matrices(Model(structure, design, system))
-        M, C, K = (np.asarray(m[k], dtype=float) for k in ("M", "C", "K"))
+    if not values:  # one configuration: one compiled program (cacheable), not
+        # the ~100 small programs of op-by-op dispatch (0.8-1.0 s in a new process)
+        M, C, K = (np.asarray(x, dtype=float) for x in _matrices_one(
+            structure, design, system))  # fmt: skip
         return float(_pencil_bound_np(M, C, K))
     names = tuple(values)
     flat = [np.asarray(values[k]).ravel() for k in names]
@@ -167,16 +164,24 @@ def _host_bound(structure, design, system, values) -> float:
     return best
 
 
+@functools.partial(jax.jit, static_argnums=2)
+def _matrices_one(structure, design, system):
+    """M, C, K (n, n) of the linearised system of one configuration."""
+    from ..systems._model import Model
+
+    m = Model(structure, design, system).linear_matrices()
+    return m["M"], m["C"], m["K"]
+
+
 @functools.partial(jax.jit, static_argnums=(2, 3))
 def _matrices_batch(structure, design, system, names, *vals):
     """M, C, K (k, n, n) of the linearised system at k points."""
     from ..runner._axes import with_fields
-    from ..studies._linear import linear_matrices
     from ..systems._model import Model
 
     def one(*v):
         s, d = with_fields(structure, design, dict(zip(names, v, strict=True)))
-        m = linear_matrices(Model(s, d, system))
+        m = Model(s, d, system).linear_matrices()
         return m["M"], m["C"], m["K"]
 
     return jax.vmap(one)(*vals)

@@ -30,13 +30,8 @@ __all__ = [
 
 def linear_matrices(model: Model) -> dict[str, Array]:
     """M, C, K, r of the linear(ised) system (the hysteretic part of the HMDI by its
-    initial tangent)."""
-    m = model.matrices()
-    if model.system.n_hysteretic:
-        c, d = model.coefficients(), model.design
-        k_nl = c.k_h * (1 - d.psi) * d.A
-        m["K"] = m["K"] + k_nl * jnp.outer(m["b"], m["b"])
-    return m
+    initial tangent): `Model.linear_matrices`."""
+    return model.linear_matrices()
 
 
 def transfer(

@@ -125,6 +125,19 @@ class Model(eqx.Module):
         m = self.system.matrices(self.structure, self.coefficients(), self.design)
         return {k: jnp.asarray(v) for k, v in m.items()}
 
+    def linear_matrices(self) -> dict[str, Float[Array, "..."]]:
+        """`matrices()` of the linear(ised) system: the hysteretic part of the HMDI
+        link by its initial tangent, k_h (1 - psi) A, added to K.
+
+        **Returns:** a dict with keys `M`, `C`, `K`, `r`, `G`, `b`.
+        """
+        m = self.matrices()
+        if self.system.n_hysteretic:
+            c, d = self.coefficients(), self.design
+            k_nl = c.k_h * (1 - d.psi) * d.A
+            m["K"] = m["K"] + k_nl * jnp.outer(m["b"], m["b"])
+        return m
+
     def equilibrium(self) -> tuple[Array, ...]:
         """The static equilibrium under gravity, as a state tuple (at rest, z = 0).
 

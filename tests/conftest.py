@@ -9,6 +9,16 @@ from pathlib import Path
 # called in this process, keeps that one device (configure after the backend).
 os.environ.setdefault("TUNNEL_JAX_HOST_DEVICES", "off")
 
+# jaxtyping's runtime checks of the package's annotations (shapes and dtypes, by
+# beartype), installed before any tunnel_jax module is imported:
+# TUNNEL_JAX_TYPECHECK=1. Not yet on by default: some annotations are still too
+# narrow for what the code accepts, and the tests that pass wrong types on purpose
+# expect the package's own ParameterError, which the hook pre-empts.
+if os.environ.get("TUNNEL_JAX_TYPECHECK", "0").strip() == "1":
+    import jaxtyping
+
+    jaxtyping.install_import_hook("tunnel_jax", "beartype.beartype")
+
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 

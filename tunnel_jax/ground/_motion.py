@@ -288,7 +288,7 @@ def _check_float_dtype(dtype, what: str) -> None:
 __all__ += ["synthetic_record"]
 
 
-def _synthetic_check(name: str, value, ok: bool, allowed: str) -> None:
+def _synthetic_check(name: str, value, ok: bool | np.bool_, allowed: str) -> None:
     if not ok:
         raise ParameterError(
             f"synthetic_record: {name} = {value!r} is out of range: it must be "

@@ -401,17 +401,18 @@ class Coefficients(eqx.Module):
     """Calibrated stiffness, damping and mass coefficients (Eqs. 10, 17-21).
 
     **Fields:** `k_s`, `c_s` (soil, per unit length), `k_is`, `c_is` (each of the
-    four isolators), `M_h`, `M_I`, `k_h`, `c_h` (HMDI).
+    four isolators), `M_h`, `M_I`, `k_h`, `c_h` (HMDI): JAX arrays, or numpy
+    where the parameters are (the host's step bound).
     """
 
-    k_s: Float[Array, "*b"]
-    c_s: Float[Array, "*b"]
-    k_is: Float[Array, "*b"]
-    c_is: Float[Array, "*b"]
-    M_h: Float[Array, "*b"]
-    M_I: Float[Array, "*b"]
-    k_h: Float[Array, "*b"]
-    c_h: Float[Array, "*b"]
+    k_s: Float[ArrayLike, "*b"]
+    c_s: Float[ArrayLike, "*b"]
+    k_is: Float[ArrayLike, "*b"]
+    c_is: Float[ArrayLike, "*b"]
+    M_h: Float[ArrayLike, "*b"]
+    M_I: Float[ArrayLike, "*b"]
+    k_h: Float[ArrayLike, "*b"]
+    c_h: Float[ArrayLike, "*b"]
 
 
 def check_parameters(structure, design) -> None:

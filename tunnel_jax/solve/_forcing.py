@@ -64,7 +64,9 @@ class SampledForcing(AbstractForcing):
     scale: Float[ArrayLike, ""] = 1.0  # a Python float stays weakly typed
 
     @classmethod
-    def from_record(cls, record: Record, scale: float = 1.0) -> SampledForcing:
+    def from_record(
+        cls, record: Record, scale: Float[ArrayLike, ""] = 1.0
+    ) -> SampledForcing:
         return cls(record.accel, record.dt, scale)
 
     @property

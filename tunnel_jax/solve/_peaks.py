@@ -7,7 +7,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Bool, Float
+from jaxtyping import Array, ArrayLike, Bool, Float
 
 from ..ground._motion import Harmonic, Record
 from ..model._params import Design, ParameterError, Structure, in_range
@@ -99,7 +99,7 @@ def peaks(
     system: SystemLike = "hmdi",
     *,
     substeps: int | str = "auto",
-    scale: float = 1.0,
+    scale: Float[ArrayLike, ""] = 1.0,
 ) -> Peaks:
     """Peak responses under a record by fixed-step RK4 with running peaks.
 

@@ -4,13 +4,20 @@
   reading, `READINGS` the alternatives tried; `with_k_h_of_M_h` applies the
   reading of Eq. 19 with the HMD mass alone to a design (the option of the
   reading that explains the most frequency-response findings);
-- `CLAIMS`: every finding of Sects. 5-7 and of the conclusions, each with the test
-  that judges it;
+- `CLAIMS`: the checkable statements of Sects. 2.3 and 5-7 and of the
+  conclusions, each with the test that judges it and its kind (`KINDS`: a
+  finding, a sanity check of the equations, or context); `tally` counts them;
 - `reproduce`: the claim table under each reading (facts and verdicts),
   `markdown_table` and `verdict_matrix` to print it.
 """
 
-from ._claims import CLAIMS as CLAIMS, Claim as Claim, judge_all as judge_all
+from ._claims import (
+    CLAIMS as CLAIMS,
+    KINDS as KINDS,
+    Claim as Claim,
+    judge_all as judge_all,
+    tally as tally,
+)
 from ._reading import (
     PAPER as PAPER,
     READINGS as READINGS,

@@ -15,14 +15,17 @@ from dataclasses import dataclass
 
 from ._judge_harmonic import (
     _best_column,
+    _best_in_column,
     _both_reduce,
     _fig2,
+    _fig2_gamma,
     _hmdi_vs_hmd_both,
     _nominal,
     _phases,
     _point_B_equal,
     _points_order,
     _ratio_claim,
+    _reduce_every_column,
     _shorter_than_T_is,
     _soft_shorter,
     _soil,
@@ -30,15 +33,20 @@ from ._judge_harmonic import (
 )
 from ._judge_seismic import (
     _above_all,
+    _contour,
     _fig14_loops,
     _fig14_phase,
     _fig15_inclined,
+    _fig15_mainly_u,
     _fig15_regions,
     _fig15_T_is3_a,
     _fig15_two_minima,
     _fig16,
+    _fig17_dashed,
+    _fig17_u_like_kobe,
     _fig17_vs_12,
     _fig18_levels,
+    _hard_soft_similar,
     _hard_vs_soft,
     _hysteretic_role,
     _minima_apart,
@@ -46,28 +54,37 @@ from ._judge_seismic import (
     _reduces_a,
     _region_with_min,
     _smaller_region_T_is3,
+    _T_is_controlled,
     _T_is_trend,
-    _T_is_with_hmdi,
+    _u_min_identified,
     _u_optimum_a,
     _wide_range,
 )
 from ._verdict import NA, NOT, PART, REP
 
 
-__all__ = ["CLAIMS", "Claim", "judge_all"]
+__all__ = ["CLAIMS", "KINDS", "Claim", "judge_all", "tally"]
+
+#: What a row is: a finding of the paper; a sanity check (a property of the
+#: model's equations that the paper states, which cannot fail once Eq. 4 is
+#: coded as written); context (a number the report adds, not the paper's
+#: statement). Only findings are counted in the tallies.
+KINDS = ("finding", "sanity", "context")
 
 
 @dataclass(frozen=True)
 class Claim:
-    """One finding: `id`, `where` (section and figure), `claim` (one line, the
-    paper's words shortened), `test` (what is computed and the threshold), and
-    `judge(facts) -> (numbers, verdict)`."""
+    """One row: `id`, `where` (section and figure), `claim` (one line, the
+    paper's words shortened or quoted), `test` (what is computed and the
+    threshold), `judge(facts) -> (numbers, verdict)`, and `kind` (one of
+    `KINDS`)."""
 
     id: str
     where: str
     claim: str
     test: str
     judge: Callable[[dict], tuple[str, str]]
+    kind: str = "finding"
 
 
 # --------------------------------------------------------------------- the table
@@ -79,6 +96,17 @@ CLAIMS: tuple[Claim, ...] = (
         "Eq. 4 with beta = -0.75 gives hardening loops, beta = +0.75 softening ones.",
         "force at 2 u_y above the linear 2 k_h u_y for beta < 0, below for beta > 0",
         _fig2,
+        "sanity",
+    ),
+    Claim(
+        "2.2",
+        "Sect. 2.3.1, Fig. 2",
+        '"larger values of gamma result in broader hysteresis loops, corresponding '
+        'to increased energy dissipation"',
+        "area of the steady loop (Delta_h = 2 u_y sin t) rises with gamma = 0.25, "
+        "0.5, 0.75, beta = -0.75 and +0.75",
+        _fig2_gamma,
+        "sanity",
     ),
     Claim(
         "7.1",
@@ -114,11 +142,12 @@ CLAIMS: tuple[Claim, ...] = (
     Claim(
         "8a.4",
         _F8,
-        "T_h = 1.5 s gives the best performance: the HMDI's greatest "
-        "reduction of both a_c and u2.",
-        "HMDI at 1.5 s lowest of the HMDI columns "
-        "and of all HMD/HMDI curves, in a_c and u, at the line",
-        _best_column("8a", 1.5, over_devices=True),
+        '"in the left column (T_h = 1.5 s), the best performance is achieved by '
+        "the system equipped with the HMDI, as it provides the greatest reduction "
+        'in both a_c and u2"',
+        "within the T_h = 1.5 s column: HMDI below the HMD and isolation alone, "
+        "a_c and u, at the line (across the columns: 8a.6)",
+        _best_in_column("8a", 1.5),
     ),
     Claim(
         "8a.5",
@@ -140,6 +169,47 @@ CLAIMS: tuple[Claim, ...] = (
         "T_is = 3 s: the HMDI with T_h = 2.5 s is best in both a_c and u2.",
         "HMDI at 2.5 s lowest of the HMDI columns, a_c and u",
         _best_column("8b", 2.5),
+    ),
+    Claim(
+        "8b.2",
+        "Sect. 5.2, Fig. 8b",
+        '"The same conclusions for T_is = 2.0 s can be confirmed": 8a.1 at '
+        "T_h = 3.0 s (both devices reduce a_c and u2 markedly).",
+        "all four reductions >= 30 % (partly: > 0)",
+        _both_reduce("8b", 3.0),
+    ),
+    Claim(
+        "8b.3",
+        "Sect. 5.2, Fig. 8b",
+        '"The same conclusions ... can be confirmed": 8a.2 at T_h = 3.0 s (HMD '
+        "and HMDI reduce a_c by about the same amount).",
+        "HMDI/HMD a_c at the line within 15 % (partly 30 %)",
+        _ratio_claim("8b", 3.0, "a", "equal"),
+    ),
+    Claim(
+        "8b.4",
+        "Sect. 5.2, Fig. 8b",
+        '"The same conclusions ... can be confirmed": 8a.3 at T_h = 3.0 s (the '
+        "HMDI reduces u2 noticeably more).",
+        "HMDI/HMD u at the line <= 0.85 (partly < 1)",
+        _ratio_claim("8b", 3.0, "u", "hmdi"),
+    ),
+    Claim(
+        "8b.5",
+        "Sect. 5.2, Fig. 8b",
+        '"The same conclusions ... can be confirmed": 8a.5 at T_h = 3.5 s (the '
+        "HMDI worse than the HMD).",
+        "HMDI above HMD in a_c and u at the line",
+        _hmdi_vs_hmd_both("8b", 3.5, "hmd"),
+    ),
+    Claim(
+        "9a.3",
+        "Sect. 5.2, Fig. 9a",
+        '"both the HMD and HMDI reduce the acceleration a_c and the displacement '
+        "u2 compared to the response of the system with only internal isolation, "
+        'particularly near its resonance peak"',
+        "HMD and HMDI below isolation alone at the line, a_c and u, every column",
+        _reduce_every_column("9a"),
     ),
     Claim(
         "9a.1",
@@ -209,7 +279,8 @@ CLAIMS: tuple[Claim, ...] = (
         "Sect. 5.2, Fig. 10",
         "The HMDI oscillates out of phase with the frame at A and in near-perfect "
         "counter-phase at B.",
-        "steady-state phase of u_h against u2: |A| >= 45 deg, |B| >= 150 deg",
+        "steady-state phase of u_h against u2 over periods 100-104 of a run from "
+        "rest: |A| >= 45 deg, |B| >= 150 deg",
         _phases,
     ),
     Claim(
@@ -226,6 +297,7 @@ CLAIMS: tuple[Claim, ...] = (
         "The HMDI's loops at A-D confirm hardening (A, B) and softening (C, D).",
         "secant stiffness at the largest stroke > k_h (hardening), < k_h (softening)",
         _fig14_loops,
+        "sanity",
     ),
     Claim(
         "12.1",
@@ -266,15 +338,15 @@ CLAIMS: tuple[Claim, ...] = (
     Claim(
         "12.6",
         "Sect. 6.2, Fig. 12",
-        "Hardening reduces u2 more than softening.",
-        "min u hardening < softening",
+        'Hardening reduces u2 more than softening ("in general").',
+        "map mean of u, hardening below softening by more than the 15 % tie rule",
         _hard_vs_soft(("12",), "u"),
     ),
     Claim(
         "12.7",
         "Sect. 6.2, Fig. 12",
-        "Softening reduces a_c more than hardening.",
-        "min a_c softening < hardening",
+        'Softening reduces a_c more than hardening ("in general").',
+        "map mean of a_c, softening below hardening by more than the 15 % tie rule",
         _hard_vs_soft(("12",), "a"),
     ),
     Claim(
@@ -283,6 +355,13 @@ CLAIMS: tuple[Claim, ...] = (
         "Hardening's optimum lies at a longer T_h than softening's.",
         "T_h of the a_c and u minima, hardening > softening",
         _hard_vs_soft(("12",), "T_h"),
+    ),
+    Claim(
+        "12.9",
+        "Sect. 6.2, Fig. 12",
+        '"An absolute minimum of the displacement u2 is also identifiable"',
+        "the u minimum inside the map (an edge minimum is not identified), both rows",
+        _u_min_identified("12"),
     ),
     Claim(
         "13.1",
@@ -316,7 +395,8 @@ CLAIMS: tuple[Claim, ...] = (
         "13.5",
         "Sect. 6.2, Fig. 13",
         "T_is = 3 s: hardening better for u2, softening for a_c.",
-        "min u hardening < softening and min a_c softening < hardening",
+        "map means beyond the 15 % tie rule: u hardening below softening, a_c "
+        "softening below hardening",
         lambda f: _join(f, _hard_vs_soft(("13",), "u"), _hard_vs_soft(("13",), "a")),
     ),
     Claim(
@@ -333,6 +413,22 @@ CLAIMS: tuple[Claim, ...] = (
         "still gives a lower a_c than at T_is = 2 s.",
         "a_c at the u minimum, 3 s < 2 s, both rows",
         _u_optimum_a((("12", "13", "hard"), ("12", "13", "soft"))),
+    ),
+    Claim(
+        "13.8",
+        "Sect. 6.2, Fig. 13",
+        '"A clear absolute minimum of u2 can also be observed"',
+        "the u minimum inside the map (not on its edge), both rows",
+        _u_min_identified("13"),
+    ),
+    Claim(
+        "13.9",
+        "Sect. 6.2, Fig. 13",
+        '"the lighter regions, delimited by the thick dotted contour representing '
+        'the maximum displacement of the system with internal isolation alone"',
+        "the isolation-alone level of u inside the u maps: 0 < share below < 100 %, "
+        "both rows",
+        _contour("13", "u"),
     ),
     Claim(
         "15.1",
@@ -361,7 +457,8 @@ CLAIMS: tuple[Claim, ...] = (
         "Sect. 6.2, Fig. 15",
         "T_is = 3 s: a_c above isolation alone over "
         "most of the plane; u2 below it in a region.",
-        "share a_c < 50 %, share u > 0",
+        "0 < share of a_c below iso < 50 % (the text draws the contour inside the "
+        "map), share u > 0",
         _fig15_T_is3_a,
     ),
     Claim(
@@ -372,10 +469,21 @@ CLAIMS: tuple[Claim, ...] = (
         _u_optimum_a((("15a", "15b", "all"),)),
     ),
     Claim(
+        "15.6",
+        "Sect. 6.2, Fig. 15",
+        '"a longer isolation period proves more effective primarily in reducing '
+        'the displacement u2"',
+        "T_is = 3 s: share below isolation alone and best reduction larger for u "
+        "than for a_c",
+        _fig15_mainly_u,
+    ),
+    Claim(
         "16.1",
         "Sect. 6.2, Fig. 16",
-        "Regions below isolation alone appear only in the u2 maps.",
-        "share a_c < 1 % and share u > 0, both rows",
+        '"clearer-shaded regions bounded by thick dotted curves appear only in the '
+        'displacement maps"',
+        "no isolation-alone contour in the a_c maps (share below <= 1 % or "
+        ">= 99 %), one in the u maps (0 < share < 100 %), both rows",
         _fig16,
     ),
     Claim(
@@ -385,6 +493,29 @@ CLAIMS: tuple[Claim, ...] = (
         "isolation alone is smaller than under Kobe.",
         "share 17 < share 12",
         _fig17_vs_12,
+    ),
+    Claim(
+        "17.2",
+        "Sect. 6.3, Fig. 17",
+        '"the thick dashed curve represents the maximum acceleration affecting the '
+        'contents in the fully unprotected system"',
+        "the non-isolated level inside the a_c map's range, both rows",
+        _fig17_dashed,
+    ),
+    Claim(
+        "17.3",
+        "Sect. 6.3, Fig. 17",
+        '"the displacement maps do not show any significant differences compared '
+        'to those for the Kobe event"',
+        "u map mean and minimum, Christchurch over Kobe, within 30 %",
+        _fig17_u_like_kobe,
+    ),
+    Claim(
+        "17.4",
+        "Sect. 6.3, Fig. 17",
+        '"the clearer-shaded regions in both maps are sufficiently overlapped"',
+        "share below iso in both a_c and u > 0, both rows",
+        _overlap("17"),
     ),
     Claim(
         "18.1",
@@ -410,16 +541,29 @@ CLAIMS: tuple[Claim, ...] = (
     Claim(
         "C.3a",
         "Sect. 7",
-        "A longer isolation period lowers a_c but raises u2 (isolation alone).",
-        "a_c falls and u2 rises with T_is, every record",
-        _T_is_trend,
+        '"Increasing the isolation period further improves the performance of the '
+        'controlled system"',
+        "the HMDI's a_c minimum lower at T_is = 3 s than at 2 s (Figs. 12 -> 13 "
+        "both rows, 15a -> 15b)",
+        _T_is_controlled("a"),
     ),
     Claim(
         "C.3b",
         "Sect. 7",
-        "A longer isolation period lowers a_c but raises u2 (best HMDI designs).",
-        "map minima T_is 2 -> 3 s: a_c lower, u higher",
-        _T_is_with_hmdi,
+        '"... at the cost of a significant increase in the displacement of the '
+        'internally isolated frame"',
+        "the HMDI's u minimum higher at T_is = 3 s by >= 30 % (partly: higher), "
+        "same maps",
+        _T_is_controlled("u"),
+    ),
+    Claim(
+        "C.3i",
+        "Sect. 7",
+        "Context for C.3: isolation alone, a longer isolation period lowers a_c and "
+        "raises u2.",
+        "isolated-only a_c falls and u2 rises with T_is, every record",
+        _T_is_trend,
+        "context",
     ),
     Claim(
         "C.4",
@@ -438,13 +582,25 @@ CLAIMS: tuple[Claim, ...] = (
     Claim(
         "C.6",
         "Sect. 7",
-        "Softening is better for a_c, hardening for u2.",
-        "Figs. 12, 13, 18: min a_c softening < hardening, min u hardening < softening",
+        '"in general, the softening behavior is more effective in reducing the '
+        "acceleration ..., whereas the hardening behavior provides better control "
+        'of the displacements"',
+        "Figs. 12, 13, 18, map means beyond the 15 % tie rule: a_c softening below "
+        "hardening, u hardening below softening",
         lambda f: _join(
             f,
             _hard_vs_soft(("12", "13", "18"), "a"),
             _hard_vs_soft(("12", "13", "18"), "u"),
         ),
+    ),
+    Claim(
+        "C.7",
+        "Sect. 7",
+        '"The responses of the controlled systems with softening or hardening '
+        'behavior are relatively similar"',
+        "Figs. 12, 13, 18: map means softening/hardening within the 15 % tie rule, "
+        "a_c and u",
+        _hard_soft_similar,
     ),
 )
 
@@ -461,11 +617,22 @@ def _join(f, *judges):
 
 
 def judge_all(facts: dict) -> list[dict]:
-    """Every claim judged on `facts`: `[{"id", "where", "claim", "test",
+    """Every claim judged on `facts`: `[{"id", "kind", "where", "claim", "test",
     "numbers", "verdict"}, ...]`."""
     rows = []
     for c in CLAIMS:
         numbers, verdict = c.judge(facts)
-        rows.append({"id": c.id, "where": c.where, "claim": c.claim, "test": c.test,
-                     "numbers": numbers, "verdict": verdict})  # fmt: skip
+        rows.append({"id": c.id, "kind": c.kind, "where": c.where, "claim": c.claim,
+                     "test": c.test, "numbers": numbers, "verdict": verdict})  # fmt: skip
     return rows
+
+
+def tally(rows: list[dict], kind: str = "finding") -> dict[str, int]:
+    """How many rows of `kind` have each verdict.
+
+    **Arguments:** `rows` of `judge_all`; `kind`, one of `KINDS`.
+
+    **Returns:** `{verdict: count}` for reproduced, partly, not, not checked.
+    """
+    rows = [r for r in rows if r.get("kind", "finding") == kind]
+    return {v: sum(r["verdict"] == v for r in rows) for v in (REP, PART, NOT, NA)}

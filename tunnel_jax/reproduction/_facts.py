@@ -33,6 +33,8 @@ __all__ = [
     "frc_facts",
     "linear_tuning",
     "map_facts",
+    "point_phases",
+    "points",
     "soil_facts",
     "T_is_facts",
 ]
@@ -43,8 +45,16 @@ FIXED = dict(zeta_is=0.1, zeta_h=0.0, psi=0.0, A=1.0, gamma=0.25, n=1.0)
 FRC_DESIGN = dict(eta_h=0.2, eta_I=0.3, u_y=0.3, **FIXED)
 #: Maps: content c2, eta_h = 0.1, u_y = 0.2 m (NOTES.md).
 MAP_DESIGN = dict(eta_h=0.1, u_y=0.2, **FIXED)
-#: Points A (Fig. 8a) and B (Fig. 9a) of Fig. 10: (fig, Omega, T_h).
-POINTS = {"A": ("8a", 3.1, 1.5), "B": ("9a", 3.0, 1.0)}
+#: Points A (Fig. 8a) and B (Fig. 9a) of Fig. 10: (fig, Omega, T_h); B's T_h is
+#: the reading's (`Reading.point_B_T_h`, the middle column of Fig. 9a by default).
+POINTS = {"A": ("8a", 3.1, 1.5), "B": ("9a", 3.0, 1.5)}
+
+
+def points(reading: Reading) -> dict:
+    """`POINTS` under the reading: B at `reading.point_B_T_h`."""
+    fig, omega, _ = POINTS["B"]
+    return {"A": POINTS["A"], "B": (fig, omega, reading.point_B_T_h)}
+
 
 #: The maps: record, T_is, x axis, y axis, eta_I (if not an axis), rows
 #: ("hs": hardening and softening; None: beta is an axis).
@@ -112,7 +122,6 @@ def frc_facts(reading: Reading, n_omega: int = 33, stage: Callable = print) -> d
                              "u": np.asarray(sub[disp]).tolist(),
                              "unsettled": int(np.asarray(sub["unsettled"]).sum())}  # fmt: skip
             out[fig][str(T_h)] = col
-    out["points"] = _point_phases(reading)
     return out
 
 
@@ -120,22 +129,32 @@ def _phase_deg(x, ts, omega) -> float:
     return float(np.angle(np.sum(np.asarray(x) * np.exp(-1j * omega * ts)), deg=True))
 
 
-def _point_phases(reading: Reading) -> dict:
+def point_phases(reading: Reading, n_periods: int = 100, only=("A", "B")) -> dict:
     """Fig. 10: the phase of u_h against u2 (degrees, in (-180, 180]) in the
-    steady state at points A and B, from the adaptive solve over 4 periods after
-    100."""
+    steady state at points A and B: one adaptive solve from rest at t = 0, the
+    phases measured over periods `n_periods` to `n_periods + 4` of that run.
+
+    **Arguments:** the `Reading`; `n_periods`, the periods left to settle;
+    `only`, the points to compute.
+
+    **Returns:** `{"A"|"B": {"omega", "T_h", "phase_u_h_u2"}}`.
+    """
     s = Structure.content("c1")
     out = {}
-    for name, (fig, omega, T_h) in POINTS.items():
+    for name, (fig, omega, T_h) in points(reading).items():
+        if name not in only:
+            continue
         _, beta = _panel(fig)
         d = Design(T_is=2.0, T_h=T_h, beta=reading.beta_sign * beta, **FRC_DESIGN)
         if reading.k_h_mass == "M_h":
             d = with_k_h_of_M_h(d)
         period = 2 * np.pi / omega
-        ts = np.linspace(100 * period, 104 * period, 801)
+        # t = 0 first: `simulate` starts from rest at ts[0]
+        ts = np.linspace(n_periods * period, (n_periods + 4) * period, 801)
         th = simulate(s, d, Harmonic(omega, reading.a), "hmdi", t_end=float(ts[-1]),
-                      ts=ts)  # fmt: skip
-        lag = _phase_deg(th["u_h"], ts, omega) - _phase_deg(th["u2"], ts, omega)
+                      ts=np.concatenate([[0.0], ts]))  # fmt: skip
+        u_h, u2 = np.asarray(th["u_h"])[1:], np.asarray(th["u2"])[1:]
+        lag = _phase_deg(u_h, ts, omega) - _phase_deg(u2, ts, omega)
         out[name] = {"omega": omega, "T_h": T_h,
                      "phase_u_h_u2": float((lag + 180) % 360 - 180)}  # fmt: skip
     return out
@@ -143,7 +162,10 @@ def _point_phases(reading: Reading) -> dict:
 
 def _range(reading: Reading, name: str, lo: float, hi: float) -> tuple[float, float]:
     """An axis' range under the reading: NOTES.md's, or wider (T_h from half the
-    lower end to 4/3 of the upper one, eta_I up to 1)."""
+    lower end to 4/3 of the upper one, eta_I up to 1); T_h from no earlier than
+    `reading.map_T_h_min`."""
+    if name == "T_h" and reading.map_T_h_min is not None:
+        lo = max(lo, reading.map_T_h_min)
     if reading.map_ranges == "notes":
         return lo, hi
     if name == "T_h":
@@ -285,15 +307,30 @@ def bouc_wen_facts(u_y: float = 0.1) -> dict:
     the force at the first peak Delta_h = 2 u_y, and the tangent stiffness there
     on the first loading, for beta = -0.75 and +0.75 (Eq. 4 as written).
 
-    **Returns:** `{beta: {"F_peak": F / (k_h u_y), "k_t": tangent / k_h}}`.
+    Also (Figs. 2a-b) the area of the steady loop (the third cycle) over
+    (k_h u_y^2) for gamma = 0.25, 0.5, 0.75 at each beta: the energy dissipated
+    per cycle.
+
+    **Returns:** `{beta: {"F_peak": F / (k_h u_y), "k_t": tangent / k_h,
+    "gamma": [...], "loop_area": [...]}}`.
     """
     out = {}
     ts = np.linspace(0.0, np.pi / 2, 401)
+    cycle = np.linspace(4 * np.pi, 6 * np.pi, 801)
+    gammas = (0.25, 0.5, 0.75)
     for beta in (-0.75, 0.75):
         delta, _, F = hysteresis_loop(ts, 2 * u_y, beta=beta, gamma=0.25, u_y=u_y)
         delta, F = np.asarray(delta), np.asarray(F)
         k_t = float((F[-1] - F[-11]) / (delta[-1] - delta[-11]))
-        out[str(beta)] = {"F_peak": float(F[-1] / u_y), "k_t": k_t}
+        areas = []
+        for gamma in gammas:
+            tt = np.concatenate([np.linspace(0.0, 4 * np.pi, 101)[:-1], cycle])
+            dl, _, Fl = hysteresis_loop(tt, 2 * u_y, beta=beta, gamma=gamma, u_y=u_y)
+            dl, Fl = np.asarray(dl)[100:], np.asarray(Fl)[100:]
+            # the enclosed area: the loop integral of F d(Delta)
+            areas.append(float(abs(np.trapezoid(Fl, dl)) / u_y**2))
+        out[str(beta)] = {"F_peak": float(F[-1] / u_y), "k_t": k_t,
+                          "gamma": list(gammas), "loop_area": areas}  # fmt: skip
     return out
 
 

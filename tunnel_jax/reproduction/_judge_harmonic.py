@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._facts import POINTS
 from ._verdict import NA, NOT, PART, REP, verdict as _verdict
 
 
@@ -82,6 +83,43 @@ def _hmdi_vs_hmd_both(fig, T_h, better):
         flags = [(_at(col, "hmdi", q) < _at(col, "hmd", q)) == (better == "hmdi")
                  for q in ("a", "u")]  # fmt: skip
         return _fmt_col(col, k), _verdict(flags)
+
+    return judge
+
+
+def _best_in_column(fig, T_h):
+    """Within the column T_h: the HMDI gives the greatest reduction of a_c and of
+    u at the line, i.e. it is below the HMD and below isolation alone."""
+
+    def judge(f):
+        k, col = _col_by_T_h(f, fig, T_h)
+        if col is None:
+            return f"no column T_h = {T_h}", NA
+        flags = [_at(col, "hmdi", q) < min(_at(col, "hmd", q), _at(col, "isolated", q))
+                 for q in ("a", "u")]  # fmt: skip
+        r = [_at(col, "hmdi", q) / _at(col, "hmd", q) for q in ("a", "u")]
+        return (f"{_fmt_col(col, k)}; HMDI/HMD a_c {r[0]:.2f}, u {r[1]:.2f}",
+                _verdict(flags))  # fmt: skip
+
+    return judge
+
+
+def _reduce_every_column(fig):
+    """Both devices below isolation alone in a_c and in u at the line, in every
+    column of the figure."""
+
+    def judge(f):
+        flags, nums = [], []
+        for k, col in _cols(f, fig).items():
+            iso = {q: _at(col, "isolated", q) for q in ("a", "u")}
+            for s in ("hmd", "hmdi"):
+                flags += [_at(col, s, q) < iso[q] for q in ("a", "u")]
+            nums.append(f"T_h {k}: " + ", ".join(
+                f"{s} a_c -{100 * (1 - _at(col, s, 'a') / iso['a']):.0f} %, u "
+                f"-{100 * (1 - _at(col, s, 'u') / iso['u']):.0f} %"
+                for s in ("hmd", "hmdi")))  # fmt: skip
+        return ("reductions against isolation alone at the line: " + "; ".join(nums),
+                _verdict(flags))  # fmt: skip
 
     return judge
 
@@ -174,9 +212,17 @@ def _nominal(figs, better):
     return judge
 
 
+def _point(f, name):
+    """(fig, Omega, T_h) of point A or B: B's T_h that of the facts' reading."""
+    fig, w, T_h = POINTS[name]
+    p = f["frc"].get("points", {}).get(name)
+    return fig, w, (T_h if p is None else p["T_h"])
+
+
 def _points_order(f):
     flags, nums = [], []
-    for name, fig, w, T_h in (("A", "8a", 3.1, 1.5), ("B", "9a", 3.0, 1.0)):
+    for name in ("A", "B"):
+        fig, w, T_h = _point(f, name)
         k, col = _col_by_T_h(f, fig, T_h)
         v = {s: (_at(col, s, "a", w), _at(col, s, "u", w))
              for s in ("isolated", "hmd", "hmdi")}  # fmt: skip
@@ -189,10 +235,11 @@ def _points_order(f):
 
 
 def _point_B_equal(f):
-    k, col = _col_by_T_h(f, "9a", 1.0)
-    r = _at(col, "hmdi", "a", 3.0) / _at(col, "hmd", "a", 3.0)
+    fig, w, T_h = _point(f, "B")
+    k, col = _col_by_T_h(f, fig, T_h)
+    r = _at(col, "hmdi", "a", w) / _at(col, "hmd", "a", w)
     v = REP if abs(r - 1) <= 0.15 else PART if abs(r - 1) <= 0.3 else NOT
-    return f"B: a_c HMDI/HMD = {r:.2f}", v
+    return f"B (T_h {T_h:g} s): a_c HMDI/HMD = {r:.2f}", v
 
 
 def _phases(f):
@@ -201,7 +248,8 @@ def _phases(f):
         return "no time histories", NA
     a, b = p["A"]["phase_u_h_u2"], p["B"]["phase_u_h_u2"]
     flags = [45 <= abs(a) <= 180, abs(b) >= 150]
-    return (f"steady-state phase of u_h against u2: A {a:+.0f} deg, B {b:+.0f} deg "
+    return (f"steady-state phase of u_h against u2 (periods 100-104 of a run from "
+            f"rest): A {a:+.0f} deg, B (T_h {p['B']['T_h']:g} s) {b:+.0f} deg "
             "(0: in phase, 180: counter-phase)"), _verdict(flags)  # fmt: skip
 
 
@@ -223,3 +271,16 @@ def _fig2(f):
     return (f"F_h/(k_h u_y) at Delta_h = 2 u_y on the first loading: beta -0.75 "
             f"{h['F_peak']:.2f} (tangent {h['k_t']:.2f} k_h), beta +0.75 "
             f"{s['F_peak']:.2f} (tangent {s['k_t']:.2f} k_h); linear: 2"), _verdict(flags)  # fmt: skip
+
+
+def _fig2_gamma(f):
+    """Larger gamma, broader loops: the steady loop's area grows with gamma."""
+    flags, nums = [], []
+    for beta in ("-0.75", "0.75"):
+        b = f["bouc_wen"][beta]
+        area = np.asarray(b["loop_area"])
+        flags.append(bool(np.all(np.diff(area) > 0)))
+        nums.append(f"beta {beta}: " + ", ".join(
+            f"{a:.2f} (gamma {g:g})" for g, a in zip(b["gamma"], area, strict=True)))  # fmt: skip
+    return ("area of the steady loop over k_h u_y^2: " + "; ".join(nums),
+            _verdict(flags))  # fmt: skip

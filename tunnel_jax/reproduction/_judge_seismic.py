@@ -28,6 +28,10 @@ def _share(m, q):
     return float(np.mean(g < m[f"iso_{q}"]))
 
 
+def _mean(m, q):
+    return float(np.nanmean(_grid(m, q)))
+
+
 def _fmt_min(m, q):
     x, y, v, edge = _argmin(m, q)
     what = "a_c/g" if q == "a" else "u/(2 l_x)"
@@ -93,9 +97,21 @@ def _minima_apart(name):
     return _rows(name, one)
 
 
+#: The report's tie rule: two values within 15 % are "about equal".
+TIE = 0.15
+
+
+def _lower(x, y) -> bool:
+    """x lower than y beyond the tie rule (x <= (1 - TIE) y)."""
+    return x <= (1 - TIE) * y
+
+
 def _hard_vs_soft(names, what):
-    """what: "region" (share a_c < iso larger for hardening), "u" (hardening lower
-    u min), "a" (softening lower a_c min), "T_h" (hardening optima at longer T_h)."""
+    """what: "region" (share a_c < iso larger for hardening), "u" (hardening's
+    map mean of u lower than softening's by more than the tie rule), "a"
+    (softening's map mean of a_c lower, likewise), "T_h" (hardening optima at
+    longer T_h). The text's "in general ... is more effective" speaks of the
+    maps, so "u" and "a" compare the map means; the minima are printed beside."""
 
     @_needs(*names)
     def judge(f):
@@ -108,10 +124,13 @@ def _hard_vs_soft(names, what):
                 nums.append(f"Fig. {name}: a_c below iso on {100 * sh:.0f} % "
                             f"(hardening) vs {100 * ss:.0f} % (softening)")  # fmt: skip
             elif what in ("u", "a"):
+                mh, ms = _mean(h, what), _mean(s, what)
                 vh, vs = _argmin(h, what)[2], _argmin(s, what)[2]
-                flags.append(vh < vs if what == "u" else vs < vh)
-                nums.append(f"Fig. {name}: min {'u/(2 l_x)' if what == 'u' else 'a_c/g'}"
-                            f" hardening {vh:.4f}, softening {vs:.4f}")  # fmt: skip
+                flags.append(_lower(mh, ms) if what == "u" else _lower(ms, mh))
+                nums.append(f"Fig. {name}: {'u/(2 l_x)' if what == 'u' else 'a_c/g'} "
+                            f"map mean hardening {mh:.4f}, softening {ms:.4f} "
+                            f"(ratio {mh / ms if what == 'u' else ms / mh:.2f}); "
+                            f"min {vh:.4f}, {vs:.4f}")  # fmt: skip
             else:
                 for q in ("a", "u"):
                     th, ts = _argmin(h, q)[0], _argmin(s, q)[0]
@@ -202,11 +221,36 @@ def _fig15_inclined(f):
         REP if slope < 0 else NOT)  # fmt: skip
 
 
-def _basins(m, q, within=0.1, apart=0.15):
+def _saddle(g, start):
+    """The lowest level at which each cell of `g` is joined to `start` by a path
+    of 8-neighbours (the highest value along the best path)."""
+    import heapq
+
+    level = np.full(g.shape, np.inf)
+    level[start] = g[start]
+    heap = [(g[start], start)]
+    while heap:
+        v, (j, i) = heapq.heappop(heap)
+        if v > level[j, i]:
+            continue
+        for dj in (-1, 0, 1):
+            for di in (-1, 0, 1):
+                jj, ii = j + dj, i + di
+                if (dj or di) and 0 <= jj < g.shape[0] and 0 <= ii < g.shape[1]:
+                    w = max(v, g[jj, ii])
+                    if w < level[jj, ii]:
+                        level[jj, ii] = w
+                        heapq.heappush(heap, (w, (jj, ii)))
+    return level
+
+
+def _basins(m, q, within=0.1, rise=TIE):
     """Distinct low basins of a map: interior local minima (lower than their 8
-    neighbours) within `within` of the global minimum, those closer than `apart`
-    of both axis ranges to a lower one merged into it. **Returns:** their
-    (x, y, value), lowest first."""
+    neighbours) within `within` of the global minimum, each separated from every
+    lower one by a ridge: the best path between them climbs more than `rise` of
+    the higher minimum (the tie rule: a ridge within 15 % is a ripple along one
+    valley). **Returns:** their (x, y, value, ridge / value - 1), lowest first
+    (the lowest with ridge inf)."""
     g = _grid(m, q)
     x, y = np.asarray(m["x"]), np.asarray(m["y"])
     top = np.nanmin(g) * (1 + within)
@@ -215,22 +259,32 @@ def _basins(m, q, within=0.1, apart=0.15):
         for i in range(1, g.shape[1] - 1):
             nb = np.delete(g[j - 1 : j + 2, i - 1 : i + 2].ravel(), 4)
             if g[j, i] <= top and np.all(g[j, i] < nb):
-                cand.append((float(x[i]), float(y[j]), float(g[j, i])))
-    kept = []
-    for c in sorted(cand, key=lambda c: c[2]):
-        near = any(abs(c[0] - k[0]) < apart * np.ptp(x) and abs(c[1] - k[1])
-                   < apart * np.ptp(y) for k in kept)  # fmt: skip
-        if not near:
-            kept.append(c)
+                cand.append((j, i))
+    cand.sort(key=lambda c: g[c])
+    kept, levels = [], []
+    for c in cand:
+        ridge = min((lv[c] for lv in levels), default=np.inf)
+        prominence = ridge / g[c] - 1
+        if prominence > rise:
+            kept.append(
+                (float(x[c[1]]), float(y[c[0]]), float(g[c]), float(prominence))
+            )
+            levels.append(_saddle(g, c))
     return kept
 
 
 @_needs("15a")
 def _fig15_two_minima(f):
-    b = _basins(_m(f, "15a", "all"), "u")
-    where = "; ".join(f"{v:.4f} at T_h {x:.2f} s, beta {y:+.2f}" for x, y, v in b)
-    return (f"distinct u/(2 l_x) minima within 10 % of the lowest: {len(b)} ({where})",
-            REP if len(b) >= 2 else NOT)  # fmt: skip
+    m = _m(f, "15a", "all")
+    b = _basins(m, "u")
+    where = "; ".join(f"{v:.4f} at T_h {x:.2f} s, beta {y:+.2f}"
+                      + ("" if np.isinf(p) else f" (ridge +{100 * p:.0f} %)")
+                      for x, y, v, p in b)  # fmt: skip
+    # the ripples: every interior minimum within 10 % of the lowest
+    ripples = len(_basins(m, "u", rise=-1.0))
+    return (f"distinct u/(2 l_x) basins within 10 % of the lowest, each behind a "
+            f"ridge > {100 * TIE:.0f} %: {len(b)} ({where}); interior local minima "
+            f"within 10 %: {ripples}"), (REP if len(b) >= 2 else NOT)  # fmt: skip
 
 
 @_needs("15b")
@@ -238,13 +292,15 @@ def _fig15_T_is3_a(f):
     m = _m(f, "15b", "all")
     sa, su = _share(m, "a"), _share(m, "u")
     return (f"T_is 3: a_c below iso on {100 * sa:.0f} %, u below iso on "
-            f"{100 * su:.0f} %"), _verdict([sa < 0.5, su > 0])  # fmt: skip
+            f"{100 * su:.0f} %"), _verdict([0 < sa < 0.5, su > 0])  # fmt: skip
 
 
 def _fig16_one(m, row):
+    """No isolation-alone contour in the a_c map (below it on <= 1 % or >= 99 %
+    of it), one in the u map (below it on some but not all of it)."""
     sa, su = _share(m, "a"), _share(m, "u")
-    return sa < 0.01 and su > 0, (f"{row}: a_c below iso on {100 * sa:.1f} %, u below "
-                                  f"iso on {100 * su:.0f} %")  # fmt: skip
+    return [not 0.01 < sa < 0.99, 0 < su < 1], (
+        f"{row}: a_c below iso on {100 * sa:.1f} %, u below iso on {100 * su:.0f} %")  # fmt: skip
 
 
 _fig16 = _rows("16", _fig16_one)
@@ -320,18 +376,34 @@ def _T_is_trend(f):
             + "; ".join(nums)), _verdict(flags)  # fmt: skip
 
 
-@_needs("12", "13")
-def _T_is_with_hmdi(f):
-    flags, nums = [], []
-    for row in ("hard", "soft"):
-        m2, m3 = _m(f, "12", row), _m(f, "13", row)
-        a2, a3 = _argmin(m2, "a")[2], _argmin(m3, "a")[2]
-        u2, u3 = _argmin(m2, "u")[2], _argmin(m3, "u")[2]
-        flags += [a3 < a2, u3 > u2]
-        nums.append(
-            f"{row}: min a_c/g {a2:.4f} -> {a3:.4f}, min u {u2:.4f} -> {u3:.4f}"
-        )
-    return "HMDI maps, T_is 2 -> 3 s: " + "; ".join(nums), _verdict(flags)
+def _T_is_controlled(what):
+    """The best HMDI designs from T_is = 2 to 3 s (Figs. 12 -> 13, 15a -> 15b):
+    `"a"`: the a_c minimum lower (the controlled system's performance improves);
+    `"u"`: the u minimum higher by a "significant" 30 % (partly: higher)."""
+
+    @_needs("12", "13")
+    def judge(f):
+        flags, nums, rise = [], [], []
+        pairs = [("12", "13", "hard"), ("12", "13", "soft")]
+        if "15a" in f["maps"] and "15b" in f["maps"]:
+            pairs.append(("15a", "15b", "all"))
+        for n2, n3, row in pairs:
+            m2, m3 = _m(f, n2, row), _m(f, n3, row)
+            v2, v3 = _argmin(m2, what)[2], _argmin(m3, what)[2]
+            if what == "a":
+                flags.append(v3 < v2)
+            else:
+                rise.append(v3 / v2 - 1)
+            what_s = "a_c/g" if what == "a" else "u/(2 l_x)"
+            nums.append(f"Fig. {n2}->{n3} {row}: min {what_s} {v2:.4f} -> {v3:.4f} "
+                        f"({100 * (v3 / v2 - 1):+.0f} %)")  # fmt: skip
+        text = "best HMDI designs, T_is 2 -> 3 s: " + "; ".join(nums)
+        if what == "a":
+            return text, _verdict(flags)
+        v = REP if min(rise) >= 0.3 else PART if max(rise) > 0 else NOT
+        return text, v
+
+    return judge
 
 
 @_needs("12")
@@ -346,3 +418,75 @@ def _wide_range(f):
         nums.append(f"{row}: {100 * both:.0f} % of the map")
     return ("HMDI below isolation alone in both a_c and u2: " + "; ".join(nums),
             REP if min(shares) >= 0.25 else PART if max(shares) > 0 else NOT)  # fmt: skip
+
+
+def _u_min_identified(name):
+    """An absolute minimum of u2 identifiable: inside the map, not on its edge."""
+
+    def one(m, row):
+        return not _argmin(m, "u")[3], f"{row}: {_fmt_min(m, 'u')}"
+
+    return _rows(name, one)
+
+
+def _contour(name, q):
+    """The isolation-alone contour inside the map: below it on some of the map
+    but not all."""
+
+    def one(m, row):
+        sh = _share(m, q)
+        return 0 < sh < 1, (f"{row}: {'a_c' if q == 'a' else 'u'} below isolation "
+                            f"alone ({m[f'iso_{q}']:.4f}) on {100 * sh:.0f} % of the map")  # fmt: skip
+
+    return _rows(name, one)
+
+
+@_needs("15b")
+def _fig15_mainly_u(f):
+    """T_is = 3 s (Fig. 15b): the HMDI's gain over isolation alone is mainly in
+    u2: a larger share of the map and a larger best reduction for u than for a_c."""
+    m = _m(f, "15b", "all")
+    sa, su = _share(m, "a"), _share(m, "u")
+    ra = 1 - _argmin(m, "a")[2] / m["iso_a"]
+    ru = 1 - _argmin(m, "u")[2] / m["iso_u"]
+    return (f"T_is 3: below isolation alone on {100 * su:.0f} % (u) vs "
+            f"{100 * sa:.0f} % (a_c) of the map; best reduction u -{100 * ru:.0f} %, "
+            f"a_c {-100 * ra:+.0f} %"), _verdict([su > sa, ru > ra])  # fmt: skip
+
+
+def _fixed_inside_one(m, row):
+    g = _grid(m, "a")
+    lo, hi = float(np.nanmin(g)), float(np.nanmax(g))
+    return lo < m["fixed_a"] < hi, (f"{row}: map a_c/g {lo:.3f}..{hi:.3f}, "
+                                    f"non-isolated {m['fixed_a']:.3f}")  # fmt: skip
+
+
+_fig17_dashed = _rows("17", _fixed_inside_one)
+
+
+@_needs("17", "12")
+def _fig17_u_like_kobe(f):
+    """The u maps of Christchurch and Kobe not significantly different: map
+    means and minima within 30 % (the report's "significant")."""
+    flags, nums = [], []
+    for row in ("hard", "soft"):
+        m17, m12 = _m(f, "17", row), _m(f, "12", row)
+        r_mean = _mean(m17, "u") / _mean(m12, "u")
+        r_min = _argmin(m17, "u")[2] / _argmin(m12, "u")[2]
+        flags += [abs(r_mean - 1) < 0.3, abs(r_min - 1) < 0.3]
+        nums.append(f"{row}: u map mean 17/12 {r_mean:.2f}, min {r_min:.2f}")
+    return "; ".join(nums), _verdict(flags)
+
+
+@_needs("12", "13", "18")
+def _hard_soft_similar(f):
+    """Softening and hardening "relatively similar": map means within the tie
+    rule (15 %), a_c and u, Figs. 12, 13 and 18."""
+    flags, nums = [], []
+    for name in ("12", "13", "18"):
+        h, s = _m(f, name, "hard"), _m(f, name, "soft")
+        r = {q: _mean(s, q) / _mean(h, q) for q in ("a", "u")}
+        flags += [abs(r[q] - 1) <= TIE for q in ("a", "u")]
+        nums.append(f"Fig. {name}: map mean softening/hardening a_c {r['a']:.2f}, "
+                    f"u {r['u']:.2f}")  # fmt: skip
+    return "; ".join(nums), _verdict(flags)

@@ -63,6 +63,12 @@ class Reading(eqx.Module):
     - `map_beta`: |beta| of the hardening and softening maps (NOTES.md: 0.5).
     - `map_ranges`: `"notes"` (NOTES.md's axis ranges) or `"wide"` (T_h from
       half the lower end to 4/3 of the upper one, eta_I up to 1).
+    - `map_T_h_min`: where the maps' T_h axis starts, if later than the range's
+      own start (s; None: the range's, 0.5 s at T_is = 2 s): the frequency-response
+      columns start at 1.0-1.5 s, and the maps' range is not stated.
+    - `point_B_T_h`: the T_h (s) of point B of Fig. 10: 1.5 s, the middle column
+      of Fig. 9a ("middle graph in the first row of Fig. 9", Sect. 5.2), or 1.0 s
+      (NOTES.md: the best column).
     """
 
     name: str = eqx.field(static=True, default="paper")
@@ -77,6 +83,8 @@ class Reading(eqx.Module):
     columns: tuple = eqx.field(static=True, default=tuple(COLUMNS.items()))
     map_beta: float = eqx.field(static=True, default=0.5)
     map_ranges: str = eqx.field(static=True, default="notes")
+    map_T_h_min: float | None = eqx.field(static=True, default=None)
+    point_B_T_h: float = eqx.field(static=True, default=1.5)
 
     def __check_init__(self):
         checks = (
@@ -95,6 +103,10 @@ class Reading(eqx.Module):
                 )
         if self.measure == "transient" and not (self.duration or 0) > 0:
             raise ParameterError("Reading: measure='transient' needs duration > 0 s.")
+        if self.map_T_h_min is not None and not self.map_T_h_min > 0:
+            raise ParameterError(
+                f"Reading: map_T_h_min = {self.map_T_h_min!r} s must be > 0 or None."
+            )
         if not (self.a > 0 and 0 < self.map_beta <= 1):
             raise ParameterError(
                 f"Reading: a = {self.a!r} m/s^2 must be > 0 and map_beta = "
@@ -106,22 +118,31 @@ class Reading(eqx.Module):
         return (self.measure, self.duration, self.sweep, self.a, self.displacement,
                 self.beta_sign, self.hmd_k_h, self.k_h_mass, self.columns)  # fmt: skip
 
+    def points_key(self) -> tuple:
+        """What the steady-state phases at points A and B (Fig. 10) depend on."""
+        return (self.a, self.beta_sign, self.k_h_mass, self.point_B_T_h)
+
     def map_key(self) -> tuple:
         """What the seismic facts depend on."""
-        return (self.displacement, self.beta_sign, self.map_beta, self.map_ranges,
-                self.k_h_mass)  # fmt: skip
+        key = (self.displacement, self.beta_sign, self.map_beta, self.map_ranges,
+               self.k_h_mass)  # fmt: skip
+        # NOTES.md's T_h axis keeps the key of the first edition (its cached maps)
+        return key if self.map_T_h_min is None else (*key, self.map_T_h_min)
 
     def describe(self) -> str:
         """One line: how this reading differs from the paper's (NOTES.md)."""
         diff = []
         base = PAPER
         for f in ("measure", "duration", "sweep", "a", "displacement", "beta_sign",
-                  "hmd_k_h", "k_h_mass", "map_beta", "map_ranges"):  # fmt: skip
+                  "hmd_k_h", "k_h_mass", "map_beta", "map_ranges", "map_T_h_min",
+                  "point_B_T_h"):  # fmt: skip
             if getattr(self, f) != getattr(base, f):
                 diff.append(f"{f} = {getattr(self, f)!r}")
         if self.columns != base.columns:
             diff.append(f"columns = {dict(self.columns)}")
-        return ", ".join(diff) or "as NOTES.md reads the paper"
+        return ", ".join(diff) or (
+            "as NOTES.md reads the paper, point B in the middle column of Fig. 9a"
+        )
 
 
 PAPER = Reading()
@@ -140,10 +161,16 @@ READINGS = {
     "beta-swapped": Reading(name="beta-swapped", beta_sign=-1.0),
     "hmd-k_h-of-hmdi": Reading(name="hmd-k_h-of-hmdi", hmd_k_h="hmdi"),
     "T_h-of-M_h": Reading(name="T_h-of-M_h", k_h_mass="M_h"),
+    "B-at-1.0s": Reading(name="B-at-1.0s", point_B_T_h=1.0),
+    "T_h-of-M_h+B-at-1.0s": Reading(
+        name="T_h-of-M_h+B-at-1.0s", k_h_mass="M_h", point_B_T_h=1.0
+    ),
     "transient+a=0.1m/s2": Reading(
         name="transient+a=0.1m/s2", measure="transient", duration=30.0, a=0.1
     ),
     "map-beta=0.25": Reading(name="map-beta=0.25", map_beta=0.25),
     "map-beta=0.75": Reading(name="map-beta=0.75", map_beta=0.75),
     "map-ranges-wide": Reading(name="map-ranges-wide", map_ranges="wide"),
+    "map-T_h-from-0.75s": Reading(name="map-T_h-from-0.75s", map_T_h_min=0.75),
+    "map-T_h-from-1s": Reading(name="map-T_h-from-1s", map_T_h_min=1.0),
 }

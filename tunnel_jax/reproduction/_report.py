@@ -10,8 +10,15 @@ from pathlib import Path
 
 from ..figures import RecordNotFound, find_record
 from ..runner._provenance import version
-from ._claims import judge_all
-from ._facts import T_is_facts, bouc_wen_facts, frc_facts, map_facts, soil_facts
+from ._claims import judge_all, tally
+from ._facts import (
+    T_is_facts,
+    bouc_wen_facts,
+    frc_facts,
+    map_facts,
+    point_phases,
+    soil_facts,
+)
 from ._reading import PAPER, READINGS, Reading
 
 
@@ -40,7 +47,7 @@ class _Cache:
             self.folder.mkdir(parents=True, exist_ok=True)
         self.resolution, self.n_omega = resolution, n_omega
         self.records, self.stage = records, stage
-        self.frc, self.maps = {}, {}
+        self.frc, self.maps, self.points = {}, {}, {}
         self.soil = self.T_is = None
 
     def _load(self, kind, key, compute):
@@ -61,6 +68,10 @@ class _Cache:
             self.frc[reading.frc_key()] = self._load(
                 "frc", reading.frc_key(),
                 lambda: frc_facts(reading, self.n_omega, self.stage))  # fmt: skip
+        if reading.points_key() not in self.points:
+            self.stage(f"steady-state phases at A and B ({reading.name})")
+            self.points[reading.points_key()] = self._load(
+                "points", reading.points_key(), lambda: point_phases(reading))  # fmt: skip
         if reading.map_key() not in self.maps:
             self.maps[reading.map_key()] = self._load(
                 "maps", reading.map_key(),
@@ -71,7 +82,11 @@ class _Cache:
             seismic = {k: v for k, v in self.records.items() if k != "christchurch"}
             self.T_is = T_is_facts(seismic)
             self.bouc_wen = bouc_wen_facts()
-        return {"bouc_wen": self.bouc_wen, "frc": self.frc[reading.frc_key()],
+        frc = {
+            **self.frc[reading.frc_key()],
+            "points": self.points[reading.points_key()],
+        }
+        return {"bouc_wen": self.bouc_wen, "frc": frc,
                 "maps": self.maps[reading.map_key()], "soil": self.soil,
                 "T_is": self.T_is}  # fmt: skip
 
@@ -132,28 +147,35 @@ def markdown_table(result: dict, reading: str = "paper") -> str:
     """The claim table of one reading of `reproduce`'s result as markdown."""
     lines = ["| # | where | claim | this project computes | verdict |",
              "|---|---|---|---|---|"]  # fmt: skip
+    label = {"finding": "", "sanity": "*sanity check:* ", "context": "*context:* "}
     for row in result["readings"][reading]["rows"]:
-        cells = [row["id"], row["where"], row["claim"],
+        claim = label[row.get("kind", "finding")] + row["claim"]
+        cells = [row["id"], row["where"], claim,
                  f"{row['numbers']} *(test: {row['test']})*", f"**{row['verdict']}**"]  # fmt: skip
         lines.append("| " + " | ".join(c.replace("|", "/") for c in cells) + " |")
     return "\n".join(lines) + "\n"
 
 
 def verdict_matrix(result: dict) -> str:
-    """Markdown: one row per claim, one column per reading, the verdicts."""
+    """Markdown: one row per claim, one column per reading, the verdicts; the
+    last rows count the findings' verdicts (yes/partly/no), then the sanity
+    checks' and the context rows' apart."""
     names = list(result["readings"])
     short = {"reproduced": "yes", "partly": "partly", "not": "no",
              "not checked": "n/a"}  # fmt: skip
     lines = ["| # | " + " | ".join(names) + " |",
              "|---|" + "---|" * len(names)]  # fmt: skip
     rows = [result["readings"][n]["rows"] for n in names]
+    tag = {"finding": "", "sanity": " (sanity)", "context": " (context)"}
     for i, row in enumerate(rows[0]):
         cells = [short[r[i]["verdict"]] for r in rows]
-        lines.append(f"| {row['id']} | " + " | ".join(cells) + " |")
-    totals = []
-    for r in rows:
-        totals.append(f"{sum(x['verdict'] == 'reproduced' for x in r)}/"
-                      f"{sum(x['verdict'] == 'partly' for x in r)}/"
-                      f"{sum(x['verdict'] == 'not' for x in r)}")  # fmt: skip
-    lines.append("| yes/partly/no | " + " | ".join(totals) + " |")
+        kind = tag[row.get("kind", "finding")]
+        lines.append(f"| {row['id']}{kind} | " + " | ".join(cells) + " |")
+    for kind, what in (("finding", "findings"), ("sanity", "sanity checks"),
+                       ("context", "context")):  # fmt: skip
+        totals = []
+        for r in rows:
+            t = tally(r, kind)
+            totals.append(f"{t['reproduced']}/{t['partly']}/{t['not']}")
+        lines.append(f"| {what}: yes/partly/no | " + " | ".join(totals) + " |")
     return "\n".join(lines) + "\n"

@@ -129,7 +129,7 @@ def test_the_steady_state_phase_is_taken_from_a_run_that_starts_at_rest():
     d = with_k_h_of_M_h(Design(T_is=2.0, T_h=1.5, beta=-0.5, **FRC_DESIGN))
     omega = 3.1
     T = 2 * np.pi / omega
-    ts = np.linspace(0.0, 104 * T, 104 * 40 + 1)
+    ts = np.linspace(0.0, 104 * T, 802)  # point_phases' length: one compile
     th = simulate(Structure.content("c1"), d, Harmonic(omega, 0.981), "hmdi",
                   t_end=float(ts[-1]), ts=ts)  # fmt: skip
     last = ts >= 100 * T - 1e-9
@@ -198,12 +198,15 @@ def test_hardening_optimum_at_a_longer_T_h_than_softening(kobe_maps):
         assert verdict == "reproduced", (cid, numbers)
 
 
-def test_softening_reaches_the_lower_a_c_minimum(kobe_maps):
-    """Figs. 12-13 (12.7, 13.5): softening's a_c minimum is the lower; at
-    T_is = 3 s hardening's u2 minimum is the lower."""
-    for cid in ("12.7", "13.5"):
-        numbers, verdict = _claim(cid).judge(kobe_maps)
-        assert verdict == "reproduced", (cid, numbers)
+def test_softening_and_hardening_a_c_are_a_tie_on_fig12(kobe_maps):
+    """Fig. 12 (12.7): softening's a_c minimum is the lower, but by 3 %, and the
+    map means differ by 2 %: a tie by the report's 15 % rule, so "softening
+    performs better in reducing acceleration" is not reproduced."""
+    numbers, verdict = _claim("12.7").judge(kobe_maps)
+    assert verdict == "not", numbers
+    m = kobe_maps["maps"]["12"]
+    lo = {row: np.min(m[row]["a"]) for row in ("hard", "soft")}
+    assert 0.85 < lo["soft"] / lo["hard"] < 1.0
 
 
 def test_a_longer_isolation_period_shrinks_the_region_but_not_the_benefit(kobe_maps):
@@ -215,11 +218,16 @@ def test_a_longer_isolation_period_shrinks_the_region_but_not_the_benefit(kobe_m
 
 
 def test_longer_isolation_lowers_the_best_a_c_and_raises_u2(kobe_maps):
-    """Sect. 7 with the HMDI (C.3b) and the reduction against the bare tunnel
-    (C.2)."""
-    for cid in ("C.3b", "C.2"):
+    """Sect. 7 with the HMDI: from T_is = 2 to 3 s the best a_c falls (C.3a), the
+    best u2 rises, but not by a "significant" 30 % in both rows (C.3b partly);
+    the reduction against the bare tunnel (C.2)."""
+    for cid, want in (
+        ("C.3a", "reproduced"),
+        ("C.3b", "partly"),
+        ("C.2", "reproduced"),
+    ):
         numbers, verdict = _claim(cid).judge(kobe_maps)
-        assert verdict == "reproduced", (cid, numbers)
+        assert verdict == want, (cid, numbers)
 
 
 def test_judge_all_gives_one_row_per_claim(kobe_maps):

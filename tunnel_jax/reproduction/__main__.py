@@ -4,8 +4,10 @@
         [--readings paper,transient-60s,...] [--out docs/reproduction]
 
 writes `claims.md` (the table under the paper's reading), `readings.md` (the
-verdicts under every reading) and `reproduction.json` (every row of every
-reading, with the numbers) into `--out`; `--facts FILE` also writes every fact
+verdicts under every reading), `figures.md` (per frequency-response figure, the
+values at the resonance line and the best column under each reading), the
+computed panels `fig8a.png` ... `fig13.png`, and `reproduction.json` (every row
+of every reading, with the numbers) into `--out`; `--facts FILE` also writes every fact
 the claims were judged on (curves and maps, some 13 MB at resolution 41).
 """
 
@@ -18,6 +20,7 @@ import warnings
 from pathlib import Path
 
 from . import READINGS, markdown_table, reproduce, verdict_matrix
+from ._report import figure_tables, write_figures
 
 
 def main(argv=None) -> None:
@@ -56,8 +59,10 @@ def main(argv=None) -> None:
             f"--n-omega {a.n_omega}; {res['wall_s']:.0f} s -->\n")  # fmt: skip
     (out / "claims.md").write_text(head + markdown_table(res))
     (out / "readings.md").write_text(head + verdict_matrix(res))
-    print(f"wrote {out / 'claims.md'}, {out / 'readings.md'}, "
-          f"{out / 'reproduction.json'} in {res['wall_s']:.0f} s")  # fmt: skip
+    (out / "figures.md").write_text(head + figure_tables(res))
+    pngs = write_figures(res, out)
+    print(f"wrote {out / 'claims.md'}, {out / 'readings.md'}, {out / 'figures.md'}, "
+          f"{len(pngs)} PNGs, {out / 'reproduction.json'} in {res['wall_s']:.0f} s")  # fmt: skip
 
 
 if __name__ == "__main__":

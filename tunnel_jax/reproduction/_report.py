@@ -8,6 +8,8 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+import numpy as np
+
 from ..figures import RecordNotFound, find_record
 from ..runner._provenance import version
 from ._claims import judge_all, tally
@@ -22,7 +24,14 @@ from ._facts import (
 from ._reading import PAPER, READINGS, Reading
 
 
-__all__ = ["claim_table", "markdown_table", "records_for", "reproduce"]
+__all__ = [
+    "claim_table",
+    "figure_tables",
+    "markdown_table",
+    "records_for",
+    "reproduce",
+    "write_figures",
+]
 
 
 def records_for(folder=None) -> dict:
@@ -179,3 +188,111 @@ def verdict_matrix(result: dict) -> str:
             totals.append(f"{t['reproduced']}/{t['partly']}/{t['not']}")
         lines.append(f"| {what}: yes/partly/no | " + " | ".join(totals) + " |")
     return "\n".join(lines) + "\n"
+
+
+#: The best HMDI column of each frequency-response figure, as the text states it.
+PAPER_BEST = {"8a": 1.5, "8b": 2.5, "9a": 1.0, "9b": 2.0}
+
+
+def figure_tables(result: dict, reading: str = "paper") -> str:
+    """Markdown: per frequency-response figure, a table of the values at the
+    resonance line (rows T_h; columns isolated / HMD / HMDI, a_c/g and u2), the
+    paper's best HMDI column, this project's under the reading, and the readings
+    of `result` under which the best column (a_c and u2) is the paper's.
+
+    **Arguments:** `result` of `reproduce` (with its facts); `reading`, the
+    reading of the tables.
+
+    **Returns:** the markdown.
+    """
+    from ._judge_harmonic import _at, _best_T_h
+
+    facts = result["facts"]
+    out = []
+    for fig, best in PAPER_BEST.items():
+        cols = facts[reading]["frc"][fig]
+        out += [f"**Fig. {fig}** (at the isolated-only resonance line, {reading}):",
+                "", "| T_h (s) | a_c/g isolated | HMD | HMDI | u2 (m) isolated | HMD "
+                "| HMDI |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+        for k, col in cols.items():
+            vals = [_at(col, s, q) for q in ("a", "u") for s in ("isolated", "hmd",
+                                                                 "hmdi")]  # fmt: skip
+            out.append(
+                f"| {float(k):g} | " + " | ".join(f"{v:.3f}" for v in vals) + " |"
+            )
+        ours = _best_T_h(facts[reading], fig)
+        flips = [n for n, f in facts.items()
+                 if all(np.isclose(v, best) for v in _best_T_h(f, fig).values())]  # fmt: skip
+        out += ["", f"Best HMDI column: the paper {best:g} s (a_c and u2); here a_c "
+                f"{ours['a']:g} s, u2 {ours['u']:g} s. Readings giving the paper's "
+                f"column in both: {', '.join(flips) or 'none'}.", ""]  # fmt: skip
+    return "\n".join(out)
+
+
+def write_figures(result: dict, out: str | Path, reading: str = "paper") -> list[Path]:
+    """PNGs of the computed panels beside the paper's: Figs. 8a, 8b, 9a, 9b (a_c
+    and u2 over Omega, isolated thin, HMD dashed, HMDI thick, the resonance line
+    dotted) and Figs. 12, 13 (the maps, the isolation-alone levels dotted, the
+    minima marked), under one reading.
+
+    **Arguments:** `result` of `reproduce` (with its facts); `out`, the folder;
+    `reading`, the reading drawn.
+
+    **Returns:** the paths written.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out, facts, paths = Path(out), result["facts"][reading], []
+    for fig in PAPER_BEST:
+        cols = facts["frc"][fig]
+        f, axes = plt.subplots(2, len(cols), figsize=(8, 4.6), sharex=True,
+                               sharey="row", squeeze=False)  # fmt: skip
+        for j, (k, col) in enumerate(cols.items()):
+            om = np.asarray(col["omegas"])
+            for i, q in enumerate(("a", "u")):
+                ax = axes[i, j]
+                ax.plot(om, col["isolated"][q], color="0.4", lw=0.8, label="isolated")
+                ax.plot(om, col["hmd"][q], "k--", lw=1.2, label="HMD")
+                ax.plot(om, col["hmdi"][q], "k-", lw=2.0, label="HMDI")
+                ax.axvline(col["res"], color="0.3", ls=":", lw=0.8)
+            axes[0, j].set_title(f"$T_h$ = {float(k):g} s", fontsize=9)
+            axes[1, j].set_xlabel(r"$\Omega$ (rad/s)")
+        axes[0, 0].set_ylabel("max $a_c/g$")
+        axes[1, 0].set_ylabel("max $u_2$ (m)")
+        axes[0, 0].legend(fontsize=7, frameon=False)
+        f.suptitle(f"Fig. {fig} computed ({reading})", fontsize=10)
+        f.tight_layout()
+        paths.append(out / f"fig{fig}.png")
+        f.savefig(paths[-1], dpi=90)
+        plt.close(f)
+    for name in ("12", "13"):
+        if name not in facts["maps"]:
+            continue
+        f, axes = plt.subplots(2, 2, figsize=(8, 6.4), squeeze=False)
+        for i, row in enumerate(("hard", "soft")):
+            m = facts["maps"][name][row]
+            x, y = np.asarray(m["x"]), np.asarray(m["y"])
+            for j, (q, lab) in enumerate((("a", "$a_c/g$"), ("u", "$u_2/(2 l_x)$"))):
+                ax, g = axes[i, j], np.asarray(m[q], dtype=float)
+                cs = ax.contourf(x, y, g, levels=14, cmap="Greys")
+                f.colorbar(cs, ax=ax)
+                lev = m[f"iso_{q}"]
+                if g.min() < lev < g.max():
+                    ax.contour(x, y, g, levels=[lev], colors="k", linestyles=":",
+                               linewidths=2)  # fmt: skip
+                jj, ii = np.unravel_index(np.nanargmin(g), g.shape)
+                ax.plot(x[ii], y[jj], "x", color="tab:red", ms=9, mew=2)
+                ax.set_title(f"{lab}, {'hardening' if row == 'hard' else 'softening'}",
+                             fontsize=9)  # fmt: skip
+                ax.set_xlabel("$T_h$ (s)")
+                ax.set_ylabel(r"$\eta_I$")
+        f.suptitle(f"Fig. {name} computed ({reading}; light: low; dotted: isolation alone; x: "
+                   "the minimum)", fontsize=10)  # fmt: skip
+        f.tight_layout()
+        paths.append(out / f"fig{name}.png")
+        f.savefig(paths[-1], dpi=90)
+        plt.close(f)
+    return paths

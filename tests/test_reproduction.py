@@ -147,7 +147,7 @@ def test_the_steady_state_phase_is_taken_from_a_run_that_starts_at_rest():
 
 def test_a_missing_record_is_not_checked_rather_than_failed():
     facts = {"maps": {}, "frc": {}, "soil": None, "T_is": None, "bouc_wen": None}
-    numbers, verdict = _claim("17.1").judge(facts)
+    numbers, verdict, *_ = _claim("17.1").judge(facts)
     assert verdict == "not checked" and "not among the shared records" in numbers
     assert _claim("12.1").judge(facts)[1] == "not checked"
 
@@ -179,7 +179,7 @@ def test_fig2_signs_of_beta():
 
 def test_the_isolated_system_is_insensitive_to_the_soil():
     """Fig. 7 (Sect. 5.1) holds: the verdict and the spreads behind it."""
-    numbers, verdict = _claim("7.1").judge({"soil": soil_facts(120)})
+    numbers, verdict, *_ = _claim("7.1").judge({"soil": soil_facts(120)})
     assert verdict == "reproduced", numbers
 
 
@@ -187,14 +187,14 @@ def test_map_minima_lie_inside_the_maps_below_isolation_alone(kobe_maps):
     """Figs. 12-13: a distinct interior a_c minimum below isolation alone, apart
     from the u2 minimum (12.1, 12.4, 13.2, 13.3)."""
     for cid in ("12.1", "12.4", "13.2", "13.3"):
-        numbers, verdict = _claim(cid).judge(kobe_maps)
+        numbers, verdict, *_ = _claim(cid).judge(kobe_maps)
         assert verdict == "reproduced", (cid, numbers)
 
 
 def test_hardening_optimum_at_a_longer_T_h_than_softening(kobe_maps):
     """Figs. 12-13 (12.8, 13.6): the minima of the hardening maps at a longer T_h."""
     for cid in ("12.8", "13.6"):
-        numbers, verdict = _claim(cid).judge(kobe_maps)
+        numbers, verdict, *_ = _claim(cid).judge(kobe_maps)
         assert verdict == "reproduced", (cid, numbers)
 
 
@@ -202,7 +202,7 @@ def test_softening_and_hardening_a_c_are_a_tie_on_fig12(kobe_maps):
     """Fig. 12 (12.7): softening's a_c minimum is the lower, but by 3 %, and the
     map means differ by 2 %: a tie by the report's 15 % rule, so "softening
     performs better in reducing acceleration" is not reproduced."""
-    numbers, verdict = _claim("12.7").judge(kobe_maps)
+    numbers, verdict, *_ = _claim("12.7").judge(kobe_maps)
     assert verdict == "not", numbers
     m = kobe_maps["maps"]["12"]
     lo = {row: np.min(m[row]["a"]) for row in ("hard", "soft")}
@@ -213,7 +213,7 @@ def test_a_longer_isolation_period_shrinks_the_region_but_not_the_benefit(kobe_m
     """Fig. 13 (13.1, 13.7): at T_is = 3 s less of the map is below isolation
     alone, yet the u2-optimal design has a lower a_c than at T_is = 2 s."""
     for cid in ("13.1", "13.7"):
-        numbers, verdict = _claim(cid).judge(kobe_maps)
+        numbers, verdict, *_ = _claim(cid).judge(kobe_maps)
         assert verdict == "reproduced", (cid, numbers)
 
 
@@ -226,7 +226,7 @@ def test_longer_isolation_lowers_the_best_a_c_and_raises_u2(kobe_maps):
         ("C.3b", "partly"),
         ("C.2", "reproduced"),
     ):
-        numbers, verdict = _claim(cid).judge(kobe_maps)
+        numbers, verdict, *_ = _claim(cid).judge(kobe_maps)
         assert verdict == want, (cid, numbers)
 
 
@@ -306,7 +306,7 @@ def test_15_3_needs_two_basins_not_ripples_along_one_valley():
     valley = 0.5 + 0.1 * np.abs(j - 5) + 0.015 * (1 + np.cos(2 * np.pi * i / 10))
     f = {"maps": {"15a": {"all": _mapf(valley, valley,
                                        y=np.linspace(-0.75, 0.75, 11))}}}  # fmt: skip
-    numbers, verdict = _claim("15.3").judge(f)
+    numbers, verdict, *_ = _claim("15.3").judge(f)
     assert verdict == "not" and "interior local minima within 10 %: 2" in numbers
 
 
@@ -405,3 +405,12 @@ def test_sanity_checks_are_counted_apart_from_the_findings():
     rows = [{"kind": "sanity", "verdict": "reproduced"},
             {"kind": "finding", "verdict": "not"}]  # fmt: skip
     assert tally(rows) == {"reproduced": 0, "partly": 0, "not": 1, "not checked": 0}
+
+
+def test_a_verdict_within_10_percent_of_its_threshold_is_a_close_call():
+    """The gap of 8a.3 is |HMDI/HMD / 0.85 - 1|: 0.80 is a close call, 0.5 not."""
+    rows = {c.id: c for c in CLAIMS}
+    for r, close in ((0.8, True), (0.5, False)):
+        f = {"frc": {"8a": {"2.0": _col(2.0, (0.3, 0.3), (0.2, 0.3 * r))}}}
+        numbers, verdict, g = rows["8a.3"].judge(f)
+        assert verdict == "reproduced" and (g < 0.1) == close

@@ -1,9 +1,11 @@
 """The paper's findings of Sects. 5-7 and of the conclusions, one `Claim` each,
 judged on the facts of `_facts.py`.
 
-A claim's `judge(facts)` returns `(numbers, verdict)`: the numbers this project
-computes, in one line, and `"reproduced"`, `"partly"` or `"not"` (or `"not
-checked"` when a fact is missing, e.g. a record not shared). The thresholds are
+A claim's `judge(facts)` returns `(numbers, verdict)` or `(numbers, verdict,
+gap)`: the numbers this project computes, in one line, `"reproduced"`,
+`"partly"` or `"not"` (or `"not checked"` when a fact is missing, e.g. a record
+not shared), and the smallest relative distance of a deciding number to its
+threshold (`_verdict.gap`; under 10 %: a close call). The thresholds are
 stated in each claim's `test`, the words of the paper turned into a number
 ("significantly": by at least 30 %; "about equal": within 15 %).
 """
@@ -12,6 +14,8 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+
+import numpy as np
 
 from ._judge_harmonic import (
     _best_column,
@@ -70,6 +74,9 @@ __all__ = ["CLAIMS", "KINDS", "Claim", "judge_all", "tally"]
 #: coded as written); context (a number the report adds, not the paper's
 #: statement). Only findings are counted in the tallies.
 KINDS = ("finding", "sanity", "context")
+#: A verdict is a close call when a deciding number is within 10 % of its
+#: threshold.
+CLOSE = 0.1
 
 
 @dataclass(frozen=True)
@@ -607,23 +614,30 @@ CLAIMS: tuple[Claim, ...] = (
 
 def _join(f, *judges):
     res = [j(f) for j in judges]
-    if any(v == NA for _, v in res):
-        return "; ".join(n for n, _ in res), NA
-    flags = [v == REP for _, v in res]
-    partly = any(v != NOT for _, v in res)
-    return "; ".join(n for n, _ in res), (
-        REP if all(flags) else PART if partly else NOT
+    text = "; ".join(r[0] for r in res)
+    if any(r[1] == NA for r in res):
+        return text, NA
+    flags = [r[1] == REP for r in res]
+    partly = any(r[1] != NOT for r in res)
+    gaps = [r[2] for r in res if len(r) > 2]
+    return (
+        text,
+        (REP if all(flags) else PART if partly else NOT),
+        (min(gaps) if gaps else None),
     )
 
 
 def judge_all(facts: dict) -> list[dict]:
     """Every claim judged on `facts`: `[{"id", "kind", "where", "claim", "test",
-    "numbers", "verdict"}, ...]`."""
+    "numbers", "verdict", "gap", "close"}, ...]`; `gap` is None where the judge
+    gives none (a count, a rank or a position), `close` is gap < 10 %."""
     rows = []
     for c in CLAIMS:
-        numbers, verdict = c.judge(facts)
+        numbers, verdict, *g = c.judge(facts)
+        g = None if not g or g[0] is None or not np.isfinite(g[0]) else float(g[0])
         rows.append({"id": c.id, "kind": c.kind, "where": c.where, "claim": c.claim,
-                     "test": c.test, "numbers": numbers, "verdict": verdict})  # fmt: skip
+                     "test": c.test, "numbers": numbers, "verdict": verdict,
+                     "gap": g, "close": g is not None and g < CLOSE})  # fmt: skip
     return rows
 
 

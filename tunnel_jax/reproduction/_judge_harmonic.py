@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._facts import POINTS
-from ._verdict import NA, NOT, PART, REP, verdict as _verdict
+from ._verdict import NA, NOT, PART, REP, gap, verdict as _verdict
 
 
 def _cols(f, fig):
@@ -48,7 +48,7 @@ def _both_reduce(fig, T_h):
              for s in ("hmd", "hmdi") for q in ("a", "u")}  # fmt: skip
         nums = ", ".join(f"{s} {q}: -{100 * v:.0f} %" for (s, q), v in r.items())
         v = REP if min(r.values()) >= 0.3 else PART if min(r.values()) > 0 else NOT
-        return f"{_fmt_col(col, k)} (reductions {nums})", v
+        return f"{_fmt_col(col, k)} (reductions {nums})", v, gap(min(r.values()), 0.3)
 
     return judge
 
@@ -64,11 +64,14 @@ def _ratio_claim(fig, T_h, q, kind):
         r = _at(col, "hmdi", q) / _at(col, "hmd", q)
         if kind == "equal":
             v = REP if abs(r - 1) <= 0.15 else PART if abs(r - 1) <= 0.3 else NOT
+            g = gap(abs(r - 1), 0.15)
         elif kind == "hmdi":
             v = REP if r <= 0.85 else PART if r < 1 else NOT
+            g = gap(r, 0.85)
         else:
             v = REP if r >= 1.15 else PART if r > 1 else NOT
-        return f"{_fmt_col(col, k)}; HMDI/HMD {r:.2f}", v
+            g = gap(r, 1.15)
+        return f"{_fmt_col(col, k)}; HMDI/HMD {r:.2f}", v, g
 
     return judge
 
@@ -82,7 +85,8 @@ def _hmdi_vs_hmd_both(fig, T_h, better):
             return f"no column T_h = {T_h}", NA
         flags = [(_at(col, "hmdi", q) < _at(col, "hmd", q)) == (better == "hmdi")
                  for q in ("a", "u")]  # fmt: skip
-        return _fmt_col(col, k), _verdict(flags)
+        g = min(gap(_at(col, "hmdi", q), _at(col, "hmd", q)) for q in ("a", "u"))
+        return _fmt_col(col, k), _verdict(flags), g
 
     return judge
 
@@ -99,7 +103,7 @@ def _best_in_column(fig, T_h):
                  for q in ("a", "u")]  # fmt: skip
         r = [_at(col, "hmdi", q) / _at(col, "hmd", q) for q in ("a", "u")]
         return (f"{_fmt_col(col, k)}; HMDI/HMD a_c {r[0]:.2f}, u {r[1]:.2f}",
-                _verdict(flags))  # fmt: skip
+                _verdict(flags), min(gap(x, 1) for x in r))  # fmt: skip
 
     return judge
 
@@ -239,7 +243,7 @@ def _point_B_equal(f):
     k, col = _col_by_T_h(f, fig, T_h)
     r = _at(col, "hmdi", "a", w) / _at(col, "hmd", "a", w)
     v = REP if abs(r - 1) <= 0.15 else PART if abs(r - 1) <= 0.3 else NOT
-    return f"B (T_h {T_h:g} s): a_c HMDI/HMD = {r:.2f}", v
+    return f"B (T_h {T_h:g} s): a_c HMDI/HMD = {r:.2f}", v, gap(abs(r - 1), 0.15)
 
 
 def _phases(f):
@@ -248,9 +252,10 @@ def _phases(f):
         return "no time histories", NA
     a, b = p["A"]["phase_u_h_u2"], p["B"]["phase_u_h_u2"]
     flags = [45 <= abs(a) <= 180, abs(b) >= 150]
+    g = min(gap(abs(a), 45), gap(abs(b), 150))
     return (f"steady-state phase of u_h against u2 (periods 100-104 of a run from "
             f"rest): A {a:+.0f} deg, B (T_h {p['B']['T_h']:g} s) {b:+.0f} deg "
-            "(0: in phase, 180: counter-phase)"), _verdict(flags)  # fmt: skip
+            "(0: in phase, 180: counter-phase)"), _verdict(flags), g  # fmt: skip
 
 
 def _soil(f):
@@ -258,10 +263,11 @@ def _soil(f):
     spread = {k: float(np.max(np.max(s[k], 0) - np.min(s[k], 0)) / np.max(s[k]))
               for k in ("fixed", "isolated")}  # fmt: skip
     flags = [spread["isolated"] < 0.05, spread["fixed"] > 0.25]
+    g = min(gap(spread["isolated"], 0.05), gap(spread["fixed"], 0.25))
     return (f"largest difference between the three soils' curves, over Omega, "
             f"relative to the curves' peak: "
             f"isolated {100 * spread['isolated']:.2f} %, non-isolated "
-            f"{100 * spread['fixed']:.0f} %"), _verdict(flags)  # fmt: skip
+            f"{100 * spread['fixed']:.0f} %"), _verdict(flags), g  # fmt: skip
 
 
 def _fig2(f):

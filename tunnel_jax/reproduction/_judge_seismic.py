@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._verdict import NA, NOT, PART, REP, verdict as _verdict
+from ._verdict import NA, NOT, PART, REP, gap, verdict as _verdict
 
 
 def _m(f, name, row):
@@ -53,15 +53,19 @@ def _needs(*maps):
 
 
 def _rows(name, one, prefix=""):
-    """A judge of map `name` that asks `one(m, row)` for `(holds, numbers)` on the
-    hardening and the softening rows (`holds`: a flag or a list of them, one a
-    case); reproduced where every case holds."""
+    """A judge of map `name` that asks `one(m, row)` for `(holds, numbers)` or
+    `(holds, numbers, gap)` on the hardening and the softening rows (`holds`: a
+    flag or a list of them, one a case); reproduced where every case holds."""
 
     @_needs(name)
     def judge(f):
         res = [one(_m(f, name, row), row) for row in ("hard", "soft")]
-        flags = [x for ok, _ in res for x in (ok if isinstance(ok, list) else [ok])]
-        return prefix + "; ".join(t for _, t in res), _verdict(flags)
+        flags = [x for ok, *_ in res for x in (ok if isinstance(ok, list) else [ok])]
+        text = prefix + "; ".join(r[1] for r in res)
+        gaps = [r[2] for r in res if len(r) > 2]
+        if gaps:
+            return text, _verdict(flags), min(gaps)
+        return text, _verdict(flags)
 
     return judge
 
@@ -80,7 +84,7 @@ def _above_all(name, level, q):
     def one(m, row):
         top = float(np.nanmax(_grid(m, q)))
         return m[level] > top, (f"{row}: {level.replace('_', ' ')} {m[level]:.4f} vs "
-                                f"map max {top:.4f}")  # fmt: skip
+                                f"map max {top:.4f}"), gap(m[level], top)  # fmt: skip
 
     return _rows(name, one)
 
@@ -115,18 +119,20 @@ def _hard_vs_soft(names, what):
 
     @_needs(*names)
     def judge(f):
-        flags, nums = [], []
+        flags, nums, gaps = [], [], []
         for name in names:
             h, s = _m(f, name, "hard"), _m(f, name, "soft")
             if what == "region":
                 sh, ss = _share(h, "a"), _share(s, "a")
                 flags.append(sh > 1.1 * ss)
+                gaps.append(gap(sh, 1.1 * ss) if ss > 0 else np.inf)
                 nums.append(f"Fig. {name}: a_c below iso on {100 * sh:.0f} % "
                             f"(hardening) vs {100 * ss:.0f} % (softening)")  # fmt: skip
             elif what in ("u", "a"):
                 mh, ms = _mean(h, what), _mean(s, what)
                 vh, vs = _argmin(h, what)[2], _argmin(s, what)[2]
                 flags.append(_lower(mh, ms) if what == "u" else _lower(ms, mh))
+                gaps.append(gap(mh / ms if what == "u" else ms / mh, 1 - TIE))
                 nums.append(f"Fig. {name}: {'u/(2 l_x)' if what == 'u' else 'a_c/g'} "
                             f"map mean hardening {mh:.4f}, softening {ms:.4f} "
                             f"(ratio {mh / ms if what == 'u' else ms / mh:.2f}); "
@@ -135,9 +141,10 @@ def _hard_vs_soft(names, what):
                 for q in ("a", "u"):
                     th, ts = _argmin(h, q)[0], _argmin(s, q)[0]
                     flags.append(th > ts)
+                    gaps.append(gap(th, ts))
                     nums.append(f"Fig. {name} {q}: T_h of the min hardening {th:.2f},"
                                 f" softening {ts:.2f} s")  # fmt: skip
-        return "; ".join(nums), _verdict(flags)
+        return "; ".join(nums), _verdict(flags), min(gaps)
 
     return judge
 
@@ -170,18 +177,19 @@ def _fig14_loops(f):
 
 @_needs("12", "13")
 def _smaller_region_T_is3(f):
-    flags, nums = [], []
+    flags, nums, gaps = [], [], []
     for row in ("hard", "soft"):
         s2, s3 = _share(_m(f, "12", row), "a"), _share(_m(f, "13", row), "a")
         flags.append(s3 < s2)
+        gaps.append(gap(s3, s2) if s2 > 0 else np.inf)
         nums.append(f"{row}: {100 * s3:.0f} % at T_is 3 vs {100 * s2:.0f} % at 2 s")
-    return "; ".join(nums), _verdict(flags)
+    return "; ".join(nums), _verdict(flags), min(gaps)
 
 
 def _u_optimum_a(pairs):
     @_needs(*{p for pair in pairs for p in pair[:2]})
     def judge(f):
-        flags, nums = [], []
+        flags, nums, gaps = [], [], []
         for n2, n3, row in pairs:
             m2, m3 = _m(f, n2, row), _m(f, n3, row)
 
@@ -193,9 +201,10 @@ def _u_optimum_a(pairs):
 
             a2, a3 = a_at_u_min(m2), a_at_u_min(m3)
             flags.append(a3 < a2)
+            gaps.append(gap(a3, a2))
             nums.append(f"{row}: a_c/g at the u optimum {a3:.4f} (T_is 3, iso "
                         f"{m3['iso_a']:.4f}) vs {a2:.4f} (T_is 2)")  # fmt: skip
-        return "; ".join(nums), _verdict(flags)
+        return "; ".join(nums), _verdict(flags), min(gaps)
 
     return judge
 
@@ -358,7 +367,7 @@ def _reduces_a_one(m, row):
     lo = _argmin(m, "a")[2]
     return lo < 0.5 * m["fixed_a"], (f"{row}: non-isolated {m['fixed_a']:.3f}, "
                                      f"isolation alone {m['iso_a']:.3f}, best HMDI "
-                                     f"{lo:.3f} a_c/g")  # fmt: skip
+                                     f"{lo:.3f} a_c/g"), gap(lo, 0.5 * m["fixed_a"])  # fmt: skip
 
 
 _reduces_a = _rows("12", _reduces_a_one, prefix="Kobe, T_is 2 s: ")
@@ -383,13 +392,14 @@ def _T_is_controlled(what):
 
     @_needs("12", "13")
     def judge(f):
-        flags, nums, rise = [], [], []
+        flags, nums, rise, ratio = [], [], [], []
         pairs = [("12", "13", "hard"), ("12", "13", "soft")]
         if "15a" in f["maps"] and "15b" in f["maps"]:
             pairs.append(("15a", "15b", "all"))
         for n2, n3, row in pairs:
             m2, m3 = _m(f, n2, row), _m(f, n3, row)
             v2, v3 = _argmin(m2, what)[2], _argmin(m3, what)[2]
+            ratio.append(v3 / v2)
             if what == "a":
                 flags.append(v3 < v2)
             else:
@@ -399,9 +409,9 @@ def _T_is_controlled(what):
                         f"({100 * (v3 / v2 - 1):+.0f} %)")  # fmt: skip
         text = "best HMDI designs, T_is 2 -> 3 s: " + "; ".join(nums)
         if what == "a":
-            return text, _verdict(flags)
+            return text, _verdict(flags), min(gap(x, 1) for x in ratio)
         v = REP if min(rise) >= 0.3 else PART if max(rise) > 0 else NOT
-        return text, v
+        return text, v, min(gap(x, 0.3) for x in rise)
 
     return judge
 
@@ -417,7 +427,8 @@ def _wide_range(f):
         shares.append(both)
         nums.append(f"{row}: {100 * both:.0f} % of the map")
     return ("HMDI below isolation alone in both a_c and u2: " + "; ".join(nums),
-            REP if min(shares) >= 0.25 else PART if max(shares) > 0 else NOT)  # fmt: skip
+            REP if min(shares) >= 0.25 else PART if max(shares) > 0 else NOT,
+            gap(min(shares), 0.25))  # fmt: skip
 
 
 def _u_min_identified(name):
@@ -468,25 +479,27 @@ _fig17_dashed = _rows("17", _fixed_inside_one)
 def _fig17_u_like_kobe(f):
     """The u maps of Christchurch and Kobe not significantly different: map
     means and minima within 30 % (the report's "significant")."""
-    flags, nums = [], []
+    flags, nums, gaps = [], [], []
     for row in ("hard", "soft"):
         m17, m12 = _m(f, "17", row), _m(f, "12", row)
         r_mean = _mean(m17, "u") / _mean(m12, "u")
         r_min = _argmin(m17, "u")[2] / _argmin(m12, "u")[2]
         flags += [abs(r_mean - 1) < 0.3, abs(r_min - 1) < 0.3]
+        gaps += [gap(abs(r_mean - 1), 0.3), gap(abs(r_min - 1), 0.3)]
         nums.append(f"{row}: u map mean 17/12 {r_mean:.2f}, min {r_min:.2f}")
-    return "; ".join(nums), _verdict(flags)
+    return "; ".join(nums), _verdict(flags), min(gaps)
 
 
 @_needs("12", "13", "18")
 def _hard_soft_similar(f):
     """Softening and hardening "relatively similar": map means within the tie
     rule (15 %), a_c and u, Figs. 12, 13 and 18."""
-    flags, nums = [], []
+    flags, nums, gaps = [], [], []
     for name in ("12", "13", "18"):
         h, s = _m(f, name, "hard"), _m(f, name, "soft")
         r = {q: _mean(s, q) / _mean(h, q) for q in ("a", "u")}
         flags += [abs(r[q] - 1) <= TIE for q in ("a", "u")]
+        gaps += [gap(abs(r[q] - 1), TIE) for q in ("a", "u")]
         nums.append(f"Fig. {name}: map mean softening/hardening a_c {r['a']:.2f}, "
                     f"u {r['u']:.2f}")  # fmt: skip
-    return "; ".join(nums), _verdict(flags)
+    return "; ".join(nums), _verdict(flags), min(gaps)

@@ -159,8 +159,11 @@ def markdown_table(result: dict, reading: str = "paper") -> str:
     label = {"finding": "", "sanity": "*sanity check:* ", "context": "*context:* "}
     for row in result["readings"][reading]["rows"]:
         claim = label[row.get("kind", "finding")] + row["claim"]
+        close = (f" (close call: {100 * row['gap']:.0f} % from its threshold)"
+                 if row.get("close") else "")  # fmt: skip
         cells = [row["id"], row["where"], claim,
-                 f"{row['numbers']} *(test: {row['test']})*", f"**{row['verdict']}**"]  # fmt: skip
+                 f"{row['numbers']} *(test: {row['test']})*",
+                 f"**{row['verdict']}**{close}"]  # fmt: skip
         lines.append("| " + " | ".join(c.replace("|", "/") for c in cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -168,7 +171,8 @@ def markdown_table(result: dict, reading: str = "paper") -> str:
 def verdict_matrix(result: dict) -> str:
     """Markdown: one row per claim, one column per reading, the verdicts; the
     last rows count the findings' verdicts (yes/partly/no), then the sanity
-    checks' and the context rows' apart."""
+    checks' and the context rows' apart; `*` marks a close call (a deciding
+    number within 10 % of its threshold)."""
     names = list(result["readings"])
     short = {"reproduced": "yes", "partly": "partly", "not": "no",
              "not checked": "n/a"}  # fmt: skip
@@ -177,7 +181,8 @@ def verdict_matrix(result: dict) -> str:
     rows = [result["readings"][n]["rows"] for n in names]
     tag = {"finding": "", "sanity": " (sanity)", "context": " (context)"}
     for i, row in enumerate(rows[0]):
-        cells = [short[r[i]["verdict"]] for r in rows]
+        cells = [short[r[i]["verdict"]] + ("*" if r[i].get("close") else "")
+                 for r in rows]  # fmt: skip
         kind = tag[row.get("kind", "finding")]
         lines.append(f"| {row['id']}{kind} | " + " | ".join(cells) + " |")
     for kind, what in (("finding", "findings"), ("sanity", "sanity checks"),
@@ -289,8 +294,8 @@ def write_figures(result: dict, out: str | Path, reading: str = "paper") -> list
                              fontsize=9)  # fmt: skip
                 ax.set_xlabel("$T_h$ (s)")
                 ax.set_ylabel(r"$\eta_I$")
-        f.suptitle(f"Fig. {name} computed ({reading}; light: low; dotted: isolation alone; x: "
-                   "the minimum)", fontsize=10)  # fmt: skip
+        f.suptitle(f"Fig. {name} computed ({reading}; light: low; dotted: "
+                   "isolation alone; x: the minimum)", fontsize=10)  # fmt: skip
         f.tight_layout()
         paths.append(out / f"fig{name}.png")
         f.savefig(paths[-1], dpi=90)

@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._verdict import NA, NOT, PART, REP, verdict as _verdict
+from ._facts import POINTS
+from ._verdict import NA, NOT, PART, REP, gap, verdict as _verdict
 
 
 def _cols(f, fig):
@@ -47,7 +48,7 @@ def _both_reduce(fig, T_h):
              for s in ("hmd", "hmdi") for q in ("a", "u")}  # fmt: skip
         nums = ", ".join(f"{s} {q}: -{100 * v:.0f} %" for (s, q), v in r.items())
         v = REP if min(r.values()) >= 0.3 else PART if min(r.values()) > 0 else NOT
-        return f"{_fmt_col(col, k)} (reductions {nums})", v
+        return f"{_fmt_col(col, k)} (reductions {nums})", v, gap(min(r.values()), 0.3)
 
     return judge
 
@@ -63,11 +64,14 @@ def _ratio_claim(fig, T_h, q, kind):
         r = _at(col, "hmdi", q) / _at(col, "hmd", q)
         if kind == "equal":
             v = REP if abs(r - 1) <= 0.15 else PART if abs(r - 1) <= 0.3 else NOT
+            g = gap(abs(r - 1), 0.15)
         elif kind == "hmdi":
             v = REP if r <= 0.85 else PART if r < 1 else NOT
+            g = gap(r, 0.85)
         else:
             v = REP if r >= 1.15 else PART if r > 1 else NOT
-        return f"{_fmt_col(col, k)}; HMDI/HMD {r:.2f}", v
+            g = gap(r, 1.15)
+        return f"{_fmt_col(col, k)}; HMDI/HMD {r:.2f}", v, g
 
     return judge
 
@@ -81,7 +85,45 @@ def _hmdi_vs_hmd_both(fig, T_h, better):
             return f"no column T_h = {T_h}", NA
         flags = [(_at(col, "hmdi", q) < _at(col, "hmd", q)) == (better == "hmdi")
                  for q in ("a", "u")]  # fmt: skip
-        return _fmt_col(col, k), _verdict(flags)
+        g = min(gap(_at(col, "hmdi", q), _at(col, "hmd", q)) for q in ("a", "u"))
+        return _fmt_col(col, k), _verdict(flags), g
+
+    return judge
+
+
+def _best_in_column(fig, T_h):
+    """Within the column T_h: the HMDI gives the greatest reduction of a_c and of
+    u at the line, i.e. it is below the HMD and below isolation alone."""
+
+    def judge(f):
+        k, col = _col_by_T_h(f, fig, T_h)
+        if col is None:
+            return f"no column T_h = {T_h}", NA
+        flags = [_at(col, "hmdi", q) < min(_at(col, "hmd", q), _at(col, "isolated", q))
+                 for q in ("a", "u")]  # fmt: skip
+        r = [_at(col, "hmdi", q) / _at(col, "hmd", q) for q in ("a", "u")]
+        return (f"{_fmt_col(col, k)}; HMDI/HMD a_c {r[0]:.2f}, u {r[1]:.2f}",
+                _verdict(flags), min(gap(x, 1) for x in r))  # fmt: skip
+
+    return judge
+
+
+def _reduce_every_column(fig):
+    """Both devices below isolation alone in a_c and in u at the line, in every
+    column of the figure."""
+
+    def judge(f):
+        flags, nums = [], []
+        for k, col in _cols(f, fig).items():
+            iso = {q: _at(col, "isolated", q) for q in ("a", "u")}
+            for s in ("hmd", "hmdi"):
+                flags += [_at(col, s, q) < iso[q] for q in ("a", "u")]
+            nums.append(f"T_h {k}: " + ", ".join(
+                f"{s} a_c -{100 * (1 - _at(col, s, 'a') / iso['a']):.0f} %, u "
+                f"-{100 * (1 - _at(col, s, 'u') / iso['u']):.0f} %"
+                for s in ("hmd", "hmdi")))  # fmt: skip
+        return ("reductions against isolation alone at the line: " + "; ".join(nums),
+                _verdict(flags))  # fmt: skip
 
     return judge
 
@@ -174,9 +216,17 @@ def _nominal(figs, better):
     return judge
 
 
+def _point(f, name):
+    """(fig, Omega, T_h) of point A or B: B's T_h that of the facts' reading."""
+    fig, w, T_h = POINTS[name]
+    p = f["frc"].get("points", {}).get(name)
+    return fig, w, (T_h if p is None else p["T_h"])
+
+
 def _points_order(f):
     flags, nums = [], []
-    for name, fig, w, T_h in (("A", "8a", 3.1, 1.5), ("B", "9a", 3.0, 1.0)):
+    for name in ("A", "B"):
+        fig, w, T_h = _point(f, name)
         k, col = _col_by_T_h(f, fig, T_h)
         v = {s: (_at(col, s, "a", w), _at(col, s, "u", w))
              for s in ("isolated", "hmd", "hmdi")}  # fmt: skip
@@ -189,10 +239,11 @@ def _points_order(f):
 
 
 def _point_B_equal(f):
-    k, col = _col_by_T_h(f, "9a", 1.0)
-    r = _at(col, "hmdi", "a", 3.0) / _at(col, "hmd", "a", 3.0)
+    fig, w, T_h = _point(f, "B")
+    k, col = _col_by_T_h(f, fig, T_h)
+    r = _at(col, "hmdi", "a", w) / _at(col, "hmd", "a", w)
     v = REP if abs(r - 1) <= 0.15 else PART if abs(r - 1) <= 0.3 else NOT
-    return f"B: a_c HMDI/HMD = {r:.2f}", v
+    return f"B (T_h {T_h:g} s): a_c HMDI/HMD = {r:.2f}", v, gap(abs(r - 1), 0.15)
 
 
 def _phases(f):
@@ -201,8 +252,10 @@ def _phases(f):
         return "no time histories", NA
     a, b = p["A"]["phase_u_h_u2"], p["B"]["phase_u_h_u2"]
     flags = [45 <= abs(a) <= 180, abs(b) >= 150]
-    return (f"steady-state phase of u_h against u2: A {a:+.0f} deg, B {b:+.0f} deg "
-            "(0: in phase, 180: counter-phase)"), _verdict(flags)  # fmt: skip
+    g = min(gap(abs(a), 45), gap(abs(b), 150))
+    return (f"steady-state phase of u_h against u2 (periods 100-104 of a run from "
+            f"rest): A {a:+.0f} deg, B (T_h {p['B']['T_h']:g} s) {b:+.0f} deg "
+            "(0: in phase, 180: counter-phase)"), _verdict(flags), g  # fmt: skip
 
 
 def _soil(f):
@@ -210,10 +263,11 @@ def _soil(f):
     spread = {k: float(np.max(np.max(s[k], 0) - np.min(s[k], 0)) / np.max(s[k]))
               for k in ("fixed", "isolated")}  # fmt: skip
     flags = [spread["isolated"] < 0.05, spread["fixed"] > 0.25]
+    g = min(gap(spread["isolated"], 0.05), gap(spread["fixed"], 0.25))
     return (f"largest difference between the three soils' curves, over Omega, "
             f"relative to the curves' peak: "
             f"isolated {100 * spread['isolated']:.2f} %, non-isolated "
-            f"{100 * spread['fixed']:.0f} %"), _verdict(flags)  # fmt: skip
+            f"{100 * spread['fixed']:.0f} %"), _verdict(flags), g  # fmt: skip
 
 
 def _fig2(f):
@@ -223,3 +277,16 @@ def _fig2(f):
     return (f"F_h/(k_h u_y) at Delta_h = 2 u_y on the first loading: beta -0.75 "
             f"{h['F_peak']:.2f} (tangent {h['k_t']:.2f} k_h), beta +0.75 "
             f"{s['F_peak']:.2f} (tangent {s['k_t']:.2f} k_h); linear: 2"), _verdict(flags)  # fmt: skip
+
+
+def _fig2_gamma(f):
+    """Larger gamma, broader loops: the steady loop's area grows with gamma."""
+    flags, nums = [], []
+    for beta in ("-0.75", "0.75"):
+        b = f["bouc_wen"][beta]
+        area = np.asarray(b["loop_area"])
+        flags.append(bool(np.all(np.diff(area) > 0)))
+        nums.append(f"beta {beta}: " + ", ".join(
+            f"{a:.2f} (gamma {g:g})" for g, a in zip(b["gamma"], area, strict=True)))  # fmt: skip
+    return ("area of the steady loop over k_h u_y^2: " + "; ".join(nums),
+            _verdict(flags))  # fmt: skip

@@ -38,7 +38,13 @@ class Harmonic(AbstractGroundMotion):
     """
 
     Omega: Float[Array, "*b"] = eqx.field(converter=_as_float)
-    a: Float[Array, "*b"] = eqx.field(converter=_as_float, default=0.981)
+    a: Float[Array, "*b"] = eqx.field(converter=_as_float)
+
+    def __init__(
+        self, Omega: Float[ArrayLike, "*b"], a: Float[ArrayLike, "*b"] = 0.981
+    ):
+        self.Omega = Omega  # type: ignore[assignment]  # the converter makes an Array
+        self.a = a  # type: ignore[assignment]
 
     def __check_init__(self):
         for name, allow_zero in (("Omega", False), ("a", True)):

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -633,11 +634,13 @@ def judge_all(facts: dict) -> list[dict]:
     gives none (a count, a rank or a position), `close` is gap < 10 %."""
     rows = []
     for c in CLAIMS:
-        numbers, verdict, *g = c.judge(facts)
-        g = None if not g or g[0] is None or not np.isfinite(g[0]) else float(g[0])
+        judged: tuple[Any, ...] = tuple(c.judge(facts))  # (numbers, verdict[, gap])
+        numbers, verdict, rest = judged[0], judged[1], judged[2:]
+        ok = rest and rest[0] is not None and np.isfinite(rest[0])
+        gap = float(rest[0]) if ok else None
         rows.append({"id": c.id, "kind": c.kind, "where": c.where, "claim": c.claim,
                      "test": c.test, "numbers": numbers, "verdict": verdict,
-                     "gap": g, "close": g is not None and g < CLOSE})  # fmt: skip
+                     "gap": gap, "close": gap is not None and gap < CLOSE})  # fmt: skip
     return rows
 
 

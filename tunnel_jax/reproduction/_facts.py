@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Callable
+from typing import Any
 
+import jax.numpy as jnp
 import numpy as np
 import xarray as xr
 
@@ -82,10 +84,12 @@ def frc_facts(reading: Reading, n_omega: int = 33, stage: Callable = print) -> d
     """
     s = Structure.content("c1")
     disp = {"u2": "u2_max", "stroke": "stroke_max"}[reading.displacement]
-    kw = {"a": reading.a, "measure": reading.measure, "sweep": reading.sweep}
+    kw: dict[str, Any] = {"a": reading.a, "measure": reading.measure,
+                          "sweep": reading.sweep}  # fmt: skip
     if reading.measure == "transient":
         kw["duration"] = reading.duration
-    out, isolated = {}, {}
+    out: dict[str, Any] = {}
+    isolated: dict[tuple, Any] = {}
     for fig, T_hs in reading.columns:
         T_is, beta = _panel(fig)
         out[fig] = {}
@@ -152,7 +156,7 @@ def point_phases(reading: Reading, n_periods: int = 100, only=("A", "B")) -> dic
         # t = 0 first: `simulate` starts from rest at ts[0]
         ts = np.linspace(n_periods * period, (n_periods + 4) * period, 801)
         th = simulate(s, d, Harmonic(omega, reading.a), "hmdi", t_end=float(ts[-1]),
-                      ts=np.concatenate([[0.0], ts]))  # fmt: skip
+                      ts=jnp.asarray(np.concatenate([[0.0], ts])))  # fmt: skip
         u_h, u2 = np.asarray(th["u_h"])[1:], np.asarray(th["u2"])[1:]
         lag = _phase_deg(u_h, ts, omega) - _phase_deg(u2, ts, omega)
         out[name] = {"omega": omega, "T_h": T_h,
@@ -207,7 +211,7 @@ def map_facts(reading: Reading, n: int, records: dict[str, Record],
     names of the maps to compute (default all).
     """
     s = Structure.content("c2")
-    out = {}
+    out: dict[str, Any] = {}
     for name, (rec, T_is, (xn, x0, x1), (yn, y0, y1), eta_I, rows) in MAPS.items():
         if rec not in records or (only is not None and name not in only):
             continue
@@ -268,7 +272,7 @@ def _map_points(reading, s, d, record, m) -> dict:
                for x, y in (("u_h", "u2"), ("a_h", "a_c"))}  # fmt: skip
         delta, F = np.asarray(th["Delta_h"]), np.asarray(th["F_h"])
         k = int(np.argmax(np.abs(delta)))
-        k_h = float(calibrate(s, dd).k_h)
+        k_h = float(np.asarray(calibrate(s, dd).k_h))
         out[q] = {"T_h": float(m["x"][i]), "eta_I": float(m["y"][j]), **rho,
                   "secant_over_k_h": float(F[k] / delta[k] / k_h)}  # fmt: skip
     return out
@@ -292,12 +296,12 @@ def soil_facts(n_omega: int = 200) -> dict:
 def T_is_facts(records: dict[str, Record], T_is=(1.5, 2.0, 2.5, 3.0)) -> dict:
     """Sect. 7: the isolated-only peaks (content c2) over T_is per record."""
     s = Structure.content("c2")
-    out = {"T_is": list(T_is)}
+    out: dict[str, Any] = {"T_is": list(T_is)}
     for name, rec in records.items():
         rows = []
         for T in T_is:
             pk = peaks(s, Design(T_is=T, **MAP_DESIGN), rec, "isolated")
-            rows.append((float(pk.a_c_max_g), float(pk.u2_norm)))
+            rows.append((float(pk.a_c_max_g), float(np.asarray(pk.u2_norm))))
         out[name] = {"a": [r[0] for r in rows], "u": [r[1] for r in rows]}
     return out
 
@@ -314,19 +318,19 @@ def bouc_wen_facts(u_y: float = 0.1) -> dict:
     **Returns:** `{beta: {"F_peak": F / (k_h u_y), "k_t": tangent / k_h,
     "gamma": [...], "loop_area": [...]}}`.
     """
-    out = {}
+    out: dict[str, Any] = {}
     ts = np.linspace(0.0, np.pi / 2, 401)
     cycle = np.linspace(4 * np.pi, 6 * np.pi, 801)
     gammas = (0.25, 0.5, 0.75)
     for beta in (-0.75, 0.75):
-        delta, _, F = hysteresis_loop(ts, 2 * u_y, beta=beta, gamma=0.25, u_y=u_y)
-        delta, F = np.asarray(delta), np.asarray(F)
+        loop = hysteresis_loop(ts, 2 * u_y, beta=beta, gamma=0.25, u_y=u_y)
+        delta, F = np.asarray(loop[0]), np.asarray(loop[2])
         k_t = float((F[-1] - F[-11]) / (delta[-1] - delta[-11]))
         areas = []
         for gamma in gammas:
             tt = np.concatenate([np.linspace(0.0, 4 * np.pi, 101)[:-1], cycle])
-            dl, _, Fl = hysteresis_loop(tt, 2 * u_y, beta=beta, gamma=gamma, u_y=u_y)
-            dl, Fl = np.asarray(dl)[100:], np.asarray(Fl)[100:]
+            loop = hysteresis_loop(tt, 2 * u_y, beta=beta, gamma=gamma, u_y=u_y)
+            dl, Fl = np.asarray(loop[0])[100:], np.asarray(loop[2])[100:]
             # the enclosed area: the loop integral of F d(Delta)
             areas.append(float(abs(np.trapezoid(Fl, dl)) / u_y**2))
         out[str(beta)] = {"F_peak": float(F[-1] / u_y), "k_t": k_t,

@@ -7,6 +7,7 @@ import json
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -134,11 +135,11 @@ def reproduce(
     readings = list(READINGS.values()) if readings is None else list(readings)
     t0 = time.perf_counter()
     recs = records_for(records)
-    cache = _Cache(resolution, n_omega, recs, stage or (lambda s: None), cache)
-    result = {"readings": {}, "facts": {}, "resolution": resolution,
+    facts_of = _Cache(resolution, n_omega, recs, stage or (lambda s: None), cache)
+    result: dict[str, Any] = {"readings": {}, "facts": {}, "resolution": resolution,
               "n_omega": n_omega, "records": {k: r.name for k, r in recs.items()}}  # fmt: skip
     for r in readings:
-        facts = cache.facts(r)
+        facts = facts_of.facts(r)
         result["readings"][r.name] = {"reading": r.describe(), "rows": judge_all(facts)}
         result["facts"][r.name] = facts
     result["wall_s"] = time.perf_counter() - t0

@@ -29,7 +29,11 @@ from ._forcing import AbstractForcing
 from ._solvers import FsalRK4
 
 
-__all__ = ["Integration", "integrate"]
+__all__ = ["BLOCK", "Integration", "integrate"]
+
+#: Intervals per block of the kernel's loop (`integrate(block=...)`): a point that
+#: has finished is frozen once per block, not once per interval.
+BLOCK = 64
 
 
 class Integration(eqx.Module):
@@ -60,7 +64,7 @@ def compute_dtype(*trees):
     leaves = [
         x
         for x in jax.tree.leaves(trees)
-        if isinstance(x, float) or jnp.issubdtype(jnp.result_type(x), jnp.floating)
+        if jnp.issubdtype(jnp.result_type(x), jnp.floating)
     ]
     return jnp.result_type(*leaves) if leaves else jnp.result_type(float)
 

@@ -14,7 +14,7 @@ from ..model._params import Design, ParameterError, Structure, in_range
 from ..systems._model import Model, SystemLike
 from ._accumulators import RunningMax
 from ._forcing import HarmonicForcing, SampledForcing
-from ._kernel import integrate
+from ._kernel import BLOCK, integrate
 from ._step import check_substeps, model_substeps
 
 
@@ -26,10 +26,6 @@ __all__ = [
     "peaks",
     "steady_state",
 ]
-
-
-#: Intervals per block of the kernel's loop for a padded record (`integrate(block=)`).
-_BLOCK = 64
 
 
 class SolverError(RuntimeError):
@@ -142,7 +138,7 @@ def peaks(
         run = integrate(model, forcing, acc, substeps=k)
     else:  # a padded record: exactly its own intervals (a traced trip count)
         n = jnp.asarray(record.n_valid) - 1
-        run = integrate(model, forcing, acc, n_steps=n, substeps=k, block=_BLOCK)
+        run = integrate(model, forcing, acc, n_steps=n, substeps=k, block=BLOCK)
     result, failed = run.result, run.failed
     if unstable is not None:
         failed = failed | unstable

@@ -26,7 +26,7 @@ from ..runner._axes import Axis, with_fields
 from ..runner._runner import grid, run_batch
 from ..solve._accumulators import RunningMax
 from ..solve._forcing import SampledForcing
-from ..solve._kernel import integrate
+from ..solve._kernel import BLOCK, integrate
 from ..solve._peaks import make_peaks
 from ..solve._step import record_substeps, spectral_bound
 from ..systems._model import Model
@@ -34,9 +34,6 @@ from ..systems._model import Model
 
 __all__ = ["RecordStack", "check_records", "record_points", "run_records"]
 
-#: Intervals per block of the kernel's loop (`integrate(block=...)`): a point that
-#: has finished is frozen once per block, not once per interval.
-BLOCK = 64
 #: Points per runner call when the points' work differs (smaller chunks, longest
 #: first, waste fewer frozen lanes: 44 FEMA records x 20 levels, 1.06 s at 1024,
 #: 0.95 s at 128 on a shared 2-core CPU).

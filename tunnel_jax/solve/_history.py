@@ -12,7 +12,7 @@ from ..ground._motion import Record
 from ..systems._model import Model
 from ._accumulators import Samples
 from ._forcing import SampledForcing
-from ._kernel import _finite, integrate
+from ._kernel import integrate
 from ._peaks import Peaks, make_peaks
 
 
@@ -64,8 +64,8 @@ def fixed_history(model: Model, record: Record, n: int, substeps) -> TimeHistory
     kept = dict(run.result)
     ys = kept.pop("y")
     running = {k: jnp.max(jnp.abs(kept[k])) for k in model.system.peak_outputs}
-    ok = ~run.failed & _finite(kept)
-    pk = make_peaks(model, running, ~ok)
+    # run.failed already covers every kept sample and the state
+    pk = make_peaks(model, running, run.failed)
     state = dict(zip(model.state_names, ys, strict=True))
     t = jnp.arange(n, dtype=record.accel.dtype) * record.dt
     return TimeHistory(t, state, kept, record.accel[:n], model.system.name, pk)

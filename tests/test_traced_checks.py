@@ -71,3 +71,36 @@ def test_in_range_is_the_constructors_rule():
         ok = jax.jit(lambda v, f=field: in_range(S, D.replace(**{f: v})))(bad)
         assert not bool(ok), field
     assert bool(jax.jit(lambda v: in_range(S, D.replace(beta=v)))(-3.0))
+
+
+@pytest.fixture
+def error_if():
+    """`configure(error_if=True)` for one test, the default restored after it."""
+    tj.configure(error_if=True)
+    yield
+    tj.configure(error_if=False)
+
+
+def test_error_if_flag_raises_naming_the_field(error_if):
+    f = jax.jit(jax.vmap(lambda v: tj.peaks(S, D.replace(T_h=v), REC).a_c_max_g))
+    ok = f(jnp.array([1.5, 1.75]))  # in range: the same numbers as without the flag
+    tj.configure(error_if=False)
+    plain = jax.jit(jax.vmap(lambda v: tj.peaks(S, D.replace(T_h=v), REC).a_c_max_g))
+    np.testing.assert_array_equal(
+        np.asarray(ok), np.asarray(plain(jnp.array([1.5, 1.75])))
+    )
+    tj.configure(error_if=True)
+    with pytest.raises(Exception, match=r"Design\.T_h is out of range .* must be > 0"):
+        jax.block_until_ready(f(jnp.array([1.5, -1.0])))
+    g = jax.jit(jax.grad(lambda m: tj.peaks(S.replace(m_c=m), D, REC).a_c_max_g))
+    with pytest.raises(Exception, match=r"Structure\.m_c is out of range"):
+        jax.block_until_ready(g(-1.0))
+    h = jax.jit(tj.peak_function(S, D, REC, ("psi",)))
+    with pytest.raises(Exception, match=r"Design\.psi is out of range .* in \[0, 1\]"):
+        jax.block_until_ready(h(jnp.array([1.5])))
+
+
+def test_error_if_flag_is_off_by_default_and_reported():
+    assert tj.configure(x64=False)["error_if"] is False
+    pk = jax.jit(lambda T: tj.peaks(S, D.replace(T_h=T), REC))(-1.0)
+    assert bool(pk.failed)

@@ -24,6 +24,13 @@ the rest of the program.
   sibling scatters that share their indices (benchmarks/xla_flag_crash_repro.py),
   so only a process that runs tunnel-jax alone (the CLI, the benchmarks) should
   ask for them. Only before JAX starts a backend.
+- `error_if=True`: a traced out-of-range parameter stops the computation with an
+  error naming the field and its range (`equinox.error_if`, raised when the
+  compiled function runs) instead of coming back `failed=True` with NaN. This is
+  tunnel-jax's own setting: it changes nothing in JAX or in the user's other
+  programs. It is read when a function is traced (the batch runner keys its
+  compiled functions on it; a function the user jitted before keeps what it was
+  traced with).
 
 Without `configure`, tunnel-jax's own compiled maps still take the XLA options that
 can be given per compile (`compiler_options()`, passed to `jax.jit` by the batch
@@ -279,6 +286,7 @@ def configure(
     host_devices: int | str | None = None,
     compilation_cache: bool | str | Path = False,
     xla_cpu_flags: bool = False,
+    error_if: bool | None = None,
 ) -> dict:
     """Apply tunnel-jax's process-wide settings (nothing is applied at import).
 
@@ -294,9 +302,13 @@ def configure(
     - `xla_cpu_flags`: True to append `xla_cpu_flags()` to `XLA_FLAGS` (see the
       module docstring for what they do to other programs); before a backend
       starts only.
+    - `error_if`: True to make a traced out-of-range parameter raise (through
+      `equinox.error_if`, naming the field and its range) instead of coming back
+      `failed` with NaN outputs; False for the default; None (default) to leave it.
 
     **Returns:** a dict of what was applied: `x64`, `host_devices`,
-    `compilation_cache` (the folder or None), `xla_flags` (the flags added).
+    `compilation_cache` (the folder or None), `xla_flags` (the flags added),
+    `error_if`.
     """
     import jax
 
@@ -327,4 +339,17 @@ def configure(
     if x64:
         jax.config.update("jax_enable_x64", True)
         done["x64"] = True
+    if error_if is not None:
+        _LIBRARY["error_if"] = bool(error_if)
+    done["error_if"] = _LIBRARY["error_if"]
     return done
+
+
+#: tunnel-jax's own settings (no JAX or process state): see `configure`.
+_LIBRARY = {"error_if": False}
+
+
+def traced_error_if() -> bool:
+    """True when `configure(error_if=True)` asked traced out-of-range parameters to
+    raise (`equinox.error_if`) instead of failing the point with NaN outputs."""
+    return _LIBRARY["error_if"]

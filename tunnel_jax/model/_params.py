@@ -94,13 +94,31 @@ def in_range(structure, design):
     the constructors' checks cannot see the values). The studies make a point
     whose parameters are out of range `failed`, with NaN outputs.
 
+    After `tunnel_jax.configure(error_if=True)`, an out-of-range value raises
+    instead, when the compiled function runs (`equinox.error_if`, the message
+    naming the field and its range; the value itself is traced and cannot be
+    printed).
+
     **Returns:** a boolean array (the batch shape of the leaves).
     """
+    from .._config import traced_error_if
+
+    raise_ = traced_error_if()
     ok = jnp.asarray(True)
     for module, rules in ((structure, _STRUCTURE_RULES), (design, _DESIGN_RULES)):
         for name, rule in rules.items():
             v = jnp.asarray(getattr(module, name))
-            ok = ok & jnp.isfinite(v) & _RANGES[rule][0](v)
+            good = jnp.isfinite(v) & _RANGES[rule][0](v)
+            if raise_:
+                cls = type(module).__name__
+                text = _RANGES[rule][1]
+                good = eqx.error_if(
+                    good,
+                    ~good,
+                    f"{cls}.{name} is out of range (a traced value): it must be "
+                    f"{text}{' and finite' if rule != 'finite' else ''}.",
+                )
+            ok = ok & good
     return ok
 
 

@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 import xarray as xr
 
-from .._config import compiler_options
+from .._config import compiler_options, traced_error_if
 from ..model._params import ParameterError
 from ._axes import Axis
 from ._provenance import field_attrs
@@ -78,7 +78,7 @@ def _compiled(point_fn, statics: tuple, config: tuple, n_shared: int = 0,
     the results are gathered (a jit of sharded inputs alone lets XLA's
     partitioner synchronise the devices at every step, measured no faster than
     one device)."""
-    key = (content_key(statics), config, n_shared, shard)
+    key = (content_key(statics), config, n_shared, shard, traced_error_if())
     hit = _COMPILED.get(key)
     _STATS["hits" if hit is not None else "misses"] += 1
     if hit is None:

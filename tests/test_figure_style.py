@@ -108,4 +108,8 @@ def test_frequency_response_marks_points_and_uses_math_labels():
 
 def test_points_of_fig10_are_on_the_columns_of_figs_8a_and_9a():
     assert figures.POINTS["A"] == ("A", 3.1, 1.5)  # Fig. 8a, hardening
-    assert figures.POINTS["B"] == ("B", 3.0, 1.0)  # Fig. 9a, softening
+    # Fig. 9a, softening: the middle column, as Sect. 5.2 says and the report reads
+    assert figures.POINTS["B"] == ("B", 3.0, 1.5)
+    from tunnel_jax.reproduction import PAPER
+
+    assert figures.POINTS["B"][2] == PAPER.point_B_T_h

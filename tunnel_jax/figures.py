@@ -297,7 +297,7 @@ def refine_omegas(
         inner.setdefault(j, [])
     points: list[float] = []
     for j in inner:
-        points.extend(_split(w[j], w[j + 1], inner[j], parts[j] - 1))
+        points.extend(_split(float(w[j]), float(w[j + 1]), inner[j], int(parts[j]) - 1))
     new = np.unique(np.asarray(points, dtype=float))
     return new[~np.isclose(new[:, None], w[None, :], rtol=0, atol=1e-9).any(axis=1)]
 
@@ -333,7 +333,7 @@ def _peak_vertices(w, c, max_peaks, min_height) -> list[tuple[int, float]]:
     for k in peaks[np.argsort(v[peaks])[::-1][:max_peaks]]:
         if k == 0 or k == w.size - 1:
             j = 0 if k == 0 else w.size - 2
-            out.append((j, 0.5 * (w[j] + w[j + 1])))
+            out.append((j, float(0.5 * (w[j] + w[j + 1]))))
             continue
         x, y = w[k - 1 : k + 2], v[k - 1 : k + 2]
         den = (x[0] - x[1]) * (x[0] - x[2]) * (x[1] - x[2])
@@ -346,7 +346,7 @@ def _peak_vertices(w, c, max_peaks, min_height) -> list[tuple[int, float]]:
         j = k - 1 if top < w[k] else k
         lo, hi = w[j], w[j + 1]
         top = min(max(top, lo + 0.05 * (hi - lo)), hi - 0.05 * (hi - lo))
-        out.append((j, float(top)))
+        out.append((int(j), float(top)))
     return out
 
 
@@ -521,9 +521,12 @@ def fig7(out: Path, n: int, records: Path | None):
     plt.close(fig)
 
 
-#: the points of Fig. 10 on the curves of Figs. 8a and 9a: (name, Omega, T_h)
-#: (NOTES.md: hardening, T_is = 2 s, T_h = 1.5 s for A; softening, T_h = 1.0 s for B)
-POINTS = {"A": ("A", 3.1, 1.5), "B": ("B", 3.0, 1.0)}
+#: the points of Fig. 10 on the curves of Figs. 8a and 9a: (name, Omega, T_h), T_is =
+#: 2 s. A: hardening, T_h = 1.5 s (NOTES.md: the best column). B: softening, T_h =
+#: 1.5 s, the middle column of Fig. 9a, where Sect. 5.2 puts it ("middle graph in the
+#: first row of Fig. 9"), as the reproduction report's reading `PAPER` does
+#: (NOTES.md's 1.0 s, the best column, is its reading "B-at-1.0s").
+POINTS = {"A": ("A", 3.1, 1.5), "B": ("B", 3.0, 1.5)}
 
 
 def fig8(out, n, records):
@@ -546,7 +549,7 @@ def fig9(out, n, records):
 
 def fig10(out, n, records):
     """Time histories at point A (Omega = 3.1, hardening, T_h = 1.5 s) and B
-    (Omega = 3.0, softening, T_h = 1.0 s), T_is = 2 s, content c1."""
+    (Omega = 3.0, softening, T_h = 1.5 s), T_is = 2 s, content c1 (`POINTS`)."""
     import matplotlib.pyplot as plt
 
     s = Structure.content("c1")

@@ -10,14 +10,18 @@ from pathlib import Path
 os.environ.setdefault("TUNNEL_JAX_HOST_DEVICES", "off")
 
 # jaxtyping's runtime checks of the package's annotations (shapes and dtypes, by
-# beartype), installed before any tunnel_jax module is imported:
-# TUNNEL_JAX_TYPECHECK=1. Not yet on by default: some annotations are still too
-# narrow for what the code accepts, and the tests that pass wrong types on purpose
-# expect the package's own ParameterError, which the hook pre-empts.
-if os.environ.get("TUNNEL_JAX_TYPECHECK", "0").strip() == "1":
+# beartype), installed before any tunnel_jax module is imported: every call into the
+# package checks its arguments and return values against their annotations (PEP
+# 484's numeric tower: an int passes as a float, as for mypy). On by default;
+# TUNNEL_JAX_TYPECHECK=0 switches them off. The tests that pass wrong types on
+# purpose, to check the package's own error messages (what a user without the hook
+# sees), are marked `wrong_types`: the checks are off for their duration.
+TYPECHECK = os.environ.get("TUNNEL_JAX_TYPECHECK", "1").strip() != "0"
+TYPECHECKER = "beartype.beartype(conf=beartype.BeartypeConf(is_pep484_tower=True))"
+if TYPECHECK:
     import jaxtyping
 
-    jaxtyping.install_import_hook("tunnel_jax", "beartype.beartype")
+    jaxtyping.install_import_hook("tunnel_jax", TYPECHECKER)
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
@@ -27,6 +31,19 @@ import tunnel_jax as tj  # noqa: E402
 
 # float64, the compilation cache and the XLA:CPU flags, as the CLI has them
 tj.configure(compilation_cache=True, xla_cpu_flags=True)
+
+
+@pytest.fixture(autouse=True)
+def _wrong_types(request):
+    """Runtime type checks off for a test marked `wrong_types` (see above)."""
+    if not TYPECHECK or request.node.get_closest_marker("wrong_types") is None:
+        yield
+        return
+    jaxtyping.config.update("jaxtyping_disable", True)
+    try:
+        yield
+    finally:
+        jaxtyping.config.update("jaxtyping_disable", False)
 
 
 RECORDS = Path(__file__).resolve().parents[2] / "shared" / "records"

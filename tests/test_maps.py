@@ -292,6 +292,7 @@ BAD_AXES = [
 ]
 
 
+@pytest.mark.wrong_types
 @pytest.mark.parametrize("bad, message", BAD_AXES)
 def test_bad_map_inputs_write_nothing(bad, message, synthetic, tmp_path):
     rec = synthetic  # any record: the checks come before any run
@@ -302,6 +303,7 @@ def test_bad_map_inputs_write_nothing(bad, message, synthetic, tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.wrong_types
 def test_bad_suite_and_record_inputs(synthetic):
     rec = synthetic  # any record: the checks come before any run
     with pytest.raises(tj.ParameterError, match="duplicate names"):
@@ -380,6 +382,7 @@ def test_sweeps_on_hysteretic_case():
     assert abs(a(up)[1] - a(none)[1]) > 0 or abs(a(down)[1] - a(none)[1]) > 0
 
 
+@pytest.mark.wrong_types
 @pytest.mark.parametrize(
     "bad, message",
     [

@@ -189,6 +189,7 @@ def test_missing_openseespy_message(monkeypatch):
         vo.build_model(C1, TMD, "isolated")
 
 
+@pytest.mark.wrong_types
 def test_batched_parameters_are_refused(openseespy):
     # build_model imports OpenSees before it reads the parameters
     with pytest.raises(tj.ParameterError, match="scalar"):

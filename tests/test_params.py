@@ -84,6 +84,7 @@ def test_bad_design_rejected(kwargs, name):
     assert f"Design.{name} = " in msg and "out of range" in msg
 
 
+@pytest.mark.wrong_types
 def test_bad_structure_and_names_rejected():
     with pytest.raises(tj.ParameterError, match=r"Structure.m_c = -1.0 kg"):
         tj.Structure(m_c=-1.0)

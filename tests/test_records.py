@@ -293,6 +293,7 @@ def test_unknown_units(tmp_path, units):
         read_csv(path, units=units)
 
 
+@pytest.mark.wrong_types
 @pytest.mark.parametrize("dt", [0.0, -0.01, float("nan"), None])
 def test_bad_dt(tmp_path, dt):
     path = tmp_path / "dt.txt"
@@ -498,6 +499,7 @@ def test_synthetic_spectrum_peaks_near_site_frequency(f_g, zeta_g):
     assert f_g / 1.6 < peak < 1.6 * f_g, peak
 
 
+@pytest.mark.wrong_types
 @pytest.mark.parametrize(
     "kwargs, name",
     [

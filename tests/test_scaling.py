@@ -178,6 +178,7 @@ def test_bad_input(kobe, kwargs, match):
         scale_records([kobe], EC8_C, **args)
 
 
+@pytest.mark.wrong_types
 def test_bad_records_and_target(kobe):
     with pytest.raises(ParameterError, match="non-empty list"):
         scale_records([], EC8_C, 1, period_range=(0.4, 4.0))

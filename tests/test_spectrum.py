@@ -331,6 +331,7 @@ def test_bad_input_raises(periods, T, zeta, match):
         sdof_response(a, dt, T, zeta)
 
 
+@pytest.mark.wrong_types
 def test_bad_dt_raises():
     a, dt = _random_record()
     with pytest.raises(ParameterError, match="dt .* required"):

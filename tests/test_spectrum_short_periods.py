@@ -175,6 +175,7 @@ def test_vmap_and_jit_over_records():
         )
 
 
+@pytest.mark.wrong_types
 @pytest.mark.parametrize("ppp", [1, 0, 2.5, True])
 def test_bad_points_per_period(ppp):
     with pytest.raises(ParameterError, match="points_per_period"):

@@ -148,6 +148,7 @@ def test_a_soil_ten_times_stiffer_runs_with_the_default(kobe):
         tj.peaks(s, D, kobe, substeps=1)
 
 
+@pytest.mark.wrong_types
 def test_an_unstable_count_is_refused_before_computing(kobe):
     rec = _coarse(kobe.window(10.0), 0.02)
     with pytest.raises(tj.ParameterError) as e:

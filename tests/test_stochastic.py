@@ -107,10 +107,11 @@ def test_lyapunov_against_scipy():
     Bm = rng.normal(size=(9, 2))
     Q = Bm @ Bm.T
     ref = scipy.linalg.solve_continuous_lyapunov(A, -Q)
+    A, Q = jnp.asarray(A), jnp.asarray(Q)  # the solver's inputs are JAX arrays
     np.testing.assert_allclose(lyapunov(A, Q), ref, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(lyapunov_kron(A, Q), ref, rtol=1e-9, atol=1e-12)
     # the custom derivative against central differences
-    dA = rng.normal(size=(9, 9))
+    dA = jnp.asarray(rng.normal(size=(9, 9)))
     f = lambda t: lyapunov(A + t * dA, Q)
     _, jvp = jax.jvp(f, (0.0,), (1.0,))
     fd = (f(1e-6) - f(-1e-6)) / 2e-6
@@ -212,6 +213,7 @@ def test_jit_vmap():
         np.testing.assert_allclose(vi, _a_c(float(t), 0.2, -0.5), rtol=1e-9)
 
 
+@pytest.mark.wrong_types
 def test_bad_inputs():
     with pytest.raises(tj.ParameterError, match="KanaiTajimi.S0 = -1.0"):
         KanaiTajimi(-1.0, 5.0, 0.6)

@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from jaxtyping import ArrayLike, Float
 
 from ..ground._record_text import two_column_rows
 from ..model._params import ParameterError
@@ -28,7 +30,7 @@ __all__ = [
 ]
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, init=False)
 class HazardCurve:
     """A hazard curve: annual rate of exceedance lambda(im), log-log interpolated.
 
@@ -40,11 +42,17 @@ class HazardCurve:
     rate: np.ndarray
     source: str = "hazard"
 
-    def __post_init__(self):
-        im = np.asarray(self.im, float)
-        rate = np.asarray(self.rate, float)
+    def __init__(
+        self,
+        im: Float[ArrayLike, " n"] | Sequence[float],
+        rate: Float[ArrayLike, " n"] | Sequence[float],
+        source: str = "hazard",
+    ):
+        im = np.asarray(im, float)
+        rate = np.asarray(rate, float)
         object.__setattr__(self, "im", im)
         object.__setattr__(self, "rate", rate)
+        object.__setattr__(self, "source", source)
         if im.ndim != 1 or im.shape != rate.shape or im.size < 2:
             raise ParameterError(
                 f"HazardCurve ({self.source}): im and rate must be 1-D of the same "
@@ -53,9 +61,9 @@ class HazardCurve:
         for name, arr in (("im", im), ("rate", rate)):
             bad = ~(np.isfinite(arr) & (arr > 0))
             if bad.any():
-                i = int(np.flatnonzero(bad)[0])
+                k = int(np.flatnonzero(bad)[0])
                 raise ParameterError(
-                    f"HazardCurve ({self.source}): {name}[{i}] = {float(arr[i])!r} is out of "
+                    f"HazardCurve ({self.source}): {name}[{k}] = {float(arr[k])!r} is out of "
                     "range: it must be > 0 and finite."
                 )
         i = np.flatnonzero(np.diff(im) <= 0)

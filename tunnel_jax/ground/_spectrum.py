@@ -218,13 +218,13 @@ def sdof_response(
 
 
 class Spectrum(eqx.Module):
-    """Elastic response spectrum of one record.
+    """Elastic response spectrum of one record (or of several: a leading axis r).
 
     **Fields:**
 
     - `periods`: natural periods T (s), shape (m,).
     - `zeta`: damping ratio.
-    - `Sd`: spectral displacement max_t |u| (m).
+    - `Sd`: spectral displacement max_t |u| (m), shape (m,) or (r, m).
     - `Sv`: pseudo-velocity omega Sd (m/s).
     - `Sa`: pseudo-acceleration omega^2 Sd (m/s^2).
     - `PSa_g`: Sa in units of g (g = 9.80665 m/s^2).
@@ -232,10 +232,10 @@ class Spectrum(eqx.Module):
 
     periods: Float[Array, " m"]
     zeta: Float[Array, ""]
-    Sd: Float[Array, " m"]
-    Sv: Float[Array, " m"]
-    Sa: Float[Array, " m"]
-    PSa_g: Float[Array, " m"]
+    Sd: Float[Array, "*r m"]
+    Sv: Float[Array, "*r m"]
+    Sa: Float[Array, "*r m"]
+    PSa_g: Float[Array, "*r m"]
 
 
 @jax.jit

@@ -283,7 +283,7 @@ def _run_store(point_fn, values, statics, config, chunk_size, shard, store,
     done = store.done_chunks()
     mine = [c for c in range(store.n_chunks) if c % n_proc == proc and not done[c]]
     update, close = progress_bar(progress, n, desc)
-    update(int(sum(store.chunk_points(c) for c in np.flatnonzero(done))))
+    update(int(sum(store.chunk_points(int(c)) for c in np.flatnonzero(done))))
 
     def write(c, size, out):
         store.write_chunk(c, jax.device_get(out))

@@ -9,7 +9,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Float
+from jaxtyping import ArrayLike, Float
 
 from ..ground._motion import AbstractGroundMotion, Harmonic, Record
 from ..model._params import Design, ParameterError, Structure
@@ -60,7 +60,7 @@ def simulate(
     system: SystemLike = "hmdi",
     *,
     t_end: float | None = None,
-    ts: Float[Array, " n"] | None = None,
+    ts: Float[ArrayLike, " n"] | None = None,
     method: str = "auto",
     substeps: int | str = "auto",
     rtol: float | None = None,
@@ -127,14 +127,14 @@ def simulate(
             "first."
         )
     model = Model(structure, design, system)
-    ts, jump_ts = _output_times(ground, t_end, ts)
+    times, jump_ts = _output_times(ground, t_end, ts)
     if max_steps is None:
-        max_steps = max(16_384, 64 * int(ts.shape[0]))
-    th = _simulate_jit(model, ground, ts, jump_ts, rtol, atol, max_steps)
+        max_steps = max(16_384, 64 * int(times.shape[0]))
+    th = _simulate_jit(model, ground, times, jump_ts, rtol, atol, max_steps)
     if bool(th.peaks.failed):
         raise SolverError(
             f"the adaptive solve of system {str(model.system)!r} failed: it stopped "
-            f"before t = {float(ts[-1]):g} s (max_steps = {max_steps}) or produced "
+            f"before t = {float(times[-1]):g} s (max_steps = {max_steps}) or produced "
             "non-finite values. Check the parameters, or raise max_steps."
         )
     return th

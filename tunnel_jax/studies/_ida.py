@@ -198,7 +198,8 @@ def ida(
     im: str = "sa",
     period: float | None = None,
     zeta: float = 0.05,
-    designs: Sequence[tuple[str, Float[ArrayLike, " k"]]] | None = None,
+    designs: Sequence[tuple[str, Float[ArrayLike, " k"] | Sequence[float]]]
+    | None = None,
     system: SystemLike = "hmdi",
     substeps: int | str = "auto",
     chunk_size: int | None = None,

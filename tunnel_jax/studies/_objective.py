@@ -371,7 +371,7 @@ def _check_inputs(structure, design, record, fields, system, output, smooth,
 def peak_function(
     structure: Structure,
     design: Design,
-    record: Record,
+    record: Record | FrequencyBand,
     fields: Sequence[str] | str,
     *,
     system: SystemLike = "hmdi",

@@ -12,7 +12,7 @@ from jaxtyping import ArrayLike, Float
 
 from ..ground._motion import Record
 from ..model._params import Design, ParameterError, Structure
-from ._objective import _check_fields
+from ._objective import FrequencyBand, _check_fields
 from ._tune import TuneResult, _check_bounds, _check_starts, tune
 
 
@@ -64,8 +64,8 @@ def _nondominated(a, u, ok) -> np.ndarray:
 def pareto_front(
     structure: Structure,
     design: Design,
-    records: Record | Sequence[Record],
-    limits: Float[ArrayLike, " m"] | None = None,
+    records: Record | FrequencyBand | Sequence[Record],
+    limits: Float[ArrayLike, " m"] | Sequence[float] | None = None,
     *,
     n: int = 6,
     lowest: float = 0.6,

@@ -12,8 +12,10 @@ import os
 import time
 import warnings
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from typing import Literal, overload
 
+import jax
 import numpy as np
 import xarray as xr
 from jaxtyping import ArrayLike, Float
@@ -180,10 +182,13 @@ class _MapPlan:
             desc=f"map {self.record.name}",
         )  # fmt: skip
 
-    def references(self) -> dict[str, xr.DataArray]:
+    def references(self) -> tuple[dict[str, xr.DataArray], list[str]]:
         """The non-isolated and isolated-only reference levels (Sect. 5.3). They
-        vary along an axis only where that axis enters the reference system."""
-        out = {}
+        vary along an axis only where that axis enters the reference system.
+
+        **Returns:** the levels and the failure messages (warned by `assemble`: this
+        runs in a thread of its own while the map computes)."""
+        out, failures = {}, []
         for name, keys in _REFERENCES:
             system = as_system(name)
             axes = [a for a in self.axes if a.name not in system.unread_fields]
@@ -194,22 +199,25 @@ class _MapPlan:
             )  # fmt: skip
             failed = res["failed"].reshape(shape)
             if failed.any():
-                warnings.warn(
+                failures.append(
                     f"{int(failed.sum())} run(s) of the {name!r} reference system "
-                    f"failed under {self.record.name!r}; their levels are NaN.",
-                    RuntimeWarning,
-                    stacklevel=7,  # the caller of performance_map
+                    f"failed under {self.record.name!r}; their levels are NaN."
                 )
             dims = tuple(a.name for a in axes)
             out.update(reference_levels(name, keys, res, failed, shape, dims))
-        return out
+        return out, failures
 
-    def assemble(self, buffers, wall_s: float) -> xr.Dataset:
+    def assemble(self, buffers, references, wall_s: float) -> xr.Dataset:
         ds = label(buffers, self.axes, VAR_ATTRS)
         for k in MAP_VARIABLES:
             if "note" in ds[k].attrs:
                 ds[k].attrs["note"] = f"not applicable to system {self.system.name!r}"
-        ds = ds.assign(self.references())
+        levels, failures = references
+        for message in failures:
+            warnings.warn(
+                message, RuntimeWarning, stacklevel=7
+            )  # performance_map's caller
+        ds = ds.assign(levels)
         ds = ds.assign(minima(ds, self.x.name, self.y.name))
         n_failed = int(ds["failed"].values.sum())
         ds.attrs = {
@@ -245,10 +253,18 @@ class _MapPlan:
 
         def compute(sidecar, store):
             t0 = time.perf_counter()
-            buffers = self.run(sidecar, store)
-            if buffers is None:  # not process 0: it writes the result
+            if jax.process_index() != 0:  # process 0 assembles and writes the result
+                self.run(sidecar, store)
                 return None
-            return self.assemble(buffers, time.perf_counter() - t0)
+            # The references (one run per reference system) are traced, compiled and
+            # run in a thread while the map computes: their tracing is Python work
+            # that the map's XLA computation, which releases the GIL, leaves room for.
+            with ThreadPoolExecutor(1, thread_name_prefix="tunnel-jax-refs") as pool:
+                references = pool.submit(self.references)
+                buffers = self.run(sidecar, store)
+                levels = references.result()
+            assert buffers is not None
+            return self.assemble(buffers, levels, time.perf_counter() - t0)
 
         return stored_result(self.out, self.fingerprint, compute, wait=wait)
 

@@ -116,6 +116,39 @@ def test_a_chunk_writes_only_its_own_region(tmp_path):
         ZarrStore(foreign, {"a": 1}).prepare(10, 4, layout, order)
 
 
+def test_a_chunk_whose_region_write_fails_stays_not_done(tmp_path, monkeypatch):
+    """The flag is written after the regions: a write that fails (injected in zarr's
+    own array write) leaves the chunk to be computed again on resume."""
+    import zarr
+
+    layout = {"v": ((), np.float64), "w": ((2,), np.float32), "failed": ((), bool)}
+    res = {"v": np.arange(4.0), "w": np.ones((4, 2), np.float32),
+           "failed": np.zeros(4, bool)}  # fmt: skip
+    store = ZarrStore(tmp_path / "s.zarr", {"a": 1})
+    store.prepare(10, 4, layout, np.arange(10))
+    real = zarr.AsyncArray.setitem
+
+    async def failing(self, selection, value, **kw):
+        if self.dtype == np.float32:  # the float64 region is written, this one not
+            raise OSError("no space left on device (injected)")
+        return await real(self, selection, value, **kw)
+
+    monkeypatch.setattr(zarr.AsyncArray, "setitem", failing)
+    with pytest.raises(OSError, match="injected"):
+        store.write_chunk(1, res)
+    # a result missing an output fails before any region is written
+    with pytest.raises(KeyError):
+        store.write_chunk(2, {"v": res["v"], "failed": res["failed"]})
+    monkeypatch.undo()
+    assert store.done_chunks().tolist() == [False, False, False]
+    again = ZarrStore(tmp_path / "s.zarr", {"a": 1})  # the rerun
+    assert again.prepare(10, 4, layout, np.arange(10)) == 4
+    assert again.done_chunks().tolist() == [False, False, False]
+    again.write_chunk(1, res)
+    assert again.done_chunks().tolist() == [False, True, False]
+    np.testing.assert_array_equal(again.gather()["w"][4:8], res["w"])
+
+
 def test_netcdf_out_streams_through_a_partial_store(rec, base, tmp_path):
     out = tmp_path / "map.nc"
 

@@ -12,7 +12,14 @@ from ..ground._motion import Record
 from ..model._params import _UNITS, Design, ParameterError, Structure
 
 
-__all__ = ["field_attrs", "now", "record_attrs", "scalar_fields", "version"]
+__all__ = [
+    "field_attrs",
+    "fingerprint_diff",
+    "now",
+    "record_attrs",
+    "scalar_fields",
+    "version",
+]
 
 
 def now() -> str:
@@ -62,3 +69,10 @@ def record_attrs(record: Record) -> dict[str, object]:
         "record_dt": float(record.dt),
         "record_n": np.int32(record.n),
     }
+
+
+def fingerprint_diff(stored: dict, wanted: dict) -> list[str]:
+    """The keys where two result fingerprints (the arguments a study was made with)
+    differ, sorted: what a rerun with other arguments is refused for."""
+    keys = sorted(set(stored) | set(wanted))
+    return [k for k in keys if stored.get(k) != wanted.get(k)]

@@ -14,6 +14,7 @@ import numpy as np
 import xarray as xr
 
 from ..model._params import ParameterError
+from ._provenance import fingerprint_diff
 
 
 __all__ = ["Sidecar", "cached", "check_out", "read_netcdf", "write_netcdf"]
@@ -47,11 +48,6 @@ def check_out(out) -> Path | None:
     if out.is_dir() and out.suffix != ".zarr":
         raise ParameterError(f"out = {str(out)!r} is a folder, not a file name.")
     return out
-
-
-def fingerprint_diff(stored: dict, wanted: dict) -> list[str]:
-    keys = sorted(set(stored) | set(wanted))
-    return [k for k in keys if stored.get(k) != wanted.get(k)]
 
 
 def cached(out: Path | None, fingerprint: dict) -> xr.Dataset | None:

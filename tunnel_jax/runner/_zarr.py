@@ -36,6 +36,7 @@ import numpy as np
 import xarray as xr
 
 from ..model._params import ParameterError
+from ._provenance import fingerprint_diff
 
 
 __all__ = ["ZarrStore", "is_zarr_path", "read_zarr", "write_zarr", "zarr_available"]
@@ -80,11 +81,6 @@ def _being_made(path: Path) -> bool:
     return path.is_dir() and set(os.listdir(path)) <= {"zarr.json", _GROUP}
 
 
-def _differ(stored: dict, wanted: dict) -> list[str]:
-    keys = sorted(set(stored) | set(wanted))
-    return [k for k in keys if stored.get(k) != wanted.get(k)]
-
-
 def store_state(path: Path, fingerprint: dict) -> str | None:
     """`None` (no store), `"running"` or `"complete"`; refuses a store made with
     other arguments or one that is not a tunnel_jax store."""
@@ -98,7 +94,7 @@ def store_state(path: Path, fingerprint: dict) -> str | None:
             f"{path} exists and is not a tunnel_jax result store (no "
             f"{_STATE!r} attribute); remove it or choose another path."
         )
-    diff = _differ(json.loads(attrs["fingerprint"]), fingerprint)
+    diff = fingerprint_diff(json.loads(attrs["fingerprint"]), fingerprint)
     if diff:
         raise ParameterError(
             f"{path} holds a study with different arguments (they differ in: "

@@ -34,8 +34,11 @@ def weak(strong):
 
 @pytest.fixture(scope="module")
 def strong_map(strong):
-    with pytest.warns(RuntimeWarning, match="map points failed"):
-        return performance_map(S2, D, strong, X, Y, progress=False)
+    with pytest.warns(RuntimeWarning, match="map points failed") as caught:
+        ds = performance_map(S2, D, strong, X, Y, progress=False)
+    # the warning points at the user's call, not inside the package (warn_user)
+    assert {w.filename for w in caught if "failed" in str(w.message)} == {__file__}
+    return ds
 
 
 def test_some_cells_fail_and_the_rest_are_exact(strong_map, strong):
@@ -100,9 +103,11 @@ def test_suite_envelope_is_nan_only_where_every_record_failed(strong):
     x = ("beta", np.array([-200.0, -0.5]))
     y = ("eta_I", np.array([0.2, 0.3]))
     recs = [strong, strong.scaled(1.2)]
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", "map points failed", RuntimeWarning)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", RuntimeWarning)
         ds = performance_map_suite(S2, D, recs, x, y, progress=False)
+    assert any("map points failed" in str(w.message) for w in caught)
+    assert {w.filename for w in caught if "failed" in str(w.message)} == {__file__}
     failed = ds["failed"].values
     assert failed[:, 0].all() and not failed[:, 1].any()
     np.testing.assert_array_equal(ds["n_records_ok"].values, [[0, 0], [2, 2]])

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -22,6 +21,7 @@ import numpy as np
 import xarray as xr
 
 from .._config import compiler_options, traced_error_if
+from .._warnings import warn_user
 from ..model._params import ParameterError
 from ._axes import Axis
 from ._provenance import field_attrs
@@ -350,14 +350,11 @@ def label(
     return xr.Dataset(data, coords=coords)
 
 
-def warn_failed(
-    n_failed: int, n: int, what: str, where: str = "", stacklevel: int = 3
-) -> None:
-    """Warn that `n_failed` of `n` points failed (their values are NaN)."""
+def warn_failed(n_failed: int, n: int, what: str, where: str = "") -> None:
+    """Warn that `n_failed` of `n` points failed (their values are NaN), from the
+    user's call of the public function (`warn_user`)."""
     if n_failed:
-        warnings.warn(
+        warn_user(
             f"{n_failed} of {n} {what} failed{where}; they are NaN and flagged in "
-            "'failed'.",
-            RuntimeWarning,
-            stacklevel=stacklevel,
+            "'failed'."
         )

@@ -222,5 +222,5 @@ def stochastic_map(
                                    "y": [ya.name, ya.values.tolist()[:3]]}),
     }  # fmt: skip
     warn_failed(n_failed, ds["failed"].size, "stochastic map points",
-                f" (system {system.name!r})", stacklevel=2)  # fmt: skip
+                f" (system {system.name!r})")  # fmt: skip
     return ds

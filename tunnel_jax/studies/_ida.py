@@ -264,18 +264,15 @@ def ida(
                 f"record {plan.names[i]!r} has IM = {im_values[i]!r}: it cannot be "
                 "scaled."
             )
-        # the warning's caller: ida's, past stored_result and compute
-        return _execute(plan, im_values, progress, sidecar=sidecar, store=store,
-                        stacklevel=7)  # fmt: skip
+        return _execute(plan, im_values, progress, sidecar=sidecar, store=store)
 
     return stored_result(plan.out, plan.fingerprint, compute)
 
 
-def _execute(plan, im_values, progress, *, sidecar=None, store=None, stacklevel=5):
+def _execute(plan, im_values, progress, *, sidecar=None, store=None):
     """Run every point of the plan in one runner call (streamed to `sidecar` or
     `store`); the labelled Dataset, or None on a process other than 0 of a
-    multi-process run with a store. `stacklevel`: of a failure warning, from
-    `warn_failed` (5: the caller of the function that calls `_execute`)."""
+    multi-process run with a store."""
     factors = plan.levels[None, :] / np.asarray(im_values, dtype=float)[:, None]
     t0 = time.perf_counter()
     buffers = run_records(plan.structure, plan.design, plan.records, factors,
@@ -286,10 +283,10 @@ def _execute(plan, im_values, progress, *, sidecar=None, store=None, stacklevel=
     if buffers is None:  # not process 0: it assembles and writes the result
         return None
     wall_s = time.perf_counter() - t0
-    return _assemble(plan, buffers, im_values, factors, wall_s, stacklevel)
+    return _assemble(plan, buffers, im_values, factors, wall_s)
 
 
-def _assemble(plan, buffers, im_values, factor, wall_s, stacklevel) -> xr.Dataset:
+def _assemble(plan, buffers, im_values, factor, wall_s) -> xr.Dataset:
     r, m = len(plan.records), plan.levels.size
     shape = (r, m) + tuple(a.values.size for a in plan.axes)
     dims = ("record", "level") + tuple(a.name for a in plan.axes)
@@ -339,6 +336,5 @@ def _assemble(plan, buffers, im_values, factor, wall_s, stacklevel) -> xr.Datase
         "n_failed": np.int32(n_failed),
         "fingerprint": json.dumps(plan.fingerprint),
     }
-    warn_failed(n_failed, failed.size, "IDA runs", f" (system {plan.system.name!r})",
-                stacklevel=stacklevel)  # fmt: skip
+    warn_failed(n_failed, failed.size, "IDA runs", f" (system {plan.system.name!r})")
     return ds

@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import os
 import time
-import warnings
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import Literal, overload
@@ -20,6 +19,7 @@ import numpy as np
 import xarray as xr
 from jaxtyping import ArrayLike, Float
 
+from .._warnings import warn_user
 from ..ground._motion import Record
 from ..model._params import Design, ParameterError, Structure, check_parameters
 from ..runner._axes import Axis, parse_axis, with_fields
@@ -214,9 +214,7 @@ class _MapPlan:
                 ds[k].attrs["note"] = f"not applicable to system {self.system.name!r}"
         levels, failures = references
         for message in failures:
-            warnings.warn(
-                message, RuntimeWarning, stacklevel=7
-            )  # performance_map's caller
+            warn_user(message)
         ds = ds.assign(levels)
         ds = ds.assign(minima(ds, self.x.name, self.y.name))
         n_failed = int(ds["failed"].values.sum())
@@ -234,11 +232,8 @@ class _MapPlan:
             "n_failed": np.int32(n_failed),
             "fingerprint": json.dumps(self.fingerprint),
         }
-        # stacklevel 7: the caller of performance_map, past execute,
-        # stored_result and compute
         warn_failed(n_failed, ds["failed"].size, "map points",
-                    f" under {self.record.name!r} (system {self.system.name!r})",
-                    stacklevel=7)  # fmt: skip
+                    f" under {self.record.name!r} (system {self.system.name!r})")  # fmt: skip
         return ds
 
     @overload

@@ -8,13 +8,13 @@ from __future__ import annotations
 import json
 import os
 import time
-import warnings
 from collections.abc import Callable, Sequence
 
 import numpy as np
 import xarray as xr
 from jaxtyping import ArrayLike, Float
 
+from .._warnings import warn_user
 from ..ground._motion import Record
 from ..model._params import Design, ParameterError, Structure, check_parameters
 from ..runner._axes import Axis, parse_axis
@@ -170,11 +170,9 @@ class _SuitePlan:
             if failed.any():
                 bad = [self.names[i] for i in np.flatnonzero(failed.any(axis=tuple(
                     range(1, failed.ndim))))]  # fmt: skip
-                warnings.warn(
+                warn_user(
                     f"{int(failed.sum())} run(s) of the {name!r} reference system "
-                    f"failed under {bad}; their levels are NaN.",
-                    RuntimeWarning,
-                    stacklevel=7,  # the caller of the public function
+                    f"failed under {bad}; their levels are NaN."
                 )
             dims = ("record",) + tuple(a.name for a in axes)
             out.update(reference_levels(name, keys, res, failed, shape, dims))
@@ -220,12 +218,10 @@ class _SuitePlan:
         if n_failed.any():
             which = ", ".join(f"{self.names[i]!r} ({int(n_failed[i])})"
                               for i in np.flatnonzero(n_failed))  # fmt: skip
-            warnings.warn(
+            warn_user(
                 f"{int(n_failed.sum())} of {failed.size} map points failed, under "
                 f"{int(np.count_nonzero(n_failed))} of {r} records: {which}; they "
-                "are NaN and flagged in 'failed'.",
-                RuntimeWarning,
-                stacklevel=6,  # the caller of the public function
+                "are NaN and flagged in 'failed'."
             )
         return ds
 

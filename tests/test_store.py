@@ -71,7 +71,12 @@ def test_zarr_out_resumes_from_the_chunk_mask(rec, base, tmp_path, monkeypatch):
     assert calls == [4, 4] and seen == [4, 8, 12]  # the first chunk is not rerun
     same(ds, base)
     assert not (out / "points").exists()
-    with xr.open_zarr(out, consolidated=False) as on_disk:
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # xarray warns on a store without them
+        on_disk = xr.open_zarr(out)  # the finished store's consolidated metadata
+    with on_disk:
         same(on_disk.load(), base)
         assert on_disk.attrs["record_sha256"] == rec.sha256()
         assert on_disk.attrs["tunnel_jax_store"] == "complete"

@@ -30,6 +30,7 @@ import math
 import os
 import shutil
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -115,8 +116,9 @@ def read_zarr(path: Path) -> xr.Dataset:
 
 def write_zarr(ds: xr.Dataset, path: Path) -> None:
     """Write a finished Dataset into the root of the store at `path` (created if
-    absent), mark it complete and remove the `points` group. Only the state
-    attribute, set last, says it is complete."""
+    absent), mark it complete, remove the `points` group and consolidate the
+    metadata. Only the state attribute, set after the data, says it is
+    complete."""
     zarr = _need_zarr()
     ds = ds.copy()
     for name, v in list(ds.variables.items()):
@@ -136,6 +138,13 @@ def write_zarr(ds: xr.Dataset, path: Path) -> None:
     g.attrs[_STATE] = "complete"
     if (path / _GROUP).exists():
         shutil.rmtree(path / _GROUP)
+    # The finished store's metadata in one document, so that `xr.open_zarr(path)`
+    # opens it in one read (and without xarray's warning for a store without).
+    # zarr 3 warns that consolidated metadata is not yet in the v3 specification;
+    # zarr and xarray read it, and a reader that does not reads the arrays.
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "Consolidated metadata is currently not")
+        zarr.consolidate_metadata(str(path))
 
 
 def _write_all(writes) -> None:

@@ -23,6 +23,7 @@ from ..runner._provenance import now, scalar_fields, version
 from ..runner._runner import grid, label, run_batch, warn_failed
 from ..studies._maps import MAX_POINTS, minima
 from ..systems._model import SystemLike, SystemName, as_system
+from ._peak import Davenport
 from ._response import _check, stochastic_response
 from ._spectra import AbstractGroundSpectrum
 
@@ -150,7 +151,7 @@ def stochastic_map(
     `wall_time_s`, `n_failed`.
     """
     check_parameters(structure, design)
-    system = _check(structure, design, psd, system, duration, "davenport")
+    system = _check(structure, design, psd, system, duration, Davenport())
     xa = parse_axis("x", x, structure, design, system)
     ya = parse_axis("y", y, structure, design, system)
     if xa.name == ya.name:

@@ -25,12 +25,20 @@ from ..systems._base import AbstractSystem
 from ..systems._model import Model, SystemLike, as_system
 from ._equivalent import bouc_wen_equivalent
 from ._lyapunov import lyapunov
-from ._spectra import AbstractGroundSpectrum, davenport_peak_factor
+from ._peak import AbstractPeakFactor, Davenport, Vanmarcke, as_peak_factor
+from ._spectra import AbstractGroundSpectrum
 
 
-__all__ = ["PEAK_FACTORS", "StochasticResponse", "stochastic_response"]
+__all__ = ["PEAK_FACTORS", "StochasticResponse", "spectral_lambda1",
+           "stochastic_response"]  # fmt: skip
 
-PEAK_FACTORS = ("davenport",)
+_DAVENPORT = Davenport()
+
+#: The peak factors by name (the CLI's `--peak-factor`).
+PEAK_FACTORS: dict[str, type[AbstractPeakFactor]] = {
+    "davenport": Davenport,
+    "vanmarcke": Vanmarcke,
+}
 
 
 class StochasticResponse(eqx.Module):
@@ -45,7 +53,9 @@ class StochasticResponse(eqx.Module):
       carries white noise, e.g. a_c under `WhiteNoise`).
     - `nu0`: {output: mean zero-upcrossing rate, Hz}.
     - `peak_factor`, `peak`: {output: the peak factor, the expected peak |x| over
-      `duration`} (Davenport).
+      `duration`} (of the `peak_factor` passed, Davenport by default).
+    - `bandwidth`: {output: Vanmarcke's delta = sqrt(1 - lambda_1^2 / (lambda_0
+      lambda_2))}, only where the peak factor uses lambda_1 (Vanmarcke), else {}.
     - `duration`: the duration of the expected peaks (s).
     - `c_eq`, `k_eq`: the equivalent-linear Bouc-Wen coefficients (NaN for the
       linear systems).
@@ -60,6 +70,7 @@ class StochasticResponse(eqx.Module):
     nu0: dict[str, Array]
     peak_factor: dict[str, Array]
     peak: dict[str, Array]
+    bandwidth: dict[str, Array]
     duration: Array
     c_eq: Array
     k_eq: Array
@@ -130,6 +141,49 @@ def _covariance(model, psd, lin=None):
     return A, B, rows, iz, b, P
 
 
+def spectral_lambda1(A, B, row, S0):
+    """The first spectral moment lambda_1 = int_-inf^inf |omega| S_y(omega) d omega
+    of the output y = row . x of x' = A x + B w (w white, two-sided density S0),
+    in closed form from the eigen-decomposition A = V diag(a) V^-1.
+
+    With H(i omega) = sum_i r_i / (i omega - a_i), r_i = (row V)_i (V^-1 B)_i,
+    S_y = S0 |H|^2 and, for every pair, the principal logarithm (Re(-a) > 0),
+
+        int_0^W omega d omega / ((i omega - a_i)(-i omega - conj a_j))
+          = ln W + [i pi/2 (a_i - conj a_j) - a_i ln(-a_i) - conj a_j ln(-conj a_j)]
+                   / (a_i + conj a_j) + o(1);
+
+    the ln W terms sum to |sum_i r_i|^2 ln W = (row . B)^2 ln W, zero unless y
+    carries white noise (then lambda_1 = inf). A neutral mode (|a| <= 1e-11
+    max |a|, the drift of an HMDI link with psi = 0) is left out, as in
+    `lyapunov`.
+
+    **Arguments:**
+
+    - `A` (n, n), `B` (n,): the augmented system; `row` (n,): the output.
+    - `S0`: the white noise's two-sided density (m^2/s^3).
+
+    **Returns:** lambda_1 (units of y^2 / s).
+    """
+    bad = ~jnp.all(jnp.isfinite(A))
+    A = jnp.where(bad, -jnp.eye(A.shape[0], dtype=A.dtype), A)
+    # lambda_1 does not depend on the eigenvectors' scaling, so their derivative
+    # (valid for distinct eigenvalues) gives its derivative.
+    a, V = jax.lax.linalg.eig(A, compute_left_eigenvectors=False,
+                              enable_eigvec_derivs=True)  # fmt: skip
+    Vinv = jnp.linalg.inv(V)
+    r = (row.astype(V.dtype) @ V) * (Vinv @ B.astype(V.dtype))
+    r = jnp.where(jnp.abs(a) <= 1e-11 * jnp.max(jnp.abs(a)), 0.0, r)
+    a = jnp.where(jnp.abs(r) == 0, -1.0, a)  # keeps the logs finite where r = 0
+    ai, bj = a[:, None], a.conj()[None, :]
+    term = (0.5j * jnp.pi * (ai - bj) - ai * jnp.log(-ai) - bj * jnp.log(-bj)) / (
+        ai + bj
+    )
+    lam1 = 2 * S0 * jnp.real(jnp.sum(r[:, None] * r.conj()[None, :] * term))
+    white = jnp.abs(row @ B) > 0
+    return jnp.where(bad, jnp.nan, jnp.where(white, jnp.inf, lam1))
+
+
 def _link_statistics(model, psd, lin):
     """(sigma of Delta_h', sigma of z, E[Delta_h' z]) of the equivalent system."""
     A, B, rows, iz, b, P = _covariance(model, psd, lin)
@@ -191,6 +245,7 @@ def _fixed_point(model, psd, max_steps, rtol, atol, relaxation, method):
 def _check(
     structure, design, psd, system: SystemLike, duration, peak_factor
 ) -> AbstractSystem:
+    as_peak_factor(peak_factor)
     if not isinstance(psd, AbstractGroundSpectrum):
         raise ParameterError(
             f"psd must be a KanaiTajimi, CloughPenzien or WhiteNoise, got "
@@ -198,11 +253,6 @@ def _check(
         )
     if not isinstance(structure, Structure) or not isinstance(design, Design):
         raise ParameterError("structure and design must be a Structure and a Design.")
-    if peak_factor not in PEAK_FACTORS:
-        raise ParameterError(
-            f"peak_factor = {peak_factor!r} is unknown: use one of "
-            f"{', '.join(PEAK_FACTORS)}."
-        )
     c = _concrete(duration)
     if c is not None and not (np.all(np.isfinite(c)) and np.all(c > 0)):
         raise ParameterError(
@@ -228,7 +278,7 @@ def stochastic_response(
     system: SystemLike = "hmdi",
     *,
     duration: float = 20.0,
-    peak_factor: str = "davenport",
+    peak_factor: AbstractPeakFactor = _DAVENPORT,
     max_steps: int = 256,
     rtol: float = 1e-10,
     atol: float = 1e-12,
@@ -251,8 +301,9 @@ def stochastic_response(
     - `psd`: a `KanaiTajimi`, `CloughPenzien` or `WhiteNoise`.
     - `system`: `"fixed"`, `"isolated"`, `"hmdi"` or an `AbstractSystem`.
     - `duration`: the duration T of the expected peaks (s).
-    - `peak_factor`: `"davenport"`: E[max |x|] = p sigma, p = sqrt(2 ln N) +
-      0.5772 / sqrt(2 ln N), N = 2 nu0 T.
+    - `peak_factor`: `Davenport()` (default): E[max |x|] = p sigma,
+      p = sqrt(2 ln N) + 0.5772 / sqrt(2 ln N), N = 2 nu0 T; or `Vanmarcke()`
+      (first passage with the bandwidth delta; lambda_1 by `spectral_lambda1`).
     - `max_steps`, `rtol`, `atol`: the fixed-point iteration's limits (on
       theta = (u_y c_eq, u_y k_eq)).
     - `method`: `"iteration"` (default: `optimistix.fixed_point` of the relaxed
@@ -279,7 +330,7 @@ def stochastic_response(
     else:
         lin, ok, steps = None, jnp.asarray(True), jnp.asarray(0)
     A, B, rows, iz, b, P = _covariance(model, psd, lin)
-    rms, rate, nu0, pf, peak = {}, {}, {}, {}, {}
+    rms, rate, nu0, pf, peak, delta = {}, {}, {}, {}, {}, {}
     for k, row in rows.items():
         var = jnp.maximum(row @ P @ row, 0.0)
         rd = row @ A
@@ -288,7 +339,14 @@ def stochastic_response(
         rms[k] = jnp.sqrt(var)
         rate[k] = jnp.where(white, jnp.inf, jnp.sqrt(var_d))
         nu0[k] = rate[k] / (2 * jnp.pi * jnp.maximum(rms[k], 1e-300))
-        pf[k] = davenport_peak_factor(nu0[k], duration)
+        lam2 = rate[k] ** 2
+        lam1 = jnp.nan * var
+        if peak_factor.needs_lambda1:
+            lam1 = spectral_lambda1(A, B, row, psd.S0)
+            ratio = lam1**2 / jnp.maximum(var * lam2, 1e-300)
+            delta[k] = jnp.where(jnp.isfinite(lam2),
+                                 jnp.sqrt(jnp.clip(1 - ratio, 0.0, 1.0)), 1.0)  # fmt: skip
+        pf[k] = peak_factor(var, lam1, lam2, duration)
         peak[k] = pf[k] * rms[k]
     if system.n_hysteretic:
         for k in ("u_h", "Delta_h"):  # a neutral drift mode without psi k_h
@@ -307,6 +365,6 @@ def stochastic_response(
     )
     names = names + tuple(f"xf{i}" for i in range(P.shape[0] - len(names)))
     return StochasticResponse(
-        rms, rate, nu0, pf, peak, jnp.asarray(duration, dtype=P.dtype), c_eq, k_eq,
+        rms, rate, nu0, pf, peak, delta, jnp.asarray(duration, dtype=P.dtype), c_eq, k_eq,
         jnp.asarray(ok), jnp.asarray(steps), stable, P, names,
     )  # fmt: skip

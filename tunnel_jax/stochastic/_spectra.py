@@ -21,6 +21,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from ..model._params import ParameterError, _as_float, _concrete
+from ._peak import davenport_peak_factor
 
 
 __all__ = [
@@ -32,7 +33,6 @@ __all__ = [
     "pga_to_S0",
 ]
 
-_EULER = 0.5772156649015329
 #: Default cut-off (rad/s) of the spectral moments of the ground acceleration in the
 #: PGA relation: 25 Hz, the usual upper limit of processed strong-motion records.
 OMEGA_CUT = 2 * math.pi * 25.0
@@ -198,24 +198,6 @@ class WhiteNoise(AbstractGroundSpectrum):
     def filter(self):
         z = jnp.zeros((0,)) + 0 * self.S0
         return jnp.zeros((0, 0)), z, z, 1.0 + 0 * self.S0
-
-
-def davenport_peak_factor(nu0, duration):
-    """Davenport's (1964) expected peak factor of |x| of a stationary Gaussian
-    process over `duration`: with N = 2 nu0 T crossings of zero (both signs),
-
-        p = sqrt(2 ln N) + 0.5772 / sqrt(2 ln N)    (p >= 1, N >= e^(1/2)).
-
-    **Arguments:**
-
-    - `nu0`: the mean zero-upcrossing rate (Hz), sqrt(lambda_2/lambda_0) / (2 pi).
-    - `duration`: T (s).
-
-    **Returns:** the peak factor p, E[max |x|] ~ p sigma_x.
-    """
-    N = jnp.maximum(2 * nu0 * duration, math.exp(0.5))
-    r = jnp.sqrt(2 * jnp.log(N))
-    return r + _EULER / r
 
 
 def _moments(psd: AbstractGroundSpectrum, omega_cut, n: int = 20001):

@@ -16,6 +16,7 @@ from ..model._params import ParameterError
 from ..runner._axes import check_field, with_fields
 from ..studies._bounds import DEFAULT_BOUNDS
 from ..systems._model import SystemLike
+from ._peak import Davenport
 from ._response import _check, stochastic_response
 
 
@@ -84,7 +85,7 @@ def stochastic_tune(
 
     **Returns:** a `StochasticTuneResult`.
     """
-    system = _check(structure, design, psd, system, duration, "davenport")
+    system = _check(structure, design, psd, system, duration, Davenport())
     if objective not in ("rms", "peak"):
         raise ParameterError(
             f"objective = {objective!r} is unknown: use 'rms' or 'peak'."

@@ -165,3 +165,29 @@ def test_expected_peaks_against_monte_carlo():
         assert se < 0.01 * mean
         assert abs(v / mean - 1) < 0.04, (k, v, mean, se)
         assert abs(v - mean) < 0.5 * abs(dv - mean), (k, v, dv, mean)
+
+
+def test_map_and_cli_with_vanmarcke(capsys):
+    import json
+
+    from tunnel_jax.cli import main
+
+    T_h = np.array([1.5, 2.5])
+    ds = tj.stochastic_map(S, tj.Design(), KT, ("T_h", T_h), ("eta_I", [0.0, 0.2]),
+                           peak_factor=Vanmarcke(), progress=False)  # fmt: skip
+    assert ds.attrs["peak_factor"] == "vanmarcke"
+    r = stochastic_response(S, tj.Design(T_h=2.5, eta_I=0.2), KT, "hmdi",
+                            peak_factor=Vanmarcke())  # fmt: skip
+    np.testing.assert_allclose(ds["a_c_max_g"].values[1, 1], r.peak["a_c"] / S.g,
+                               rtol=1e-9)  # fmt: skip
+    iso = stochastic_response(S, tj.Design(), KT, "isolated", peak_factor=Vanmarcke())
+    np.testing.assert_allclose(ds["ref_isolated_a_c_max_g"], iso.peak["a_c"] / S.g,
+                               rtol=1e-9)  # fmt: skip
+    rc = main(["stochastic", "--S0", "0.01", "--omega-g", "15.707963267948966",
+               "--peak-factor", "vanmarcke", "--json"])  # fmt: skip
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["peak_factor"] == "vanmarcke"
+    ref = stochastic_response(S, tj.Design(), KT, "hmdi", peak_factor=Vanmarcke())
+    np.testing.assert_allclose(out["expected_peak"]["a_c"], ref.peak["a_c"],
+                               rtol=1e-8)  # fmt: skip

@@ -43,6 +43,10 @@ def register(parser, common, add_progress, systems) -> None:
                    help="Clough-Penzien high-pass zeta_f")  # fmt: skip
     s.add_argument("--duration", type=positive_float, default=20.0,
                    help="duration of the expected peaks (s)")  # fmt: skip
+    s.add_argument("--peak-factor", choices=("davenport", "vanmarcke"),
+                   default="davenport",
+                   help="peak factor of the expected peaks: Davenport (Poisson "
+                        "crossings) or Vanmarcke (first passage, bandwidth)")  # fmt: skip
     s.add_argument("--system", choices=systems, default="hmdi", help="the system")
     s.add_argument("--x", metavar="NAME=START:STOP:COUNT",
                    help="first map axis, e.g. T_h=0.5:3.0:41 (with --y: a map)")  # fmt: skip
@@ -87,6 +91,9 @@ def _f(v) -> float | None:
 
 def cmd_stochastic(args) -> int:
     import tunnel_jax as tj
+    from tunnel_jax.stochastic import PEAK_FACTORS
+
+    pf = PEAK_FACTORS[args.peak_factor]()
 
     structure, design = build_parameters(args.content, parse_sets(args.set))
     psd = _spectrum(args)
@@ -99,13 +106,13 @@ def cmd_stochastic(args) -> int:
             raise InputError("--plot and --out need a map (--x and --y)")
         t0 = time.perf_counter()
         r = tj.stochastic_response(structure, design, psd, args.system,
-                                   duration=args.duration)  # fmt: skip
+                                   duration=args.duration, peak_factor=pf)  # fmt: skip
         out = {
             "system": args.system,
             "psd": type(psd).__name__,
             "S0": float(psd.S0),
             "duration_s": args.duration,
-            "peak_factor": "davenport",
+            "peak_factor": pf.name,
             "rms": {k: _f(v) for k, v in r.rms.items()},
             "expected_peak": {k: _f(v) for k, v in r.peak.items()},
             "converged": bool(r.converged),
@@ -118,7 +125,7 @@ def cmd_stochastic(args) -> int:
             print(json.dumps(out, indent=1))
         else:
             print(f"{out['psd']} S0 = {out['S0']:.6g} m^2/s^3, system {args.system}, "
-                  f"expected peaks over {args.duration:g} s (Davenport)")  # fmt: skip
+                  f"expected peaks over {args.duration:g} s ({pf.name})")  # fmt: skip
             for k, v in out["rms"].items():
                 p = out["expected_peak"][k]
                 print(f"  {k:8s} RMS {v if v is not None else float('inf'):.5g}"
@@ -127,7 +134,8 @@ def cmd_stochastic(args) -> int:
     x, y = parse_axis(args.x, "--x"), parse_axis(args.y, "--y")
     t0 = time.perf_counter()
     ds = tj.stochastic_map(structure, design, psd, x, y, system=args.system,
-                           duration=args.duration, progress=progress_on(args))  # fmt: skip
+                           duration=args.duration, peak_factor=pf,
+                           progress=progress_on(args))  # fmt: skip
     elapsed = time.perf_counter() - t0
     if args.out:
         from pathlib import Path

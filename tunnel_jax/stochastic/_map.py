@@ -1,8 +1,8 @@
 """Stochastic performance maps: the stationary random response on a grid over two
 fields of `Design` or `Structure`, on the batch runner.
 
-The same labelled Dataset as `performance_map`, with expected peaks (Davenport,
-over `duration`) in the map variables' places, the RMS values beside them, the
+The same labelled Dataset as `performance_map`, with expected peaks (Davenport or
+Vanmarcke, over `duration`) in the map variables' places, the RMS values beside them, the
 references (non-isolated tunnel, isolated frame) and the grid minima.
 """
 
@@ -23,8 +23,8 @@ from ..runner._provenance import now, scalar_fields, version
 from ..runner._runner import grid, label, run_batch, warn_failed
 from ..studies._maps import MAX_POINTS, minima
 from ..systems._model import SystemLike, SystemName, as_system
-from ._peak import Davenport
-from ._response import _check, stochastic_response
+from ._peak import AbstractPeakFactor
+from ._response import _DAVENPORT, _check, stochastic_response
 from ._spectra import AbstractGroundSpectrum
 
 
@@ -78,19 +78,20 @@ def _point_dict(structure, res, system) -> dict:
 
 
 def _grid_response(structure, design, psd, axes, system, duration, method="iteration",
-                   **run_kw):  # fmt: skip
+                   peak_factor=_DAVENPORT, **run_kw):  # fmt: skip
     names = tuple(a.name for a in axes)
     values = grid(axes) or (np.zeros(1),)
 
     def one(*vals):
         s, d = with_fields(structure, design, dict(zip(names, vals, strict=True)))
         res = stochastic_response(s, d, psd, system, duration=duration,
-                                  method=method)  # fmt: skip
+                                  method=method, peak_factor=peak_factor)  # fmt: skip
         return _point_dict(s, res, system)
 
     point = one if axes else (lambda _: one())
     return run_batch(point, values, statics=(structure, design, psd),
-                     config=("stochastic", names, system, float(duration), method),
+                     config=("stochastic", names, system, float(duration), method,
+                            peak_factor),
                      **run_kw)  # fmt: skip
 
 
@@ -115,6 +116,7 @@ def stochastic_map(
     shard: bool | None = None,
     max_points: int = MAX_POINTS,
     method: str = "iteration",
+    peak_factor: AbstractPeakFactor = _DAVENPORT,
 ) -> xr.Dataset:
     """The stationary random response on a grid over two parameters.
 
@@ -131,13 +133,15 @@ def stochastic_map(
     - `system`: `"hmdi"`, `"isolated"`, `"fixed"` or an `AbstractSystem`.
     - `duration`: the duration of the expected peaks (s).
     - `method`: the fixed point's method, as for `stochastic_response`.
+    - `peak_factor`: `Davenport()` (default) or `Vanmarcke()`, of the expected
+      peaks (the references' too).
     - `chunk_size`, `progress`, `shard`, `max_points`: as for `performance_map`
       (but `shard` defaults to False for the HMDI: the equivalent-linear fixed
       point's loop under `shard_map` deadlocked on XLA:CPU with two host devices;
       the linear systems and the references shard).
 
     **Returns:** an `xarray.Dataset` with dims `(x name, y name)` and the
-    expected peaks (Davenport) under `performance_map`'s names, `a_c_max_g`,
+    expected peaks (of `peak_factor`) under `performance_map`'s names, `a_c_max_g`,
     `u2_norm`, `stroke_max`, `u_h_max`, `a_c_max`, `u2_max`; the RMS values
     `a_c_rms_g`, `a_c_rms`, `u2_rms`, `stroke_rms`, `u_h_rms`, `Delta_h_rms`,
     `z_rms` (u_h and Delta_h are inf for psi = 0: the link drifts); `c_eq`,
@@ -151,7 +155,7 @@ def stochastic_map(
     `wall_time_s`, `n_failed`.
     """
     check_parameters(structure, design)
-    system = _check(structure, design, psd, system, duration, Davenport())
+    system = _check(structure, design, psd, system, duration, peak_factor)
     xa = parse_axis("x", x, structure, design, system)
     ya = parse_axis("y", y, structure, design, system)
     if xa.name == ya.name:
@@ -175,7 +179,7 @@ def stochastic_map(
         shard = False
     t0 = time.perf_counter()
     buf = _grid_response(structure, design, psd, axes, system, duration, method,
-                         chunk_size=chunk_size, shard=shard, progress=progress,
+                         peak_factor, chunk_size=chunk_size, shard=shard, progress=progress,
                          desc="stochastic map")  # fmt: skip
     ds = label(buf, axes, VAR_ATTRS)
     for k in STOCHASTIC_VARIABLES:
@@ -187,7 +191,7 @@ def stochastic_map(
         ref_axes = [a for a in axes if a.name not in ref_sys.unread_fields]
         shape = tuple(a.values.size for a in ref_axes)
         res = _grid_response(structure, design, psd, ref_axes, ref_sys, duration,
-                             progress=False)  # fmt: skip
+                             peak_factor=peak_factor, progress=False)  # fmt: skip
         dims = tuple(a.name for a in ref_axes)
         for k in keys:
             attrs = VAR_ATTRS[k]
@@ -213,7 +217,7 @@ def stochastic_map(
         **fixed,
         **_psd_attrs(psd),
         "duration": float(duration),
-        "peak_factor": "davenport",
+        "peak_factor": peak_factor.name,
         "system": system.name,
         "tunnel_jax_version": version(),
         "created": now(),

@@ -2,6 +2,7 @@
 response covariance from a Lyapunov equation (the Bouc-Wen link by its statistically
 equivalent linear element), stochastic maps on the runner and a Monte Carlo check."""
 
+from ._load import StationaryLoad
 from ._lyapunov import lyapunov, lyapunov_kron
 from ._map import STOCHASTIC_VARIABLES, stochastic_map
 from ._montecarlo import MeanSquare, monte_carlo, stationary_record
@@ -32,6 +33,7 @@ __all__ = [
     "Davenport",
     "KanaiTajimi",
     "MeanSquare",
+    "StationaryLoad",
     "StochasticResponse",
     "StochasticTuneResult",
     "Vanmarcke",

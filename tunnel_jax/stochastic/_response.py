@@ -277,7 +277,7 @@ def stochastic_response(
     psd: AbstractGroundSpectrum,
     system: SystemLike = "hmdi",
     *,
-    duration: float = 20.0,
+    duration: float | Array = 20.0,
     peak_factor: AbstractPeakFactor = _DAVENPORT,
     max_steps: int = 256,
     rtol: float = 1e-10,

@@ -1,23 +1,23 @@
 """Gradient-based tuning on the stationary random response: minimise the RMS (or
 the expected peak) of a_c over some design fields, inside box bounds, with an
-optional limit on the expected peak u2/(2 l_x)."""
+optional limit on the expected peak u2/(2 l_x), through the tuner `tune` (a
+`StationaryLoad` as its load case)."""
 
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import jax
-import jax.numpy as jnp
 import numpy as np
-import optimistix as optx
-from jaxtyping import Array
 
 from ..model._params import ParameterError
 from ..runner._axes import check_field, with_fields
 from ..studies._bounds import DEFAULT_BOUNDS
 from ..systems._model import SystemLike
-from ._peak import Davenport
-from ._response import _check, stochastic_response
+from ._load import StationaryLoad
+from ._peak import AbstractPeakFactor
+from ._response import _DAVENPORT, _check
 
 
 __all__ = ["StochasticTuneResult", "stochastic_tune"]
@@ -30,8 +30,9 @@ class StochasticTuneResult:
     **Fields:** `values` `{field: optimum}`, `design`, `structure`; `objective`
     (`"rms"` or `"peak"`) and its value `a_c_g` (RMS or expected peak of a_c / g);
     `u2_norm` (the expected peak u2 / (2 l_x)), `limit_u2`, `feasible`,
-    `converged` (BFGS terminated on its tolerances and the fixed point
-    converged), `start` (the grid point it started from), `bounds`.
+    `converged` (as `tune`'s: BFGS terminated on its tolerances, the multipliers
+    settled, the point is feasible), `start` (the grid point it started from),
+    `bounds`, `result` (`tune`'s `TuneResult`).
     """
 
     values: dict[str, float]
@@ -45,6 +46,7 @@ class StochasticTuneResult:
     converged: bool
     start: dict[str, float]
     bounds: dict[str, tuple[float, float]]
+    result: Any = None
 
 
 def stochastic_tune(
@@ -58,38 +60,45 @@ def stochastic_tune(
     objective: str = "rms",
     system: SystemLike = "hmdi",
     duration: float = 20.0,
+    peak_factor: AbstractPeakFactor = _DAVENPORT,
     grid_points: int = 7,
-    penalty: float = 1e3,
     rtol: float = 1e-8,
     atol: float = 1e-10,
     max_steps: int = 200,
 ) -> StochasticTuneResult:
-    """Minimise the RMS (or Davenport expected peak) of a_c / g over `vary`.
+    """Minimise the RMS (or the expected peak) of a_c / g over `vary`, through
+    the tuner `tunnel_jax.tune` with a `StationaryLoad`.
 
-    A coarse grid (`grid_points` per field, one vmapped batch) gives the start: the
-    best feasible grid point. From it `optimistix.BFGS` minimises the objective
-    with exact gradients (implicit differentiation of the equivalent-linear fixed
-    point) on box-transformed parameters theta = lo + (hi - lo) sin^2(phi), the u2
-    limit (on the expected peak u2 / (2 l_x)) a quadratic penalty
-    `penalty` (u2/limit - 1)_+^2.
+    A coarse grid (`grid_points` per field, one vmapped batch) gives the start:
+    the best feasible grid point. From it `tune` runs its BFGS on the
+    box-transformed parameters with exact gradients (forward mode through the
+    implicit differentiation of the equivalent-linear fixed point) and the u2
+    limit (on the expected peak u2 / (2 l_x)) as its augmented-Lagrangian term;
+    this is `tune(structure, design, StationaryLoad(psd, duration, peak_factor,
+    objective), "single", vary, bounds, limit_u2, starts=[start], smooth=2.0)`
+    (the p of the smooth peak does not enter a stationary response).
 
     **Arguments:**
 
-    - `structure`, `design`, `psd`, `system`, `duration`: as for
+    - `structure`, `design`, `psd`, `system`, `duration`, `peak_factor`: as for
       `stochastic_response`.
     - `vary`: fields of `Design` or `Structure`; `bounds`: `{field: (lo, hi)}`
       (`tunnel_jax.studies.DEFAULT_BOUNDS` where not given).
     - `limit_u2`: the largest expected peak u2 / (2 l_x), or None.
     - `objective`: `"rms"` or `"peak"`.
-    - `grid_points`, `penalty`, `rtol`, `atol`, `max_steps`: the search.
+    - `grid_points`: the start grid; `rtol`, `atol`, `max_steps`: `tune`'s BFGS.
 
-    **Returns:** a `StochasticTuneResult`.
+    **Returns:** a `StochasticTuneResult` (`result`: `tune`'s `TuneResult`).
     """
-    system = _check(structure, design, psd, system, duration, Davenport())
+    from ..studies._tune import tune
+
+    system = _check(structure, design, psd, system, duration, peak_factor)
     if objective not in ("rms", "peak"):
         raise ParameterError(
             f"objective = {objective!r} is unknown: use 'rms' or 'peak'."
         )
+    if not (isinstance(grid_points, int) and grid_points >= 2):
+        raise ParameterError(f"grid_points = {grid_points!r} must be an integer >= 2.")
     vary = (vary,) if isinstance(vary, str) else tuple(vary)
     if not vary:
         raise ParameterError("vary is empty: give at least one field.")
@@ -106,56 +115,30 @@ def stochastic_tune(
             )
     if limit_u2 is not None and not (np.isfinite(limit_u2) and limit_u2 > 0):
         raise ParameterError(f"limit_u2 = {limit_u2!r} must be > 0 and finite.")
-    lo = jnp.array([bounds[k][0] for k in vary])
-    hi = jnp.array([bounds[k][1] for k in vary])
+    load = StationaryLoad(psd, duration, peak_factor, objective)
 
     def evaluate(theta):
         s, d = with_fields(structure, design, dict(zip(vary, theta, strict=True)))
-        r = stochastic_response(s, d, psd, system, duration=duration)
-        a = (r.rms if objective == "rms" else r.peak)["a_c"] / s.g
-        u2 = r.peak["u2"] / (2 * s.l_x)
-        return a, u2, r.converged
-
-    def loss(phi, _):
-        theta = lo + (hi - lo) * jnp.sin(phi) ** 2
-        a, u2, _ = evaluate(theta)
-        if limit_u2 is None:
-            return a
-        return a + penalty * jnp.maximum(u2 / limit_u2 - 1, 0.0) ** 2
+        return load.evaluate(s, d, system)
 
     axes = np.meshgrid(*(np.linspace(bounds[k][0], bounds[k][1], grid_points)
                          for k in vary), indexing="ij")  # fmt: skip
     pts = np.stack([a.ravel() for a in axes], axis=1)
-    a, u2, ok = jax.jit(jax.vmap(evaluate))(jnp.asarray(pts))
-    a, u2, ok = np.asarray(a), np.asarray(u2), np.asarray(ok)
-    score = np.where(ok, a, np.inf)
+    a, u2, failed = (np.asarray(v) for v in jax.jit(jax.vmap(evaluate))(pts))
+    score = np.where(failed, np.inf, a)
     if limit_u2 is not None:
         score = np.where(u2 <= limit_u2, score, np.inf)
         if not np.isfinite(score).any():  # none feasible: the least violation
-            score = np.where(ok, u2, np.inf)
-    i = int(np.argmin(score))
-    start = pts[i]
-    frac = np.clip((start - np.asarray(lo)) / np.asarray(hi - lo), 1e-6, 1 - 1e-6)
-    phi0 = jnp.asarray(np.arcsin(np.sqrt(frac)))
-    sol: optx.Solution[Array, None] = optx.minimise(
-        loss, optx.BFGS(rtol=rtol, atol=atol), phi0, max_steps=max_steps, throw=False
-    )
-    theta = np.asarray(lo + (hi - lo) * jnp.sin(sol.value) ** 2)
-    a_t, u2_t, ok_t = (np.asarray(v) for v in evaluate(jnp.asarray(theta)))
-
-    def penalised(a_, u2_):
-        if limit_u2 is None:
-            return a_
-        return a_ + penalty * max(u2_ / limit_u2 - 1, 0.0) ** 2
-
-    if not (np.isfinite(a_t) and penalised(a_t, u2_t) <= penalised(a[i], u2[i])):
-        theta, a_t, u2_t = start, a[i], u2[i]  # BFGS did not improve on the grid
-    values = {k: float(v) for k, v in zip(vary, theta, strict=True)}
-    s, d = with_fields(structure, design, values)
-    feasible = limit_u2 is None or bool(u2_t <= limit_u2 * (1 + 1e-3))
+            score = np.where(failed, np.inf, u2)
+    start = pts[int(np.argmin(score))]
+    res = tune(structure, design, load, "single", vary,
+               {k: bounds[k] for k in vary}, limit_u2, starts=start[None, :],
+               system=system, smooth=2.0, max_steps=max_steps, rtol=rtol,
+               atol=atol)  # fmt: skip
     return StochasticTuneResult(
-        values=values, design=d, structure=s, objective=objective,
-        a_c_g=float(a_t), u2_norm=float(u2_t), limit_u2=limit_u2, feasible=feasible,
-        converged=bool(sol.result == optx.RESULTS.successful) and bool(ok_t),
-        start={k: float(v) for k, v in zip(vary, start, strict=True)}, bounds=bounds,
+        values=res.values, design=res.design, structure=res.structure,
+        objective=objective, a_c_g=res.a_c_max_g, u2_norm=res.u2_norm,
+        limit_u2=limit_u2, feasible=res.feasible, converged=res.converged,
+        start={k: float(v) for k, v in zip(vary, start, strict=True)},
+        bounds=res.bounds, result=res,
     )  # fmt: skip

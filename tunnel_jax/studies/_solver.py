@@ -33,6 +33,14 @@ from ._record_axis import run_record_points
 _RHO0, _RHO_MAX = 10.0, 1e4  # augmented-Lagrangian penalty: first and largest
 
 
+def _stationary(record) -> bool:
+    """Whether `record` is a `tunnel_jax.stochastic.StationaryLoad` (imported here:
+    the stochastic package imports this one)."""
+    from ..stochastic._load import StationaryLoad
+
+    return isinstance(record, StationaryLoad)
+
+
 def _aggregate(a, objective, p):
     if objective == "worst":
         return _pnorm(a, p)
@@ -56,8 +64,12 @@ class _Problem(eqx.Module):
         """Smooth peaks [a_c/g of each record, u2/(2 l_x) of each record]."""
         outs = []
         for rec, k in zip(self.records, self.substeps, strict=True):
-            v, _ = values(theta, self.structure, self.design, rec, self.vary,
-                           self.system, k, p, ("a_c_max_g", "u2_norm"))  # fmt: skip
+            if _stationary(rec):  # the stationary random response (smooth)
+                s, d = apply(self.structure, self.design, self.vary, theta)
+                v = jnp.stack(rec.evaluate(s, d, self.system)[:2])
+            else:
+                v, _ = values(theta, self.structure, self.design, rec, self.vary,
+                               self.system, k, p, ("a_c_max_g", "u2_norm"))  # fmt: skip
             outs.append(v)
         v = jnp.stack(outs)
         return jnp.concatenate([v[:, 0], v[:, 1]])
@@ -187,6 +199,20 @@ def _true_peaks(thetas, structure, design, record, vary, system, substeps):
 
     statics = (structure, design, record)
     key = ("true", content_key(statics), vary, system, substeps)
+    return _constant_jit(key, make)(*_batch_sharded(thetas))
+
+
+def _stationary_values(thetas, structure, design, load, vary, system):
+    """A `StationaryLoad`'s (a_c/g, u2/(2 l_x), failed) at each row of `thetas`."""
+
+    def make():
+        def one(theta):
+            s, d = apply(structure, design, vary, theta)
+            return load.evaluate(s, d, system)
+
+        return jax.vmap(one)
+
+    key = ("stationary", content_key((structure, design, load)), vary, system)
     return _constant_jit(key, make)(*_batch_sharded(thetas))
 
 
@@ -320,7 +346,8 @@ def _true_objective(thetas, structure, design, records, vary, system, substeps,
     n_starts, n_rec = thetas.shape[0], len(records)
     a_true = np.empty((n_starts, n_rec))
     u_true = np.empty((n_starts, n_rec))
-    sampled = [j for j, r in enumerate(records) if not isinstance(r, FrequencyBand)]
+    sampled = [j for j, r in enumerate(records)
+               if not (isinstance(r, FrequencyBand) or _stationary(r))]  # fmt: skip
     if sampled:  # every record at every start: one runner call (the record axis)
         res = run_record_points(structure, design, [records[j] for j in sampled],
                                 np.asarray([substeps[j] for j in sampled]), vary,
@@ -331,6 +358,14 @@ def _true_objective(thetas, structure, design, records, vary, system, substeps,
             a_true[:, j] = np.where(bad, np.inf, a)
             u_true[:, j] = np.where(bad, np.inf, u)
     for j, rec in enumerate(records):
+        if _stationary(rec):
+            a, u, failed = _stationary_values(jnp.asarray(thetas), structure, design,
+                                              rec, vary, system)  # fmt: skip
+            a, u = np.asarray(a), np.asarray(u)
+            bad = np.asarray(failed) | ~np.isfinite(a) | ~np.isfinite(u)
+            a_true[:, j] = np.where(bad, np.inf, a)
+            u_true[:, j] = np.where(bad, np.inf, u)
+            continue
         if not isinstance(rec, FrequencyBand):
             continue
         a, u, failed = _true_peaks(jnp.asarray(thetas), structure, design,

@@ -10,7 +10,7 @@ import dataclasses
 import math
 import time
 from collections.abc import Mapping, Sequence
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import jax.numpy as jnp
 import numpy as np
@@ -34,8 +34,11 @@ from ._objective import (
     _check_system,
     apply,
 )
-from ._solver import _Problem, _Schedule, _true_objective
+from ._solver import _Problem, _Schedule, _stationary, _true_objective
 
+
+if TYPE_CHECKING:
+    from ..stochastic._load import StationaryLoad
 
 __all__ = ["DEFAULT_BOUNDS", "TuneResult", "parse_bounds", "tune"]
 
@@ -114,7 +117,10 @@ class TuneResult:
 def tune(
     structure: Structure,
     design: Design,
-    records: Record | FrequencyBand | Sequence[Record | FrequencyBand],
+    records: Record
+    | FrequencyBand
+    | StationaryLoad
+    | Sequence[Record | FrequencyBand | StationaryLoad],
     objective: Literal["mean", "worst", "single"] = "mean",
     vary: Sequence[str] | str = ("T_h", "eta_I"),
     bounds: Mapping[str, tuple[float, float]] | None = None,
@@ -164,7 +170,10 @@ def tune(
       them are the first start and must lie inside the bounds.
     - `records`: a `Record` or a sequence of them (any lengths); `FrequencyBand`s
       for linear systems (their true peak is the maximum of the exact
-      steady-state amplitude over the band's Omega values).
+      steady-state amplitude over the band's Omega values);
+      `tunnel_jax.stochastic.StationaryLoad`s, a ground spectrum whose a_c is the
+      RMS or expected peak of the stationary random response and whose u2 is the
+      expected peak (smooth already: the p schedule does not change it).
     - `objective`: `"mean"`, `"worst"` or `"single"` (one record only).
     - `vary`: fields of `Design` or `Structure` to tune (not `n`).
     - `bounds`: `{field: (lo, hi)}`, lo < hi, inside the field's own range;
@@ -196,7 +205,8 @@ def tune(
                               system)  # fmt: skip
     theta0 = _check_starts(starts, structure, design, vary, lo, hi)
     problem = _Problem(
-        structure, design, tuple(_anonymous(r) for r in records), jnp.asarray(lo),
+        structure, design,
+        tuple(r if _stationary(r) else _anonymous(r) for r in records), jnp.asarray(lo),
         jnp.asarray(hi), vary, system, per_record, objective,
     )  # fmt: skip
     true = lambda th: _true_objective(th, structure, design, records, vary, system,
@@ -271,13 +281,14 @@ def _check_tune(structure, design, records, objective, vary, system: SystemLike,
         raise ParameterError(
             f"system = {system.name!r} has no design to tune: use 'hmdi'."
         )
-    if isinstance(records, Record | FrequencyBand):
+    if isinstance(records, Record | FrequencyBand) or _stationary(records):
         records = (records,)
     records = tuple(records)
     if not records:
         raise ParameterError("records is empty: give at least one Record.")
     for r in records:
-        _check_record(r)
+        if not _stationary(r):
+            _check_record(r)
     if objective not in ("mean", "worst", "single"):
         raise ParameterError(
             f"objective = {objective!r} is unknown: use 'mean', 'worst' or 'single'."
@@ -349,7 +360,7 @@ def box_substeps(
     bound = spectral_bound(structure, design, system, values)
     out = []
     for r in records:
-        if isinstance(r, FrequencyBand):
+        if isinstance(r, FrequencyBand) or _stationary(r):
             out.append(1)
         else:
             out.append(int(record_substeps(substeps, [float(r.dt)], [r.name], bound,

@@ -178,20 +178,21 @@ def test_equivalent_linear_hysteresis_direction():
     assert float(soft.k_eq) < 0 and float(hard.k_eq) < 0
 
 
-def _a_c(T_h, eta_I, beta):
+def _a_c(T_h, eta_I, beta, method="newton"):
     d = HYST.replace(T_h=T_h, eta_I=eta_I, beta=beta)
-    return stochastic_response(S, d, KT, "hmdi").rms["a_c"]
+    return stochastic_response(S, d, KT, "hmdi", method=method).rms["a_c"]
 
 
-def test_implicit_gradients_against_central_differences():
+@pytest.mark.parametrize("method", ["newton", "iteration"])
+def test_implicit_gradients_against_central_differences(method):
     x = (2.0, 0.2, -0.5)
-    g = jax.jit(jax.grad(_a_c, argnums=(0, 1, 2)))(*x)
+    g = jax.jit(jax.grad(lambda *a: _a_c(*a, method), argnums=(0, 1, 2)))(*x)
     h = 1e-5
     for i in range(3):
         xp, xm = list(x), list(x)
         xp[i] += h
         xm[i] -= h
-        fd = (_a_c(*xp) - _a_c(*xm)) / (2 * h)
+        fd = (_a_c(*xp, method) - _a_c(*xm, method)) / (2 * h)
         np.testing.assert_allclose(g[i], fd, rtol=1e-5, err_msg=str(i))
     # and through the spectrum's parameters
     gs = jax.grad(

@@ -1,7 +1,8 @@
 """The continuous Lyapunov equation A P + P A^T + Q = 0, dense, in float64.
 
-The solve diagonalises A once (A = V diag(lambda) V^-1, a Bartels-Stewart solve
-whose Schur form is diagonal): P = V X V^H with X_ij = -(V^-1 Q V^-H)_ij /
+The solve diagonalises A once (A = V diag(lambda) V^-1, V^-1 from the left
+eigenvectors, see `eig_inverse`; a Bartels-Stewart solve whose Schur form is
+diagonal): P = V X V^H with X_ij = -(V^-1 Q V^-H)_ij /
 (lambda_i + conj(lambda_j)). Its derivative is another Lyapunov equation with the
 same A (`jax.custom_jvp`): dP solves A dP + dP A^T + (dA P + P dA^T + dQ) = 0, so
 gradients never differentiate through the eigenvectors. `lyapunov_kron` is the
@@ -15,27 +16,77 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 
-__all__ = ["lyapunov", "lyapunov_kron"]
+__all__ = ["eig_inverse", "lyapunov", "lyapunov_kron"]
 
 _NEUTRAL = 1e-11
 
 
-def _solve(A, Q):
-    # LAPACK's eigensolver may not return on non-finite input: solve a harmless
-    # matrix instead and return NaN.
+@jax.custom_batching.custom_vmap
+def _eig(A):
+    return tuple(jax.lax.linalg.eig(A, compute_left_eigenvectors=True,
+                                    compute_right_eigenvectors=True))  # fmt: skip
+
+
+@_eig.def_vmap
+def _eig_vmap(axis_size, in_batched, A):
+    # One LAPACK call per matrix (a loop), never a batched one: see `eig_inverse`.
+    (batched,) = in_batched
+    if not batched:
+        return _eig(A), (False, False, False)
+    return jax.lax.map(_eig, A), (True, True, True)
+
+
+def eig_inverse(A):
+    """(lambda, V, V^-1) of A = V diag(lambda) V^-1, V^-1 from the left
+    eigenvectors (u_i^H A = lambda_i u_i^H, so V^-1 = diag(1 / u_i^H v_i) U^H).
+
+    No matrix inverse, and no batched LAPACK call: under `vmap` jaxlib's LAPACK
+    kernels (the triangular solve `lapack_ztrsm_ffi` behind `jnp.linalg.inv`, the
+    eigensolver `geev`) split the batch over XLA:CPU's intra-op thread pool and
+    block until it is done (`ParallelBatchMap`). Called where every pool thread
+    is already busy (the fixed point's `while_loop` under `shard_map` on two host
+    devices, or a vmapped Newton solve on two cores) each waits for subtasks
+    that no thread is free to run: a deadlock (gdb: both pool threads in
+    `BlockingCounter::Wait` under `TriMatrixEquationSolver` or
+    `EigenvalueDecomposition`, all others idle). So the eigensolver runs one
+    matrix per call (`custom_vmap` into a `lax.map`) and V^-1 comes from the left
+    eigenvectors.
+
+    **Arguments:** `A` (n, n), real, diagonalisable.
+
+    **Returns:** `(lambda, V, Vinv)`, complex.
+    """
+    lam, U, V = _eig(A)
+    Uh = U.conj().T
+    d = jnp.sum(Uh * V.T, axis=1)  # u_i^H v_i
+    return lam, V, Uh / d[:, None]
+
+
+def _decompose(A):
+    # LAPACK's eigensolver may not return on non-finite input: decompose a
+    # harmless matrix instead and return NaN.
     bad = ~jnp.all(jnp.isfinite(A))
     A = jnp.where(bad, -jnp.eye(A.shape[0], dtype=A.dtype), A)
-    lam, V = jnp.linalg.eig(A)
-    Vinv = jnp.linalg.inv(V)
-    Qt = Vinv @ Q.astype(V.dtype) @ Vinv.conj().T
+    lam, V, Vinv = eig_inverse(A)
     den = lam[:, None] + lam.conj()[None, :]
     # A neutral mode (lambda = 0: the drift of an HMDI link without elastic
     # stiffness, psi = 0) has no stationary variance: its part is left out, so the
     # other states' covariance stays finite (see `stochastic_response`).
     neutral = jnp.abs(den) <= _NEUTRAL * jnp.max(jnp.abs(lam))
-    X = jnp.where(neutral, 0.0, -Qt / jnp.where(neutral, 1.0, den))
+    return V, Vinv, jnp.where(neutral, 0.0, -1.0 / jnp.where(neutral, 1.0, den)), bad
+
+
+def _apply(dec, Q):
+    """P of A P + P A^T + Q = 0 from A's decomposition (linear in Q)."""
+    V, Vinv, g, _ = dec
+    X = g * (Vinv @ Q.astype(V.dtype) @ Vinv.conj().T)
     P = (V @ X @ V.conj().T).real
-    return 0.5 * (P + P.T), bad
+    return 0.5 * (P + P.T)
+
+
+def _solve(A, Q):
+    dec = _decompose(A)
+    return _apply(dec, Q), dec[3]
 
 
 def _primal(A, Q):
@@ -63,10 +114,11 @@ def lyapunov(A: Float[Array, "n n"], Q: Float[Array, "n n"]) -> Float[Array, "n 
 def _lyapunov_jvp(primals, tangents):
     A, Q = primals
     dA, dQ = tangents
-    P = _primal(A, Q)
+    dec = _decompose(A)  # one eigen-decomposition for the primal and tangents
+    P = jnp.where(dec[3], jnp.nan, _apply(dec, Q))
     dA = jnp.zeros_like(A) if type(dA) is jax.custom_derivatives.SymbolicZero else dA
     rhs = dA @ P + P @ dA.T + dQ
-    return P, _solve(A, rhs)[0]  # linear in rhs (transposable)
+    return P, _apply(dec, rhs)  # linear in rhs (transposable)
 
 
 def lyapunov_kron(A: Float[Array, "n n"], Q: Float[Array, "n n"]) -> Array:

@@ -77,7 +77,7 @@ def _point_dict(structure, res, system) -> dict:
     return out
 
 
-def _grid_response(structure, design, psd, axes, system, duration, method="iteration",
+def _grid_response(structure, design, psd, axes, system, duration, method="newton",
                    peak_factor=_DAVENPORT, **run_kw):  # fmt: skip
     names = tuple(a.name for a in axes)
     values = grid(axes) or (np.zeros(1),)
@@ -115,7 +115,7 @@ def stochastic_map(
     progress: bool | Callable[[int, int], None] = True,
     shard: bool | None = None,
     max_points: int = MAX_POINTS,
-    method: str = "iteration",
+    method: str = "newton",
     peak_factor: AbstractPeakFactor = _DAVENPORT,
 ) -> xr.Dataset:
     """The stationary random response on a grid over two parameters.
@@ -136,9 +136,9 @@ def stochastic_map(
     - `peak_factor`: `Davenport()` (default) or `Vanmarcke()`, of the expected
       peaks (the references' too).
     - `chunk_size`, `progress`, `shard`, `max_points`: as for `performance_map`
-      (but `shard` defaults to False for the HMDI: the equivalent-linear fixed
-      point's loop under `shard_map` deadlocked on XLA:CPU with two host devices;
-      the linear systems and the references shard).
+      (the HMDI shards too: its hang on two host devices was jaxlib's batched
+      LAPACK kernels waiting on XLA:CPU's busy intra-op pool, see
+      `stochastic._lyapunov.eig_inverse`).
 
     **Returns:** an `xarray.Dataset` with dims `(x name, y name)` and the
     expected peaks (of `peak_factor`) under `performance_map`'s names, `a_c_max_g`,
@@ -172,11 +172,6 @@ def stochastic_map(
             "max_points."
         )
     axes = (xa, ya)
-    if shard is None and system.n_hysteretic:
-        # The fixed point's loop (either method) under shard_map hung on XLA:CPU
-        # with two host devices (measured); the HMDI map runs on one device by
-        # default.
-        shard = False
     t0 = time.perf_counter()
     buf = _grid_response(structure, design, psd, axes, system, duration, method,
                          peak_factor, chunk_size=chunk_size, shard=shard, progress=progress,

@@ -24,7 +24,7 @@ from ..model._params import Design, ParameterError, Structure, _concrete
 from ..systems._base import AbstractSystem
 from ..systems._model import Model, SystemLike, as_system
 from ._equivalent import bouc_wen_equivalent
-from ._lyapunov import lyapunov
+from ._lyapunov import eig_inverse, lyapunov
 from ._peak import AbstractPeakFactor, Davenport, Vanmarcke, as_peak_factor
 from ._spectra import AbstractGroundSpectrum
 
@@ -219,9 +219,23 @@ def _fixed_point(model, psd, max_steps, rtol, atol, relaxation, method):
     c0, k0 = bouc_wen_equivalent(s_dd, s_z, 0.0 * s_dd, d.u_y, d.A, d.beta, d.gamma)
     theta0 = jax.lax.stop_gradient(jnp.stack([c0 * d.u_y, k0 * d.u_y]))
     if method == "newton":
-        sol = optx.root_find(
-            lambda theta, args: wen(theta, args) - theta,
-            optx.Newton(rtol=rtol, atol=atol),
+
+        def newton(theta, args):
+            # theta - J^-1 F(theta), F = wen - id, J = dF/dtheta by forward mode
+            # (an explicit 2 x 2 solve, no lineax). J is taken at stop-gradient
+            # inputs: at the fixed point F = 0, so the implicit derivative
+            # dtheta* = -J^-1 dF/dargs needs no derivative of J (nor of the
+            # eigenvectors inside it).
+            sg = jax.lax.stop_gradient
+            J = jax.jacfwd(lambda t: wen(t, sg(args)) - t)(sg(theta))
+            det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
+            inv = jnp.stack([jnp.stack([J[1, 1], -J[0, 1]]),
+                             jnp.stack([-J[1, 0], J[0, 0]])]) / det  # fmt: skip
+            return theta - inv @ (wen(theta, args) - theta)
+
+        sol = optx.fixed_point(
+            newton,
+            optx.FixedPointIteration(rtol=rtol, atol=atol),
             theta0,
             args=(model, psd),
             max_steps=max_steps,
@@ -283,7 +297,7 @@ def stochastic_response(
     rtol: float = 1e-10,
     atol: float = 1e-12,
     relaxation: float = 0.7,
-    method: str = "iteration",
+    method: str = "newton",
 ) -> StochasticResponse:
     """The stationary random response to a ground spectrum (Lyapunov equation).
 
@@ -306,13 +320,15 @@ def stochastic_response(
       (first passage with the bandwidth delta; lambda_1 by `spectral_lambda1`).
     - `max_steps`, `rtol`, `atol`: the fixed-point iteration's limits (on
       theta = (u_y c_eq, u_y k_eq)).
-    - `method`: `"iteration"` (default: `optimistix.fixed_point` of the relaxed
-      iteration theta + relaxation (wen(theta) - theta), where wen is Wen's closed
-      form of the statistics of the system with theta; 15-35 steps) or
-      `"newton"` (`optimistix.root_find` with `optx.Newton` on wen(theta) - theta,
-      3-8 steps, about as fast per design; vmapped over a map grid on two host
-      devices it hung in our tests, probably in lineax's runtime check of a
-      non-finite solve). Both differentiate implicitly (`ImplicitAdjoint`).
+    - `method`: `"newton"` (default: Newton steps theta - J^-1 (wen(theta) -
+      theta) as an `optimistix.fixed_point`, where wen is Wen's closed form of the
+      statistics of the system with theta and J the 2 x 2 Jacobian of wen - id by
+      forward mode, solved explicitly; 3-8 steps) or `"iteration"`
+      (`optimistix.fixed_point` of the relaxed iteration theta + relaxation
+      (wen(theta) - theta); 15-35 steps). Both reach the same fixed point (to
+      2e-11 in RMS over a 41 x 41 map) and differentiate implicitly
+      (`ImplicitAdjoint`; Newton's J is held constant there, exact at the fixed
+      point).
     - `relaxation`: the damping factor of `"iteration"`, in (0, 1].
 
     With psi = 0 the link has no elastic stiffness: Delta_h (and u_h) has no
@@ -353,7 +369,8 @@ def stochastic_response(
             drift = design.psi == 0
             rms[k], peak[k] = (jnp.where(drift, jnp.inf, v) for v in (rms[k], peak[k]))
     finite = jnp.all(jnp.isfinite(A))
-    lam = jnp.linalg.eigvals(jnp.where(finite, A, -jnp.eye(A.shape[0]))).real
+    A_sg = jax.lax.stop_gradient(jnp.where(finite, A, -jnp.eye(A.shape[0])))
+    lam = eig_inverse(A_sg)[0].real  # a flag: no derivative
     lam = jnp.where(finite, lam, jnp.nan)
     # stable, apart from the neutral drift mode of psi = 0
     stable = jnp.max(jnp.where(jnp.abs(lam) <= 1e-11 * jnp.max(jnp.abs(lam)),

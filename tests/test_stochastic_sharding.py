@@ -1,0 +1,65 @@
+"""The HMDI stochastic map sharded over two host devices equals the unsharded one
+(it deadlocked before: jaxlib's batched LAPACK kernels wait on XLA:CPU's intra-op
+pool, which the sharded fixed point already occupies; see
+`tunnel_jax.stochastic._lyapunov.eig_inverse`). In a subprocess (the device count
+is set before JAX starts), under a timeout so that a deadlock fails the test."""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+
+
+_SCRIPT = textwrap.dedent(
+    """
+    import json
+    import warnings
+    import jax
+    import numpy as np
+    import tunnel_jax as tj
+    tj.configure(xla_cpu_flags=True)
+
+    s, d = tj.Structure.content("c2"), tj.Design()
+    psd = tj.stochastic.KanaiTajimi(0.01, 5 * np.pi, 0.6)
+    x, y = ("T_h", np.linspace(1.0, 3.0, 5)), ("eta_I", np.array([0.0, 0.2, 0.4]))
+    out = {"devices": jax.device_count()}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no failed point
+        for method in ("newton", "iteration"):
+            kw = dict(method=method, chunk_size=4, progress=False)
+            a = tj.stochastic_map(s, d, psd, x, y, shard=True, **kw)
+            b = tj.stochastic_map(s, d, psd, x, y, shard=False, **kw)
+            out[method] = [a["a_c_rms"].values.ravel().tolist(),
+                           b["a_c_rms"].values.ravel().tolist(),
+                           a["u2_norm"].values.ravel().tolist(),
+                           b["u2_norm"].values.ravel().tolist()]
+    print(json.dumps(out))
+    """
+)
+
+
+def test_sharded_hmdi_stochastic_map_equals_unsharded():
+    root = Path(__file__).resolve().parents[1]
+    env = dict(
+        os.environ,
+        XLA_FLAGS="--xla_force_host_platform_device_count=2",
+        JAX_PLATFORMS="cpu",
+        PYTHONPATH=os.pathsep.join(
+            [str(root), *filter(None, [os.environ.get("PYTHONPATH")])]
+        ),
+    )
+    proc = subprocess.run([sys.executable, "-c", _SCRIPT], env=env, cwd=root,
+                          capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out["devices"] == 2
+    for method in ("newton", "iteration"):
+        a, b, ua, ub = (np.asarray(v) for v in out[method])
+        assert np.all(np.isfinite(a))
+        np.testing.assert_allclose(a, b, rtol=1e-12, err_msg=method)
+        np.testing.assert_allclose(ua, ub, rtol=1e-12, err_msg=method)
+    np.testing.assert_allclose(out["newton"][0], out["iteration"][0], rtol=1e-8)

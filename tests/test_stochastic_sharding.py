@@ -37,6 +37,11 @@ _SCRIPT = textwrap.dedent(
                            b["a_c_rms"].values.ravel().tolist(),
                            a["u2_norm"].values.ravel().tolist(),
                            b["u2_norm"].values.ravel().tolist()]
+        vm = dict(peak_factor=tj.stochastic.Vanmarcke(), progress=False)
+        a = tj.stochastic_map(s, d, psd, x, y, shard=True, **vm)
+        b = tj.stochastic_map(s, d, psd, x, y, shard=False, **vm)
+        out["vanmarcke"] = [a["a_c_max_g"].values.ravel().tolist(),
+                            b["a_c_max_g"].values.ravel().tolist()]
     print(json.dumps(out))
     """
 )
@@ -63,3 +68,6 @@ def test_sharded_hmdi_stochastic_map_equals_unsharded():
         np.testing.assert_allclose(a, b, rtol=1e-12, err_msg=method)
         np.testing.assert_allclose(ua, ub, rtol=1e-12, err_msg=method)
     np.testing.assert_allclose(out["newton"][0], out["iteration"][0], rtol=1e-8)
+    a, b = (np.asarray(v) for v in out["vanmarcke"])  # lambda_1's eigensolver too
+    assert np.all(np.isfinite(a))
+    np.testing.assert_allclose(a, b, rtol=1e-12)

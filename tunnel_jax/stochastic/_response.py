@@ -141,6 +141,7 @@ def _covariance(model, psd, lin=None):
     return A, B, rows, iz, b, P
 
 
+@jax.custom_jvp
 def spectral_lambda1(A, B, row, S0):
     """The first spectral moment lambda_1 = int_-inf^inf |omega| S_y(omega) d omega
     of the output y = row . x of x' = A x + B w (w white, two-sided density S0),
@@ -163,15 +164,32 @@ def spectral_lambda1(A, B, row, S0):
     - `A` (n, n), `B` (n,): the augmented system; `row` (n,): the output.
     - `S0`: the white noise's two-sided density (m^2/s^3).
 
-    **Returns:** lambda_1 (units of y^2 / s).
+    **Returns:** lambda_1 (units of y^2 / s). The value uses the eigensolver one
+    matrix at a time (`eig_inverse`: no batched LAPACK call, which deadlocks
+    under `shard_map`); its derivative is the JVP of the same formula with
+    jaxlib's differentiable (batched) `eig`.
     """
+    return _lambda1(A, B, row, S0, serial=True)
+
+
+@spectral_lambda1.defjvp
+def _spectral_lambda1_jvp(primals, tangents):
+    value = spectral_lambda1(*primals)
+    _, dv = jax.jvp(lambda *a: _lambda1(*a, serial=False), primals, tangents)
+    return value, dv
+
+
+def _lambda1(A, B, row, S0, serial):
     bad = ~jnp.all(jnp.isfinite(A))
     A = jnp.where(bad, -jnp.eye(A.shape[0], dtype=A.dtype), A)
-    # lambda_1 does not depend on the eigenvectors' scaling, so their derivative
-    # (valid for distinct eigenvalues) gives its derivative.
-    a, V = jax.lax.linalg.eig(A, compute_left_eigenvectors=False,
-                              enable_eigvec_derivs=True)  # fmt: skip
-    Vinv = jnp.linalg.inv(V)
+    if serial:
+        a, V, Vinv = eig_inverse(A)
+    else:
+        # lambda_1 does not depend on the eigenvectors' scaling, so their
+        # derivative (valid for distinct eigenvalues) gives its derivative.
+        a, V = jax.lax.linalg.eig(A, compute_left_eigenvectors=False,
+                                  enable_eigvec_derivs=True)  # fmt: skip
+        Vinv = jnp.linalg.inv(V)
     r = (row.astype(V.dtype) @ V) * (Vinv @ B.astype(V.dtype))
     r = jnp.where(jnp.abs(a) <= 1e-11 * jnp.max(jnp.abs(a)), 0.0, r)
     a = jnp.where(jnp.abs(r) == 0, -1.0, a)  # keeps the logs finite where r = 0

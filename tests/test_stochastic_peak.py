@@ -118,6 +118,10 @@ def test_vanmarcke_quadrature_and_limits():
     assert np.isinf(V(1.0, np.inf, np.inf, 10.0))
     with pytest.raises(tj.ParameterError, match="Vanmarcke.exponent = 0"):
         Vanmarcke(exponent=0)
+
+
+@pytest.mark.wrong_types
+def test_a_peak_factor_by_name_is_refused():
     with pytest.raises(tj.ParameterError, match="peak_factor = 'vanmarcke'"):
         stochastic_response(S, tj.Design(), KT, "hmdi", peak_factor="vanmarcke")
 

@@ -62,6 +62,7 @@ def test_stochastic_tune_active_u2_limit_against_map(grid):
     assert abs(r.values["zeta_h"] - z) <= 2 * (ZETA[1] - ZETA[0])
 
 
+@pytest.mark.wrong_types
 def test_stationary_load_checks():
     with pytest.raises(tj.ParameterError, match="statistic = 'max'"):
         StationaryLoad(KT, statistic="max")

@@ -272,7 +272,8 @@ def tune(
 
 def _check_tune(structure, design, records, objective, vary, system: SystemLike,
                 smooth, substeps, limit_u2, numbers,
-                ) -> tuple[AbstractSystem, tuple[Record | FrequencyBand, ...],
+                ) -> tuple[AbstractSystem,
+                           tuple[Record | FrequencyBand | StationaryLoad, ...],
                            tuple[str, ...], tuple[float, ...], int | str,
                            float]:  # fmt: skip
     """The checked (system, records, vary, p schedule, substeps, limit)."""
@@ -340,7 +341,7 @@ def box_substeps(
     substeps: int | str,
     structure: Structure,
     design: Design,
-    records: Sequence[Record | FrequencyBand],
+    records: Sequence[Record | FrequencyBand | StationaryLoad],
     vary: Sequence[str],
     lo: np.ndarray,
     hi: np.ndarray,
@@ -360,7 +361,7 @@ def box_substeps(
     bound = spectral_bound(structure, design, system, values)
     out = []
     for r in records:
-        if isinstance(r, FrequencyBand) or _stationary(r):
+        if not isinstance(r, Record):  # a FrequencyBand or a StationaryLoad
             out.append(1)
         else:
             out.append(int(record_substeps(substeps, [float(r.dt)], [r.name], bound,

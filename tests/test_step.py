@@ -188,3 +188,54 @@ def test_traced_parameters_and_records(kobe):
     )
     assert list(np.asarray(pk.failed)) == [True, False]
     assert np.isnan(float(pk.a_c_max_g[0])) and np.isfinite(float(pk.a_c_max_g[1]))
+
+
+_SHARDED_TRACED = """
+import json
+import jax
+import jax.numpy as jnp
+import numpy as np
+import tunnel_jax as tj
+from jax.sharding import NamedSharding, PartitionSpec
+tj.configure()
+S, D = tj.Structure.content("c2"), tj.Design()
+R = tj.synthetic_record(duration=2.0, seed=1)
+one = lambda T, E: tj.peaks(S, D.replace(T_h=T, eta_I=E), R).a_c_max_g
+mesh = jax.make_mesh((2,), ("p",))
+spec = PartitionSpec("p")
+f = jax.jit(jax.shard_map(jax.vmap(one), mesh=mesh, in_specs=(spec, spec),
+                          out_specs=spec))
+n = 10202  # 5101 points a device: the batch the deadlock needed
+T = jax.device_put(jnp.linspace(0.5, 3.0, n), NamedSharding(mesh, spec))
+E = jax.device_put(jnp.linspace(0.0, 0.5, n), NamedSharding(mesh, spec))
+out = np.asarray(f(T, E))
+idx = [0, 4321, n - 1]
+Tn, En = np.linspace(0.5, 3.0, n), np.linspace(0.0, 0.5, n)
+eager = [float(one(Tn[i], En[i])) for i in idx]
+print(json.dumps({"devices": jax.device_count(), "sharded": out[idx].tolist(),
+                  "eager": eager, "finite": bool(np.isfinite(out).all())}))
+"""
+
+
+def test_traced_substeps_under_the_users_shard_map_do_not_deadlock():
+    """`peaks` with traced parameters bounds its step in the graph; under a
+    `shard_map` over two host devices, jaxlib's batched LAPACK kernels (eigh of the
+    pencils) waited on XLA:CPU's busy intra-op pool and the process hung. The
+    bound now runs one configuration at a time. In a subprocess, under a timeout."""
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2",
+               JAX_PLATFORMS="cpu",
+               PYTHONPATH=os.pathsep.join([str(root),
+                                           *filter(None, [os.environ.get("PYTHONPATH")])]))  # fmt: skip
+    proc = subprocess.run([sys.executable, "-c", _SHARDED_TRACED], env=env, cwd=root,
+                          capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out["devices"] == 2 and out["finite"]
+    np.testing.assert_allclose(out["sharded"], out["eager"], rtol=1e-12)

@@ -67,8 +67,31 @@ ACCURATE_RATIO = 0.8
 _BOUND_CHUNK = 65536
 
 
+@jax.custom_batching.custom_vmap
 def _pencil_bound(M, C, K) -> Float[Array, ""]:
-    """B of one (M, C, K) in JAX (traceable): see the module docstring."""
+    """B of one (M, C, K) in JAX (traceable): see the module docstring.
+
+    Under `vmap` it runs one configuration at a time (a `lax.map`), never a batched
+    LAPACK call: jaxlib's batched kernels (Cholesky, triangular solve, eigh) split
+    the batch over XLA:CPU's intra-op thread pool and block until it is done, and
+    inside a computation that already holds every pool thread (the user's
+    `shard_map` over two host devices, 5101 points each) each waits for subtasks
+    no thread is free to run: the process hung (tests/test_step.py). Not
+    differentiable: callers pass values under `stop_gradient` (B picks an integer
+    step count)."""
+    return _pencil_bound_one(M, C, K)
+
+
+@_pencil_bound.def_vmap
+def _pencil_bound_vmap(axis_size, in_batched, M, C, K):
+    args = tuple(
+        x if b else jnp.broadcast_to(x, (axis_size,) + jnp.shape(x))
+        for x, b in zip((M, C, K), in_batched, strict=True)
+    )
+    return jax.lax.map(lambda a: _pencil_bound(*a), args), True
+
+
+def _pencil_bound_one(M, C, K) -> Float[Array, ""]:
     L = jnp.linalg.cholesky(M)
 
     def reduced(A):
@@ -112,7 +135,8 @@ def spectral_bound_traced(structure: Structure, design: Design, system) -> Array
     from ..systems._model import Model
 
     m = Model(structure, design, system).linear_matrices()
-    return _pencil_bound(m["M"], m["C"], m["K"])
+    M, C, K = (jax.lax.stop_gradient(m[k]) for k in ("M", "C", "K"))
+    return _pencil_bound(M, C, K)
 
 
 def spectral_bound(

@@ -46,6 +46,19 @@ def _wrong_types(request):
         jaxtyping.config.update("jaxtyping_disable", False)
 
 
+def two_device_env() -> dict[str, str]:
+    """The environment of a child process with two XLA host devices that imports
+    this checkout's tunnel_jax (the device count is fixed before JAX starts)."""
+    root = Path(__file__).resolve().parents[1]
+    path = [str(root), *filter(None, [os.environ.get("PYTHONPATH")])]
+    return dict(
+        os.environ,
+        XLA_FLAGS="--xla_force_host_platform_device_count=2",
+        JAX_PLATFORMS="cpu",
+        PYTHONPATH=os.pathsep.join(path),
+    )
+
+
 RECORDS = Path(__file__).resolve().parents[2] / "shared" / "records"
 KOBE = RECORDS / "kobe_takarazuka_000.slammer_full_cmps2.txt"
 PARKFIELD = RECORDS / "parkfield_cholame2_065.slammer_g.txt"

@@ -7,13 +7,13 @@ number of points (3 x 3) and a chunk size that is not a multiple of the device
 count, so the padding of the last, short chunk is exercised too."""
 
 import json
-import os
 import subprocess
 import sys
 import textwrap
 from pathlib import Path
 
 import numpy as np
+from conftest import two_device_env
 
 
 _SCRIPT = textwrap.dedent(
@@ -46,14 +46,7 @@ _SCRIPT = textwrap.dedent(
 
 def test_sharded_map_equals_unsharded_through_public_api():
     root = Path(__file__).resolve().parents[1]
-    env = dict(
-        os.environ,
-        XLA_FLAGS="--xla_force_host_platform_device_count=2",
-        JAX_PLATFORMS="cpu",
-        PYTHONPATH=os.pathsep.join(
-            [str(root), *filter(None, [os.environ.get("PYTHONPATH")])]
-        ),
-    )
+    env = two_device_env()
     proc = subprocess.run(
         [sys.executable, "-c", _SCRIPT],
         env=env,

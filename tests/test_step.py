@@ -6,6 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import two_device_env
 
 import tunnel_jax as tj
 from tunnel_jax.solve._step import (
@@ -223,16 +224,12 @@ def test_traced_substeps_under_the_users_shard_map_do_not_deadlock():
     pencils) waited on XLA:CPU's busy intra-op pool and the process hung. The
     bound now runs one configuration at a time. In a subprocess, under a timeout."""
     import json
-    import os
     import subprocess
     import sys
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2",
-               JAX_PLATFORMS="cpu",
-               PYTHONPATH=os.pathsep.join([str(root),
-                                           *filter(None, [os.environ.get("PYTHONPATH")])]))  # fmt: skip
+    env = two_device_env()
     proc = subprocess.run([sys.executable, "-c", _SHARDED_TRACED], env=env, cwd=root,
                           capture_output=True, text=True, timeout=300)  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]

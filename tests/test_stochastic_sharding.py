@@ -5,13 +5,13 @@ pool, which the sharded fixed point already occupies; see
 is set before JAX starts), under a timeout so that a deadlock fails the test."""
 
 import json
-import os
 import subprocess
 import sys
 import textwrap
 from pathlib import Path
 
 import numpy as np
+from conftest import two_device_env
 
 
 _SCRIPT = textwrap.dedent(
@@ -49,14 +49,7 @@ _SCRIPT = textwrap.dedent(
 
 def test_sharded_hmdi_stochastic_map_equals_unsharded():
     root = Path(__file__).resolve().parents[1]
-    env = dict(
-        os.environ,
-        XLA_FLAGS="--xla_force_host_platform_device_count=2",
-        JAX_PLATFORMS="cpu",
-        PYTHONPATH=os.pathsep.join(
-            [str(root), *filter(None, [os.environ.get("PYTHONPATH")])]
-        ),
-    )
+    env = two_device_env()
     proc = subprocess.run([sys.executable, "-c", _SCRIPT], env=env, cwd=root,
                           capture_output=True, text=True, timeout=600)  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]

@@ -59,6 +59,20 @@ def two_device_env() -> dict[str, str]:
     )
 
 
+def run_two_devices(script: str, timeout: float = 600) -> dict:
+    """Run `script` in a child with two host devices (`two_device_env`) under a
+    timeout (a deadlock fails the test) and return the JSON of its last line."""
+    import json
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    proc = subprocess.run([sys.executable, "-c", script], env=two_device_env(),
+                          cwd=root, capture_output=True, text=True, timeout=timeout)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
 RECORDS = Path(__file__).resolve().parents[2] / "shared" / "records"
 KOBE = RECORDS / "kobe_takarazuka_000.slammer_full_cmps2.txt"
 PARKFIELD = RECORDS / "parkfield_cholame2_065.slammer_g.txt"

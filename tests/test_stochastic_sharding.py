@@ -4,14 +4,10 @@ pool, which the sharded fixed point already occupies; see
 `tunnel_jax.stochastic._lyapunov.eig_inverse`). In a subprocess (the device count
 is set before JAX starts), under a timeout so that a deadlock fails the test."""
 
-import json
-import subprocess
-import sys
 import textwrap
-from pathlib import Path
 
 import numpy as np
-from conftest import two_device_env
+from conftest import run_two_devices
 
 
 _SCRIPT = textwrap.dedent(
@@ -48,12 +44,7 @@ _SCRIPT = textwrap.dedent(
 
 
 def test_sharded_hmdi_stochastic_map_equals_unsharded():
-    root = Path(__file__).resolve().parents[1]
-    env = two_device_env()
-    proc = subprocess.run([sys.executable, "-c", _SCRIPT], env=env, cwd=root,
-                          capture_output=True, text=True, timeout=600)  # fmt: skip
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    out = run_two_devices(_SCRIPT, timeout=600)
     assert out["devices"] == 2
     for method in ("newton", "iteration"):
         a, b, ua, ub = (np.asarray(v) for v in out[method])

@@ -202,25 +202,15 @@ def pytest_make_collect_report(collector):
         )
 
 
-def count_chunk_calls(monkeypatch, keep) -> list[int]:
-    """The sizes of the runner's compiled chunk calls whose `config` passes
-    `keep(config)`, in call order (the list fills as the study runs)."""
-    from tunnel_jax.runner import _runner
+def count_chunk_calls(request, keep) -> list[int]:
+    """The sizes of the runner's chunk calls whose `config` passes `keep(config)`,
+    in call order, for the rest of the test (the list fills as the study runs;
+    the public hook `tunnel_jax.runner.chunk_calls`)."""
+    import tunnel_jax as tj
 
-    real, calls = _runner._compiled, []
-
-    def compiled(point_fn, statics, config, n_shared=0, shard=False):
-        fn = real(point_fn, statics, config, n_shared, shard)
-        if not keep(config):
-            return fn
-
-        def chunk(*values):
-            calls.append(values[0].shape[0])
-            return fn(*values)
-
-        return chunk
-
-    monkeypatch.setattr(_runner, "_compiled", compiled)
+    watch = tj.runner.chunk_calls(keep)
+    calls = watch.__enter__()
+    request.addfinalizer(lambda: watch.__exit__(None, None, None))
     return calls
 
 

@@ -29,9 +29,9 @@ def base():
     return tj.ida(*ARGS, **KW, progress=False)
 
 
-def counting(monkeypatch):
+def counting(request):
     """The sizes of the IDA's chunk calls."""
-    return count_chunk_calls(monkeypatch, lambda config: config[:1] == ("records",))
+    return count_chunk_calls(request, lambda config: config[:1] == ("records",))
 
 
 def same(a, b):
@@ -52,9 +52,9 @@ def stop_after(n_points):
     return progress
 
 
-def test_interrupted_ida_resumes_from_the_chunk_mask(base, tmp_path, monkeypatch):
+def test_interrupted_ida_resumes_from_the_chunk_mask(base, tmp_path, request):
     out = tmp_path / "ida.zarr"
-    calls = counting(monkeypatch)
+    calls = counting(request)
     with pytest.raises(_Stop):
         tj.ida(*ARGS, **KW, out=out, progress=stop_after(8))
     mask = zarr.open_group(str(out / "points"))["chunk_done"][:]
@@ -82,7 +82,7 @@ def test_interrupted_ida_resumes_from_the_chunk_mask(base, tmp_path, monkeypatch
 
 
 @pytest.mark.parametrize("complete", [False, True])
-def test_rerun_with_other_arguments_is_refused(tmp_path, monkeypatch, complete):
+def test_rerun_with_other_arguments_is_refused(tmp_path, complete, request):
     """Refused, naming what differs, whether the store is interrupted or
     complete; the store is left as it was."""
     out = tmp_path / "ida.zarr"
@@ -91,7 +91,7 @@ def test_rerun_with_other_arguments_is_refused(tmp_path, monkeypatch, complete):
     else:
         with pytest.raises(_Stop):
             tj.ida(*ARGS, **KW, out=out, progress=stop_after(4))
-    calls = counting(monkeypatch)
+    calls = counting(request)
     s, d, recs, _ = ARGS
     with pytest.raises(tj.ParameterError, match=r"differ in: levels\)"):
         tj.ida(s, d, recs, [0.05, 0.1, 0.3], **KW, out=out, progress=False)

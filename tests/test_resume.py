@@ -1,6 +1,7 @@
-"""Resuming interrupted maps: a truncated or corrupt sidecar is refused with a
-clear message, an interrupted suite resumes to the uninterrupted result, and the
-CLI's `map --out X.nc`, killed (SIGKILL) once its sidecar exists, resumes on rerun.
+"""Resuming interrupted maps: a corrupt partial store or an old `.partial.npz`
+sidecar is refused with a clear message, an interrupted suite resumes to the
+uninterrupted result, and the CLI's `map --out X.nc`, killed (SIGKILL) once its
+partial store exists, resumes on rerun.
 """
 
 import os
@@ -60,26 +61,7 @@ def _interrupted_map(rec, out):
     return partial
 
 
-# ------------------------------------------------------- corrupt sidecars
-@pytest.fixture(scope="module")
-def sidecar_bytes(rec, tmp_path_factory):
-    """A legacy `.partial.npz` sidecar of this map with its first chunk done, as
-    the runner's `Sidecar` writes it (such a file still resumes)."""
-    from tunnel_jax.runner import Sidecar
-    from tunnel_jax.studies._maps import _MapPlan
-
-    out = tmp_path_factory.mktemp("side") / "map.nc"
-    plan = _MapPlan(S2, D, rec, X, Y, system="hmdi", substeps=1, chunk_size=4,
-                    out=out, progress=False, shard=None, max_points=100)  # fmt: skip
-    done = np.zeros(9, bool)
-    done[:4] = True
-    buffers = {"done": done, "failed": np.zeros(9, bool)}
-    buffers.update({k: np.where(done, 0.1, np.nan) for k in PEAK_VARS})
-    side = Sidecar(out, plan.fingerprint)
-    side.save(buffers)
-    return side.path.read_bytes()
-
-
+# ----------------------------------------------------- corrupt partial results
 def test_corrupt_partial_store_is_refused_clearly(rec, tmp_path):
     """The store a `.nc` map streams through, damaged after an interruption."""
     out = tmp_path / "map.nc"
@@ -94,43 +76,23 @@ def test_corrupt_partial_store_is_refused_clearly(rec, tmp_path):
     assert not out.exists()
 
 
-@pytest.mark.parametrize("damage", ["truncated", "garbage", "empty", "no-fingerprint"])
-def test_corrupt_sidecar_is_refused_clearly(rec, sidecar_bytes, tmp_path, damage):
+@pytest.mark.parametrize("content", [b"", b"PK\x03\x04 an old npz sidecar"])
+def test_a_legacy_npz_sidecar_is_refused_with_what_to_do(rec, tmp_path, content):
+    """An interrupted study of an older version (`<out>.partial.npz`) is not read:
+    the message names the file, says why and what to do, and doing it works."""
     out = tmp_path / "map.nc"
-    partial = out.with_name(out.name + ".partial.npz")
-    if damage == "truncated":  # cut off mid-write
-        partial.write_bytes(sidecar_bytes[: len(sidecar_bytes) // 2])
-    elif damage == "garbage":
-        partial.write_bytes(b"not a zip file at all" * 10)
-    elif damage == "empty":
-        partial.write_bytes(b"")
-    else:  # a readable npz that is not a tunnel_jax sidecar
-        with partial.open("wb") as f:
-            np.savez(f, done=np.zeros(9, bool))
+    legacy = out.with_name(out.name + ".partial.npz")
+    legacy.write_bytes(content)
     with pytest.raises(tj.ParameterError) as e:
         performance_map(S2, D, rec, X, Y, chunk_size=4, out=out, progress=False)
     msg = str(e.value)
-    assert str(partial) in msg, msg  # names the file
-    assert "not a readable resume file" in msg, msg  # says what is wrong
-    assert "Delete it to start the study afresh" in msg, msg  # and what to do
-    assert not out.exists()  # nothing written over a corrupt sidecar
-    if damage == "truncated":  # following the advice works: it starts afresh
-        partial.unlink()
-        ds = performance_map(S2, D, rec, X, Y, chunk_size=4, out=out, progress=False)
-        assert out.exists() and not partial.exists() and not ds["failed"].any()
-
-
-def test_sidecar_without_done_mask_is_refused(rec, sidecar_bytes, tmp_path):
-    out = tmp_path / "map.nc"
-    partial = out.with_name(out.name + ".partial.npz")
-    partial.write_bytes(sidecar_bytes)
-    with np.load(partial) as z:
-        kept = {k: z[k] for k in z.files if k != "done"}
-    with partial.open("wb") as f:
-        np.savez(f, **kept)
-    with pytest.raises(tj.ParameterError, match="has no 'done' mask") as e:
-        performance_map(S2, D, rec, X, Y, chunk_size=4, out=out, progress=False)
-    assert str(partial) in str(e.value) and "Delete it" in str(e.value)
+    assert str(legacy) in msg, msg  # names the file
+    assert "no longer reads" in msg and ".partial.zarr" in msg, msg  # says why
+    assert "Delete it" in msg, msg  # and what to do
+    assert not out.exists() and legacy.exists()  # nothing written or removed
+    legacy.unlink()
+    ds = performance_map(S2, D, rec, X, Y, chunk_size=4, out=out, progress=False)
+    assert out.exists() and not ds["failed"].any()
 
 
 # ------------------------------------------------------------- suites
@@ -194,7 +156,7 @@ def test_cli_map_resumes_after_sigkill(rec, tmp_path):
         t0 = time.monotonic()
         while not list(partial.glob("**/chunk_done/**/c*")):
             assert proc.poll() is None, proc.communicate()[1].decode()[-3000:]
-            assert time.monotonic() - t0 < 300, "no sidecar after 300 s"
+            assert time.monotonic() - t0 < 300, "no partial store after 300 s"
             time.sleep(0.05)
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=30)

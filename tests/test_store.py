@@ -29,9 +29,9 @@ def base(rec):
     return tj.performance_map(S, D, rec, X, Y, chunk_size=4, progress=False)
 
 
-def counting(monkeypatch):
+def counting(request):
     """The chunk calls of the map (not of its reference systems)."""
-    return count_chunk_calls(monkeypatch, is_hmdi_map)
+    return count_chunk_calls(request, is_hmdi_map)
 
 
 def same(a, b):
@@ -44,12 +44,12 @@ class _Stop(Exception):
     pass
 
 
-def test_zarr_out_resumes_from_the_chunk_mask(rec, base, tmp_path, monkeypatch):
+def test_zarr_out_resumes_from_the_chunk_mask(rec, base, tmp_path, request):
     import xarray as xr
     import zarr
 
     out = tmp_path / "map.zarr"
-    calls = counting(monkeypatch)
+    calls = counting(request)
 
     def stop(done, total):
         if done > 0:

@@ -1,18 +1,21 @@
 """The one batch runner: a flat batch of independent points through one jitted,
-vmapped chunk function, sharded over the devices, streamed to a resumable sidecar,
-with progress.
+vmapped chunk function, sharded over the devices, written chunk by chunk to a
+store (in memory, or a resumable Zarr store), with progress.
 
 Every grid-shaped study is a recipe on `run_batch`: it supplies the function of
 one point (a dict of outputs from the point's values) and the points; `grid`
 flattens axes into points and `label` turns the flat results back into a
-labelled `xarray.Dataset`.
+labelled `xarray.Dataset`. Every study's compiled functions (the runner's chunk
+functions, the tuner's solver) live in one cache (`cached_jit`), and every
+sharded call uses one mesh (`batch_mesh`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 import jax
@@ -25,34 +28,56 @@ from .._warnings import warn_user
 from ..model._params import ParameterError
 from ._axes import Axis
 from ._provenance import field_attrs
-from ._store import Sidecar
-from ._zarr import ZarrStore
+from ._store import AbstractStore, MemoryStore
 
 
-__all__ = ["cache_info", "clear_cache", "grid", "label", "run_batch"]
+__all__ = [
+    "batch_mesh",
+    "batch_sharding",
+    "cache_info",
+    "cached_jit",
+    "chunk_calls",
+    "clear_cache",
+    "content_key",
+    "grid",
+    "label",
+    "run_batch",
+]
 
 _TARGET_CHUNK = 1024  # points per device and call: larger chunks fall out of the
 # CPU caches (measured)
 _COMPILED: dict = {}
 _COMPILED_MAX = 16
-_STATS = {"hits": 0, "misses": 0}
+_STATS: dict[str, dict[str, int]] = {}  # by kind, the first element of a key
+_WATCHERS: list[tuple[Callable[[tuple], bool], list[int]]] = []
 
 
-def cache_info() -> dict[str, int]:
-    """The runner's cache of compiled chunk functions, as `functools.lru_cache`
-    reports it: `hits`, `misses` (a new chunk function was built; it compiles at
-    its first call) and `size`. A study over a whole suite of records adds one
-    miss per system it runs (the map and its two references: 3).
+def cache_info(kind: str | None = None) -> dict[str, int]:
+    """The one cache of compiled study functions (`cached_jit`), as
+    `functools.lru_cache` reports it: `hits`, `misses` (a new function was built;
+    it compiles at its first call) and `size`. A study over a whole suite of
+    records adds one miss per system it runs (the map and its two references: 3).
+
+    **Arguments:** `kind`, to count only one kind of function: `"chunk"` (the
+    runner's chunk functions) or `"tune"` (the tuner's solves); default all.
 
     **Returns:** a dict of ints.
     """
-    return {**_STATS, "size": len(_COMPILED)}
+    if kind is None:
+        hits = sum(v["hits"] for v in _STATS.values())
+        misses = sum(v["misses"] for v in _STATS.values())
+        size = len(_COMPILED)
+    else:
+        stats = _STATS.get(kind, {"hits": 0, "misses": 0})
+        hits, misses = stats["hits"], stats["misses"]
+        size = sum(1 for k in _COMPILED if k[0] == kind)
+    return {"hits": hits, "misses": misses, "size": size}
 
 
 def clear_cache() -> None:
-    """Empty the runner's cache of compiled chunk functions and its counters."""
+    """Empty the cache of compiled study functions and its counters."""
     _COMPILED.clear()
-    _STATS.update(hits=0, misses=0)
+    _STATS.clear()
 
 
 def content_key(tree) -> str:
@@ -67,8 +92,37 @@ def content_key(tree) -> str:
     return h.hexdigest()
 
 
-def _compiled(point_fn, statics: tuple, config: tuple, n_shared: int = 0,
-              shard: bool = False):  # fmt: skip
+def cached_jit(key: tuple, make: Callable[[], Callable]) -> Callable:
+    """`make()` (a jitted function), built once per `key` and kept in the one
+    cache of compiled study functions (`cache_info`, `clear_cache`): the
+    runner's chunk functions and the tuner's solver. The 16 most recent are kept.
+
+    **Arguments:**
+
+    - `key`: a hashable tuple of what the function depends on, its first element
+      the kind of function (`cache_info(kind)`); include `content_key` of the
+      constants it closes over.
+    - `make`: builds the function.
+
+    **Returns:** the cached function.
+    """
+    hit = _COMPILED.get(key)
+    stats = _STATS.setdefault(key[0], {"hits": 0, "misses": 0})
+    stats["hits" if hit is not None else "misses"] += 1
+    if hit is None:
+        while len(_COMPILED) >= _COMPILED_MAX:
+            _COMPILED.pop(next(iter(_COMPILED)))
+        hit = _COMPILED[key] = make()
+    return hit
+
+
+def _compiled(
+    point_fn,
+    statics: tuple,
+    config: tuple,
+    n_shared: int = 0,
+    shard: bool = False,
+):
     """`jit(vmap(point_fn))`, reused while `statics` hold the same values and
     `config` is equal: the statics are compile-time constants of the function, so
     XLA folds what they fix (about 3x faster per step than traced parameters).
@@ -78,22 +132,56 @@ def _compiled(point_fn, statics: tuple, config: tuple, n_shared: int = 0,
     the results are gathered (a jit of sharded inputs alone lets XLA's
     partitioner synchronise the devices at every step, measured no faster than
     one device)."""
-    key = (content_key(statics), config, n_shared, shard, traced_error_if())
-    hit = _COMPILED.get(key)
-    _STATS["hits" if hit is not None else "misses"] += 1
-    if hit is None:
-        while len(_COMPILED) >= _COMPILED_MAX:
-            _COMPILED.pop(next(iter(_COMPILED)))
-        fn = point_fn
-        if n_shared:
-            fn = _vmap_shared(point_fn, n_shared)
-        else:
-            fn = jax.vmap(point_fn)
+    key = ("chunk", content_key(statics), config, n_shared, shard, traced_error_if())
+
+    def make():
+        fn = _vmap_shared(point_fn, n_shared) if n_shared else jax.vmap(point_fn)
         if shard:
             fn = _shard_mapped(fn, n_shared)
-        options = compiler_options()
-        hit = _COMPILED[key] = (statics, jax.jit(fn, compiler_options=options))
-    return hit[1]
+        # the statics ride along so that the key's content stays alive with it
+        return _Chunk(jax.jit(fn, compiler_options=compiler_options()), statics)
+
+    return cached_jit(key, make)
+
+
+class _Chunk:
+    """A compiled chunk function and the statics it was built from."""
+
+    def __init__(self, fn, statics):
+        self.fn, self.statics = fn, statics
+
+    def __call__(self, *args):
+        return self.fn(*args)
+
+
+@contextlib.contextmanager
+def chunk_calls(
+    keep: Callable[[tuple], bool] = lambda config: True,
+) -> Iterator[list[int]]:
+    """Watch the runner: within the block, the size (points) of every chunk call
+    it dispatches whose `config` passes `keep(config)` is appended, in call
+    order, to the list this yields. A chunk is counted when it is dispatched,
+    whether or not it is written afterwards (a study interrupted between the
+    two). For tests and profiling.
+
+    **Arguments:** `keep`, a predicate on the study's `config` tuple (e.g. the
+    chunks of a map's own system, not of its references).
+
+    **Yields:** the list of chunk sizes.
+    """
+    calls: list[int] = []
+    entry = (keep, calls)
+    _WATCHERS.append(entry)
+    try:
+        yield calls
+    finally:
+        _WATCHERS.remove(entry)
+
+
+def _dispatched(config: tuple, size: int) -> None:
+    for keep, calls in _WATCHERS:
+        if keep(config):
+            calls.append(size)
 
 
 def _vmap_shared(point_fn, n_shared: int):
@@ -106,10 +194,20 @@ def _vmap_shared(point_fn, n_shared: int):
     return batched
 
 
-def _mesh():
+def batch_mesh():
+    """The one device mesh of every sharded study call: this process's devices
+    along one axis, `"batch"` (under `jax.distributed` each process runs its own
+    chunks on its local devices)."""
     from jax.sharding import Mesh
 
     return Mesh(np.array(jax.local_devices()), ("batch",))
+
+
+def batch_sharding():
+    """Arrays split along their first axis over `batch_mesh()`."""
+    from jax.sharding import NamedSharding, PartitionSpec
+
+    return NamedSharding(batch_mesh(), PartitionSpec("batch"))
 
 
 def _shard_mapped(fn, n_shared: int):
@@ -120,17 +218,11 @@ def _shard_mapped(fn, n_shared: int):
     def sharded(*args):
         k = len(args) - n_shared
         specs = (P("batch"),) * k + (P(),) * n_shared
-        return jax.shard_map(fn, mesh=_mesh(), in_specs=specs, out_specs=P("batch"),
-                             check_vma=False)(*args)  # fmt: skip
+        return jax.shard_map(
+            fn, mesh=batch_mesh(), in_specs=specs, out_specs=P("batch"), check_vma=False
+        )(*args)
 
     return sharded
-
-
-def _shardings():
-    from jax.sharding import Mesh, NamedSharding, PartitionSpec
-
-    mesh = Mesh(np.array(jax.local_devices()), ("batch",))
-    return NamedSharding(mesh, PartitionSpec("batch"))
 
 
 def progress_bar(progress, total: int, desc: str):
@@ -180,11 +272,10 @@ def run_batch(
     shared: tuple = (),
     chunk_size: int | None = None,
     shard: bool | None = None,
-    sidecar: Sidecar | None = None,
     progress: bool | Callable[[int, int], None] = True,
     desc: str = "",
     order: np.ndarray | None = None,
-    store: ZarrStore | None = None,
+    store: AbstractStore | None = None,
 ) -> dict[str, np.ndarray] | None:
     """Evaluate `point_fn` at every point, chunk by chunk.
 
@@ -201,85 +292,38 @@ def run_batch(
     - `chunk_size`: points per call; default near-equal chunks of at most 1024 per
       device. The last chunk is padded with a repeated point, so every call has the
       same shape and compiles once.
-    - `shard`: split each chunk over all `jax.devices()` (a 1-D mesh); default:
-      when there are several devices.
-    - `sidecar`: a `Sidecar` to resume from and save to after every chunk.
+    - `shard`: split each chunk over this process's devices (`batch_mesh`);
+      default: when there are several.
     - `progress`: a tqdm bar if True, or a callable `progress(done, total)`.
     - `desc`: the progress bar's label.
     - `order`: a permutation of the points to run them in (e.g. grouped by run
       length, so that the points of a chunk take equally long).
-    - `store`: a `ZarrStore` instead of a sidecar: every chunk is written as its
-      own region, a resume reads the completed-chunk mask, and under
-      `jax.distributed` (`jax.process_count() > 1`) each process runs its share of
-      the chunks (chunk `c` on process `c % process_count`) on its local devices,
-      with no cross-process computation.
+    - `store`: where the chunks go (an `AbstractStore`); default a `MemoryStore`.
+      A `ZarrStore` writes every chunk as its own region, a resume reads its
+      completed-chunk mask, and under `jax.distributed`
+      (`jax.process_count() > 1`) each process runs its share of the chunks
+      (chunk `c` on process `c % process_count`) on its local devices, with no
+      cross-process computation.
 
     **Returns:** a dict of flat arrays, one per output of `point_fn`, and `done`;
-    with a store on a process other than 0 of several, None (process 0 waits for
-    every chunk and returns the whole batch).
+    with a shared store on a process other than 0 of several, None (process 0
+    waits for every chunk and returns the whole batch).
     """
-    if store is not None:
-        return _run_store(point_fn, values, statics, config, chunk_size, shard,
-                          store, progress, desc, order, shared)  # fmt: skip
-    n = int(np.asarray(values[0]).shape[0])
-    chunk_size, shard = chunking(n, chunk_size, shard)
-    fn = _compiled(point_fn, statics, config + (chunk_size,), len(shared), shard)
-    sharding = _shardings() if shard else None
-    buffers = None if sidecar is None else sidecar.load()
-    done = np.zeros(n, dtype=bool) if buffers is None else buffers["done"]
-    todo = np.arange(n) if order is None else np.asarray(order)
-    todo = todo[~done[todo]]
-    update, close = progress_bar(progress, n, desc)
-    update(n - todo.size)
-    try:
-        for start in range(0, todo.size, chunk_size):
-            idx = todo[start : start + chunk_size]
-            padded = np.concatenate([idx, np.full(chunk_size - idx.size, idx[-1])])
-            vals = tuple(jnp.asarray(np.asarray(v)[padded]) for v in values)
-            if sharding is not None:
-                vals = jax.device_put(vals, sharding)
-            res = jax.device_get(fn(*vals, *shared))
-            if buffers is None:
-                buffers = {"done": done}
-                for k, v in res.items():
-                    v = np.asarray(v)
-                    fill = False if v.dtype == bool else np.nan
-                    buffers[k] = np.full((n,) + v.shape[1:], fill, dtype=v.dtype)
-            for k, v in res.items():
-                buffers[k][idx] = np.asarray(v)[: idx.size]
-            buffers["done"][idx] = True
-            if sidecar is not None:
-                sidecar.save(buffers)
-            update(idx.size)
-    finally:
-        close()
-    return buffers
-
-
-def _layout(point_fn, values, call_size: int, shared: tuple = ()) -> dict:
-    """{output: (shape of one point, dtype)} of the chunk function, traced only
-    (nothing compiled or run)."""
-    structs = tuple(jax.ShapeDtypeStruct((call_size,), np.asarray(v).dtype)
-                    for v in values)  # fmt: skip
-    batched = _vmap_shared(point_fn, len(shared)) if shared else jax.vmap(point_fn)
-    out = jax.eval_shape(batched, *structs, *shared)
-    return {k: (tuple(v.shape[1:]), np.dtype(v.dtype)) for k, v in out.items()}
-
-
-def _run_store(point_fn, values, statics, config, chunk_size, shard, store,
-               progress, desc, order, shared=()):  # fmt: skip
+    store = MemoryStore() if store is None else store
     n = int(np.asarray(values[0]).shape[0])
     order = np.arange(n) if order is None else np.asarray(order)
     chunk_size, shard = chunking(n, chunk_size, shard)
-    n_proc, proc = jax.process_count(), jax.process_index()
+    n_proc, proc = (
+        (jax.process_count(), jax.process_index()) if store.shared else (1, 0)
+    )
     n_dev = len(jax.local_devices()) if shard else 1
     fn = _compiled(point_fn, statics, config + (chunk_size,), len(shared), shard)
-    layout = _layout(point_fn, values, chunk_size, shared)
+    sharding = batch_sharding() if shard else None
+    layout = _layout(fn, values, chunk_size, shared, sharding)
     stored = store.prepare(n, chunk_size, layout, order, process=proc)
     if stored != chunk_size:  # an existing store keeps its chunks
         chunk_size = math.ceil(stored / n_dev) * n_dev
         fn = _compiled(point_fn, statics, config + (chunk_size,), len(shared), shard)
-    sharding = _shardings() if shard else None
     done = store.done_chunks()
     mine = [c for c in range(store.n_chunks) if c % n_proc == proc and not done[c]]
     update, close = progress_bar(progress, n, desc)
@@ -301,6 +345,7 @@ def _run_store(point_fn, values, statics, config, chunk_size, shard, store,
             if sharding is not None:
                 vals = jax.device_put(vals, sharding)
             out = fn(*vals, *shared)
+            _dispatched(config, chunk_size)
             if pending is not None:
                 write(*pending)
             pending = (c, idx.size, out)
@@ -313,6 +358,22 @@ def _run_store(point_fn, values, statics, config, chunk_size, shard, store,
     finally:
         close()
     return store.gather()
+
+
+def _layout(fn, values, call_size: int, shared: tuple = (), sharding=None) -> dict:
+    """{output: (shape of one point, dtype)} of the compiled chunk function,
+    traced only (nothing compiled or run). The arguments are described as the
+    calls will pass them (dtype and sharding), so the calls reuse this trace."""
+    structs = tuple(
+        jax.ShapeDtypeStruct(
+            (call_size,),
+            jax.dtypes.canonicalize_dtype(np.asarray(v).dtype),
+            sharding=sharding,
+        )
+        for v in values
+    )
+    out = jax.eval_shape(fn.fn, *structs, *shared)
+    return {k: (tuple(v.shape[1:]), np.dtype(v.dtype)) for k, v in out.items()}
 
 
 def grid(axes: Sequence[Axis]) -> tuple[np.ndarray, ...]:

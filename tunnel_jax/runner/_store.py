@@ -1,124 +1,132 @@
-"""Where a study's results go: a resumable sidecar of completed points while it
-runs, and a netCDF file when it is done."""
+"""Where a batch's chunks go while it runs: the store interface of the one runner
+loop, and the in-memory store (`out=None`).
+
+The runner (`run_batch`) writes every chunk it computes through this interface
+and nothing else: `MemoryStore` keeps the chunks in NumPy arrays for a study
+without `out`; `ZarrStore` (`_zarr.py`) writes each as a region of a resumable
+Zarr store shared by the processes of a `jax.distributed` run.
+"""
 
 from __future__ import annotations
 
-import importlib.util
-import json
-import os
-import zipfile
-from pathlib import Path
-from typing import Literal
+import abc
+import math
+from collections.abc import Callable
+from typing import ClassVar
 
 import numpy as np
-import xarray as xr
-
-from ..model._params import ParameterError
-from ._provenance import fingerprint_diff
 
 
-__all__ = ["Sidecar", "cached", "check_out", "read_netcdf", "write_netcdf"]
+__all__ = ["AbstractStore", "MemoryStore"]
+
+#: {output: (shape of one point, dtype)}, as the runner traces it.
+Layout = dict[str, tuple[tuple[int, ...], np.dtype]]
 
 
-def _netcdf_engine() -> Literal["h5netcdf", "scipy"]:
-    if importlib.util.find_spec("h5netcdf") and importlib.util.find_spec("h5py"):
-        return "h5netcdf"
-    return "scipy"  # pragma: no cover - fallback when h5py is absent
+class AbstractStore(abc.ABC):
+    """The flat results of one batch, written chunk by chunk.
 
+    Chunk `c` holds the points `order[c * chunk_size : (c + 1) * chunk_size]`
+    (`order` a permutation of the batch, e.g. grouped by run length); the runner
+    writes a chunk's outputs with `write_chunk`, which marks it done only once
+    its data are whole, so a chunk cut off is computed again on resume.
 
-def write_netcdf(ds: xr.Dataset, path: Path) -> None:
-    """Write atomically: a temporary file next to `path`, then rename."""
-    tmp = path.with_name(path.name + ".tmp")
-    ds.to_netcdf(tmp, engine=_netcdf_engine())
-    os.replace(tmp, path)
+    **Class attribute:** `shared`, True where the processes of a
+    `jax.distributed` run share the store (each runs its own chunks and process 0
+    gathers them); False where every process computes the whole batch.
+    """
 
+    shared: ClassVar[bool]
+    n_chunks: int
 
-def read_netcdf(path: Path) -> xr.Dataset:
-    with xr.open_dataset(path, engine=_netcdf_engine()) as ds:
-        return ds.load()
+    @abc.abstractmethod
+    def prepare(
+        self,
+        n: int,
+        chunk_size: int,
+        layout: Layout,
+        order: np.ndarray,
+        *,
+        process: int = 0,
+    ) -> int:
+        """Open the store for `n` points in chunks of `chunk_size` with the
+        outputs of `layout`.
 
+        **Returns:** the chunk size of the store (a store being resumed keeps its
+        own)."""
 
-def check_out(out) -> Path | None:
-    """`out` as a Path whose folder exists, or None."""
-    if out is None:
-        return None
-    out = Path(out)
-    if not out.parent.is_dir():
-        raise ParameterError(f"out = {str(out)!r}: folder {out.parent} not found.")
-    if out.is_dir() and out.suffix != ".zarr":
-        raise ParameterError(f"out = {str(out)!r} is a folder, not a file name.")
-    return out
+    @abc.abstractmethod
+    def done_chunks(self) -> np.ndarray:
+        """The completed-chunk mask, (n_chunks,) bool."""
 
+    @abc.abstractmethod
+    def write_chunk(self, c: int, results: dict[str, np.ndarray]) -> None:
+        """Write chunk `c` (the first `chunk_points(c)` rows of every output),
+        then mark it done."""
 
-def cached(out: Path | None, fingerprint: dict) -> xr.Dataset | None:
-    """A finished result at `out` (netCDF, or a `.zarr` store) with the same
-    arguments, or None; refuses to overwrite a different one."""
-    if out is None or not out.exists():
-        return None
-    if out.suffix == ".zarr":
-        from ._zarr import read_zarr, store_state
+    @abc.abstractmethod
+    def chunk_points(self, c: int) -> int:
+        """The number of points of chunk `c` (the last may be short)."""
 
-        return read_zarr(out) if store_state(out, fingerprint) == "complete" else None
-    try:
-        ds = read_netcdf(out)
-        stored = json.loads(ds.attrs["fingerprint"])
-    except Exception as e:
-        raise ParameterError(
-            f"out = {str(out)!r} exists and is not a tunnel_jax result ({e}); "
-            "remove it or choose another path."
-        ) from e
-    diff = fingerprint_diff(stored, fingerprint)
-    if diff:
-        raise ParameterError(
-            f"out = {str(out)!r} holds a result with different arguments (they "
-            f"differ in: {', '.join(diff)}); remove it or choose another path."
-        )
-    return ds
+    @abc.abstractmethod
+    def gather(self) -> dict[str, np.ndarray]:
+        """The flat results in batch order, with the point mask `done`."""
 
+    def wait_all(self, on_new: Callable[[int], None] | None = None) -> None:
+        """Block until every chunk is done (process 0 of a shared store waits for
+        the others); `on_new(n_points)` is told of chunks finished meanwhile."""
+        if not self.done_chunks().all():
+            raise RuntimeError(f"{type(self).__name__}: chunks are missing.")
 
-class Sidecar:
-    """The completed points of a running study, `<out>.partial.npz`, rewritten
-    atomically after every chunk; a rerun with the same fingerprint resumes."""
-
-    def __init__(self, out: Path, fingerprint: dict):
-        self.path = out.with_name(out.name + ".partial.npz")
-        self.fingerprint = fingerprint
-
-    def load(self) -> dict[str, np.ndarray] | None:
-        """The stored buffers (with `done`), or None if there is no sidecar."""
-        if not self.path.exists():
-            return None
-        try:
-            with np.load(self.path, allow_pickle=False) as z:
-                stored = json.loads(str(z["fingerprint"]))
-                buffers = {k: z[k].copy() for k in z.files if k != "fingerprint"}
-        except (zipfile.BadZipFile, OSError, ValueError, KeyError, EOFError) as e:
-            raise ParameterError(
-                f"{self.path} is not a readable resume file ({type(e).__name__}: "
-                f"{e}); it was probably cut off by an interruption. Delete it to "
-                "start the study afresh."
-            ) from e
-        diff = fingerprint_diff(stored, self.fingerprint)
-        if diff:
-            raise ParameterError(
-                f"{self.path} holds an interrupted study with different arguments "
-                f"(they differ in: {', '.join(diff)}); rerun with the same "
-                "arguments to resume it, or delete the file to start afresh."
-            )
-        if "done" not in buffers:
-            raise ParameterError(
-                f"{self.path} has no 'done' mask: it is not a tunnel_jax resume "
-                "file. Delete it to start afresh."
-            )
-        return buffers
-
-    def save(self, buffers: dict[str, np.ndarray]) -> None:
-        tmp = self.path.with_name(self.path.name + ".tmp")
-        with open(tmp, "wb") as f:
-            fingerprint = np.array(json.dumps(self.fingerprint))
-            # numpy's stub matches **buffers against savez's allow_pickle: bool too
-            np.savez(f, fingerprint=fingerprint, **buffers)  # type: ignore[arg-type]
-        os.replace(tmp, self.path)
-
+    @abc.abstractmethod
     def remove(self) -> None:
-        self.path.unlink(missing_ok=True)
+        """Delete what the store keeps."""
+
+
+class MemoryStore(AbstractStore):
+    """The chunks in NumPy arrays: the store of a study without `out` (every
+    process of a `jax.distributed` run computes the whole batch)."""
+
+    shared = False
+
+    def __init__(self) -> None:
+        self.n_chunks = 0
+        self._chunk = 0
+        self._order = np.zeros(0, dtype=np.int64)
+        self._buffers: dict[str, np.ndarray] = {}
+        self._done = np.zeros(0, dtype=bool)
+
+    def prepare(self, n, chunk_size, layout, order, *, process=0):
+        self._chunk = int(chunk_size)
+        self.n_chunks = math.ceil(n / self._chunk)
+        self._order = np.asarray(order, dtype=np.int64)
+        self._buffers = {}
+        for k, (shape, dtype) in layout.items():
+            dtype = np.dtype(dtype)
+            fill = False if dtype.kind == "b" else (np.nan if dtype.kind in "fc" else 0)
+            self._buffers[k] = np.full((n, *shape), fill, dtype=dtype)
+        self._done = np.zeros(self.n_chunks, dtype=bool)
+        return self._chunk
+
+    def _points(self, c: int) -> np.ndarray:
+        return self._order[c * self._chunk : (c + 1) * self._chunk]
+
+    def done_chunks(self):
+        return self._done.copy()
+
+    def write_chunk(self, c, results):
+        idx = self._points(c)
+        for k, buf in self._buffers.items():
+            buf[idx] = np.asarray(results[k])[: idx.size]
+        self._done[c] = True  # last: the chunk is whole
+
+    def chunk_points(self, c):
+        return int(self._points(c).size)
+
+    def gather(self):
+        done = np.zeros(self._order.size, dtype=bool)
+        done[self._order] = np.repeat(self._done, self._chunk)[: self._order.size]
+        return {**self._buffers, "done": done}
+
+    def remove(self):
+        self._buffers, self._done = {}, np.zeros(0, dtype=bool)

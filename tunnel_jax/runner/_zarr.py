@@ -38,6 +38,7 @@ import xarray as xr
 
 from ..model._params import ParameterError
 from ._provenance import fingerprint_diff
+from ._store import AbstractStore
 
 
 __all__ = ["ZarrStore", "is_zarr_path", "read_zarr", "write_zarr", "zarr_available"]
@@ -193,9 +194,11 @@ def wait_complete(path: Path, fingerprint: dict, poll_s: float = _POLL_S) -> Non
         time.sleep(poll_s)
 
 
-class ZarrStore:
+class ZarrStore(AbstractStore):
     """The flat results of one batch, chunk by chunk, in the `points` group of the
     Zarr store at `path`; resumable, shared by the processes of one run."""
+
+    shared = True
 
     def __init__(self, path, fingerprint: dict):
         self.path = Path(path)

@@ -156,7 +156,6 @@ def run_records(
     shard=None,
     progress=True,
     desc: str = "",
-    sidecar=None,
     store=None,
 ):
     """Every record x factor x design point of `axes` in one runner call.
@@ -167,7 +166,7 @@ def run_records(
     - `records`: the records; `factors`: (r, m) amplitude factors.
     - `axes`: the design axes; `system`: the system.
     - `substeps`: (r,) RK4 steps per interval of each record (`resolve_substeps`).
-    - `chunk_size`, `shard`, `progress`, `desc`, `sidecar`, `store`: as for
+    - `chunk_size`, `shard`, `progress`, `desc`, `store`: as for
       `run_batch`.
 
     **Returns:** the runner's flat buffers (points in grid order over (record,
@@ -183,10 +182,18 @@ def run_records(
                    uniform_sub)  # fmt: skip
     if chunk_size is None and np.unique(vals[3] * vals[4]).size > 1:
         chunk_size = VARIED_CHUNK
-    return run_batch(fn, vals, statics=(structure, design, stack.accel),
-                     config=("records", names, system, uniform_dt, uniform_sub),
-                     chunk_size=chunk_size, shard=shard, sidecar=sidecar,
-                     store=store, progress=progress, desc=desc, order=order)  # fmt: skip
+    return run_batch(
+        fn,
+        vals,
+        statics=(structure, design, stack.accel),
+        config=("records", names, system, uniform_dt, uniform_sub),
+        chunk_size=chunk_size,
+        shard=shard,
+        store=store,
+        progress=progress,
+        desc=desc,
+        order=order,
+    )
 
 
 def run_record_points(

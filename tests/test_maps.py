@@ -109,10 +109,10 @@ class _Interrupt(Exception):
     pass
 
 
-def test_resume_after_interruption(base_map, rec, tmp_path, monkeypatch):
+def test_resume_after_interruption(base_map, rec, tmp_path, request):
     out = tmp_path / "map.nc"
     partial = tmp_path / "map.nc.partial.zarr"
-    computed = count_chunk_calls(monkeypatch, is_hmdi_map)
+    computed = count_chunk_calls(request, is_hmdi_map)
 
     def stop(done, total):
         if done > 0:
@@ -226,7 +226,6 @@ _SHARD_SCRIPT = textwrap.dedent(
     import jax
     import tunnel_jax as tj
     tj.configure(xla_cpu_flags=True)
-    from tunnel_jax.runner import _runner
     from tunnel_jax.studies import _maps
     rec = tj.Record(np.loadtxt(sys.argv[1]) * 0.01, 0.01, name="kobe").window(2.0)
     d = tj.Design()
@@ -239,7 +238,7 @@ _SHARD_SCRIPT = textwrap.dedent(
     b = _maps._MapPlan(s, d, rec, x, y, shard=False, **kw).run()
     diff = max(float(np.max(np.abs(a[k] / b[k] - 1)))
                for k in ("a_c_max_g", "a_c_max"))
-    sharding = _runner._shardings()
+    sharding = tj.runner.batch_sharding()
     vals = jax.device_put((np.linspace(3e3, 5e3, 4), np.full(4, 1e8)), sharding)
     fn = _maps._peaks_at(s, d, _maps.anonymous(rec), ("m_c", "K"),
                          tj.as_system("fixed"), 2)

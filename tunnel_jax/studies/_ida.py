@@ -22,15 +22,13 @@ from jaxtyping import ArrayLike, Float
 
 from ..ground._motion import G_RECORD, Record
 from ..ground._spectrum import response_spectra
-from ..model._params import Design, ParameterError, Structure, check_parameters
-from ..runner._axes import parse_axis
-from ..runner._provenance import field_attrs, now, scalar_fields, version
+from ..model._params import Design, ParameterError, Structure
+from ..runner._axes import Axis, parse_axis
 from ..runner._result import stored_result
-from ..runner._runner import chunking, warn_failed
-from ..runner._store import check_out
-from ..solve._step import check_substeps
-from ..systems._model import SystemLike, as_system
+from ..runner._runner import label, warn_failed
+from ..systems._model import SystemLike
 from ._maps import MAP_VARIABLES, VAR_ATTRS
+from ._plan import StudyPlan, record_coords
 from ._record_axis import check_records, resolve_substeps, run_records
 
 
@@ -125,54 +123,63 @@ def _check_levels(levels) -> np.ndarray:
     return v
 
 
-class _IdaPlan:
+class _IdaPlan(StudyPlan):
     """The checked inputs of `ida` and its flat points."""
 
-    def __init__(self, structure, design, records, levels, im, period, zeta,
-                 designs, system, substeps, chunk_size, shard, out):  # fmt: skip
-        check_parameters(structure, design)
+    study = "ida"
+
+    def __init__(
+        self,
+        structure,
+        design,
+        records,
+        levels,
+        im,
+        period,
+        zeta,
+        designs,
+        system,
+        substeps,
+        chunk_size,
+        shard,
+        out,
+    ):
+        super().__init__(structure, design, system=system, substeps=substeps, out=out)
         self.names = check_records(records)
         self.records = list(records)
         self.levels = _check_levels(levels)
         period = float(design.T_is) if period is None else period
         self.im, self.period, self.zeta = _check_im(im, period, zeta)
-        self.system = as_system(system)
-        self.substeps_arg = check_substeps(substeps)
         if (
             isinstance(designs, tuple)
             and len(designs) == 2
             and isinstance(designs[0], str)
         ):
             designs = [designs]
-        self.axes = [parse_axis(f"designs[{i}]", a, structure, design, self.system)
-                     for i, a in enumerate(designs or [])]  # fmt: skip
+        self.axes = [
+            parse_axis(f"designs[{i}]", a, structure, design, self.system)
+            for i, a in enumerate(designs or [])
+        ]
         ax_names = [a.name for a in self.axes]
         if len(set(ax_names)) != len(ax_names):
             raise ParameterError(f"designs repeat a field: {ax_names}.")
-        self.structure, self.design = structure, design
         r, m = len(self.records), self.levels.size
         n = r * m * int(np.prod([a.values.size for a in self.axes]))
         if n > MAX_POINTS:
             raise ParameterError(f"the IDA has {n} points, more than {MAX_POINTS}.")
         self.n_points = n
-        chunking(n, chunk_size, shard)
-        self.chunk_size, self.shard = chunk_size, shard
-        self.out = check_out(out)
-        axes = {a.name for a in self.axes}
-        self.fixed_attrs = {k: v for k, v in {**scalar_fields(design, "design"),
-                            **scalar_fields(structure, "structure")}.items()
-                            if k.split(".", 1)[1] not in axes}  # fmt: skip
-        self.substeps = resolve_substeps(structure, design, self.records, self.axes,
-                                         self.system, self.substeps_arg)  # fmt: skip
+        self.chunking(n, chunk_size, shard)
+        self.fix(ax_names)
+        self.substeps = resolve_substeps(
+            structure, design, self.records, self.axes, self.system, self.substeps_arg
+        )
         self.fingerprint = self._fingerprint()
 
     def _fingerprint(self) -> dict:
         """Every argument that shapes the result (JSON, compared key by key when
         a store or file at `out` is reused)."""
         return {
-            "tunnel_jax_version": version(),
-            "study": "ida",
-            "system": self.system.name,
+            **self.base_fingerprint(),
             "substeps": [int(k) for k in self.substeps],
             "im": self.im,
             "im_period": None if self.period is None else float.hex(self.period),
@@ -180,8 +187,7 @@ class _IdaPlan:
             "levels": [float.hex(float(v)) for v in self.levels],
             "designs": [
                 [a.name, [float.hex(float(v)) for v in a.values]] for a in self.axes
-            ],  # fmt: skip
-            **{k: float.hex(v) for k, v in self.fixed_attrs.items()},
+            ],
             "records": self.names,
             "record_sha256": [r.sha256() for r in self.records],
             "record_n": [int(r.n) for r in self.records],
@@ -255,7 +261,7 @@ def ida(
     plan = _IdaPlan(structure, design, records, levels, im, period, zeta, designs,
                     system, substeps, chunk_size, shard, out)  # fmt: skip
 
-    def compute(sidecar, store):
+    def compute(store):
         im_values = intensity_measures(plan.records, plan.im, plan.period, plan.zeta)
         bad = ~(np.isfinite(im_values) & (im_values > 0))
         if bad.any():
@@ -264,22 +270,21 @@ def ida(
                 f"record {plan.names[i]!r} has IM = {im_values[i]!r}: it cannot be "
                 "scaled."
             )
-        return _execute(plan, im_values, progress, sidecar=sidecar, store=store)
+        return _execute(plan, im_values, progress, store=store)
 
     return stored_result(plan.out, plan.fingerprint, compute)
 
 
-def _execute(plan, im_values, progress, *, sidecar=None, store=None):
-    """Run every point of the plan in one runner call (streamed to `sidecar` or
-    `store`); the labelled Dataset, or None on a process other than 0 of a
+def _execute(plan, im_values, progress, *, store=None):
+    """Run every point of the plan in one runner call (written to `store`, in
+    memory by default); the labelled Dataset, or None on a process other than 0 of a
     multi-process run with a store."""
     factors = plan.levels[None, :] / np.asarray(im_values, dtype=float)[:, None]
     t0 = time.perf_counter()
     buffers = run_records(plan.structure, plan.design, plan.records, factors,
                           plan.axes, plan.system, plan.substeps,
                           chunk_size=plan.chunk_size, shard=plan.shard,
-                          progress=progress, desc="ida", sidecar=sidecar,
-                          store=store)  # fmt: skip
+                          progress=progress, desc="ida", store=store)  # fmt: skip
     if buffers is None:  # not process 0: it assembles and writes the result
         return None
     wall_s = time.perf_counter() - t0
@@ -287,54 +292,37 @@ def _execute(plan, im_values, progress, *, sidecar=None, store=None):
 
 
 def _assemble(plan, buffers, im_values, factor, wall_s) -> xr.Dataset:
-    r, m = len(plan.records), plan.levels.size
-    shape = (r, m) + tuple(a.values.size for a in plan.axes)
-    dims = ("record", "level") + tuple(a.name for a in plan.axes)
-    failed = buffers["failed"].reshape(shape)
-    data: dict[str, tuple] = {}
-    for k in MAP_VARIABLES:
-        if k in buffers:
-            v = np.where(failed, np.nan, buffers[k].reshape(shape))
-            data[k] = (dims, v, dict(VAR_ATTRS[k]))
-        else:
-            data[k] = (dims, np.full(shape, np.nan), {**VAR_ATTRS[k], "note":
-                       f"not applicable to system {plan.system.name!r}"})  # fmt: skip
-    data["failed"] = (dims, failed, {"long_name": "the run failed (values are NaN)"})
-    data["factor"] = (("record", "level"), factor,
-                      {"long_name": "amplitude factor level / IM(record)", "units": "1"})  # fmt: skip
     desc = im_description(plan.im, plan.period, plan.zeta)
-    data["im_record"] = ("record", im_values,
-                         {"long_name": f"{desc} of the record as recorded", "units": "g"})  # fmt: skip
-    coords = {
-        "record": ("record", plan.names),
-        "level": ("level", plan.levels, {"long_name": desc, "units": "g"}),
-        "record_sha256": ("record", [r.sha256() for r in plan.records]),
-        "record_dt": ("record", [float(r.dt) for r in plan.records], {"units": "s"}),
-        "record_n": ("record", [int(r.n) for r in plan.records]),
-        "substeps": (
-            "record",
-            np.asarray(plan.substeps, dtype=np.int32),
-            {"long_name": "RK4 steps per record sample"},
-        ),
-        **{a.name: (a.name, a.values, field_attrs(a.name)) for a in plan.axes},
-    }
-    ds = xr.Dataset(data, coords=coords)
-    n_failed = int(failed.sum())
+    record = Axis("record", np.arange(len(plan.records)))
+    level = Axis("level", plan.levels)
+    ds = label(buffers, (record, level, *plan.axes), VAR_ATTRS)
+    for k in MAP_VARIABLES:
+        if "note" in ds[k].attrs:
+            ds[k].attrs["note"] = f"not applicable to system {plan.system.name!r}"
+    ds["factor"] = (
+        ("record", "level"),
+        factor,
+        {"long_name": "amplitude factor level / IM(record)", "units": "1"},
+    )
+    ds["im_record"] = (
+        "record",
+        im_values,
+        {"long_name": f"{desc} of the record as recorded", "units": "g"},
+    )
+    ds = ds.assign_coords(
+        **record_coords(plan.records, plan.names, plan.substeps),
+        level=("level", plan.levels, {"long_name": desc, "units": "g"}),
+    )
+    n_failed = int(ds["failed"].values.sum())
     ds.attrs = {
-        **plan.fixed_attrs,
-        "study": "ida",
+        **plan.base_attrs(plan.fingerprint, wall_s, n_failed),
         "im": plan.im,
         "im_definition": desc,
         "im_period": np.nan if plan.period is None else float(plan.period),
         "im_zeta": float(plan.zeta),
-        "system": plan.system.name,
-        "substeps_rule": str(plan.substeps_arg),
         "records": json.dumps(plan.names),
-        "tunnel_jax_version": version(),
-        "created": now(),
-        "wall_time_s": float(wall_s),
-        "n_failed": np.int32(n_failed),
-        "fingerprint": json.dumps(plan.fingerprint),
     }
-    warn_failed(n_failed, failed.size, "IDA runs", f" (system {plan.system.name!r})")
+    warn_failed(
+        n_failed, ds["failed"].size, "IDA runs", f" (system {plan.system.name!r})"
+    )
     return ds

@@ -7,7 +7,6 @@ set; the reference levels are the same runner on the reference systems.
 
 from __future__ import annotations
 
-import json
 import os
 import time
 from collections.abc import Callable, Sequence
@@ -21,34 +20,25 @@ from jaxtyping import ArrayLike, Float
 
 from .._warnings import warn_user
 from ..ground._motion import Record
-from ..model._params import Design, ParameterError, Structure, check_parameters
+from ..model._params import Design, ParameterError, Structure
+from ..model._peak_table import PEAK_VARIABLES, peak_attrs
 from ..runner._axes import Axis, parse_axis, with_fields
-from ..runner._provenance import now, record_attrs, scalar_fields, version
-from ..runner._result import result_stores, stored_result
-from ..runner._runner import chunking, grid, label, run_batch, warn_failed
-from ..runner._store import Sidecar, check_out
+from ..runner._provenance import record_attrs
+from ..runner._result import result_store, stored_result
+from ..runner._runner import grid, label, run_batch, warn_failed
 from ..runner._zarr import ZarrStore
 from ..solve._peaks import peaks
-from ..solve._step import check_substeps
 from ..systems._model import SystemLike, SystemName, as_system
+from ._plan import StudyPlan, check_size
 from ._record_axis import resolve_substeps
 
 
 __all__ = ["MAP_VARIABLES", "minima", "performance_map", "reference_levels"]
 
-#: Peak variables of a map, in the order they are stored, with their attributes.
-VAR_ATTRS = {
-    "a_c_max_g": {"long_name": "peak absolute content acceleration / g",
-                  "units": "1"},
-    "u2_norm": {"long_name": "peak frame displacement / (2 l_x)", "units": "1"},
-    "stroke_max": {"long_name": "peak isolator stroke |u2 - u1|", "units": "m"},
-    "u_h_max": {"long_name": "peak HMD displacement", "units": "m"},
-    "a_c_max": {"long_name": "peak absolute content acceleration",
-                "units": "m/s^2"},
-    "u2_max": {"long_name": "peak frame displacement relative to the ground",
-               "units": "m"},
-}  # fmt: skip
-MAP_VARIABLES: tuple[str, ...] = tuple(VAR_ATTRS)
+#: Peak variables of a map, in the order they are stored, with their attributes
+#: (the one peak table, `model._peak_table`).
+VAR_ATTRS = peak_attrs()
+MAP_VARIABLES: tuple[str, ...] = PEAK_VARIABLES
 MAX_POINTS = 4_000_000
 _REFERENCES: tuple[tuple[SystemName, tuple[str, ...]], ...] = (
     ("fixed", ("a_c_max_g",)),
@@ -108,17 +98,29 @@ def _check_record(record) -> Record:
     return record
 
 
-class _MapPlan:
+class _MapPlan(StudyPlan):
     """Everything a map needs, checked before anything is computed or written."""
 
-    def __init__(self, structure, design, record, x, y, *, system, substeps,
-                 chunk_size, out, progress, shard, max_points):  # fmt: skip
-        check_parameters(structure, design)
+    study = "map"
+
+    def __init__(
+        self,
+        structure,
+        design,
+        record,
+        x,
+        y,
+        *,
+        system,
+        substeps,
+        chunk_size,
+        out,
+        progress,
+        shard,
+        max_points,
+    ):
+        super().__init__(structure, design, system=system, substeps=substeps, out=out)
         self.record = _check_record(record)
-        self.system = as_system(system)
-        self.substeps_arg = check_substeps(substeps)
-        s_attrs = scalar_fields(structure, "structure")
-        d_attrs = scalar_fields(design, "design")
         self.x = parse_axis("x", x, structure, design, self.system)
         self.y = parse_axis("y", y, structure, design, self.system)
         if self.x.name == self.y.name:
@@ -126,38 +128,25 @@ class _MapPlan:
                 f"x and y are the same field {self.x.name!r}: choose two different "
                 "fields."
             )
-        n = self.x.values.size * self.y.values.size
-        if not (isinstance(max_points, int | float) and max_points >= 1):
-            raise ParameterError(f"max_points = {max_points!r} must be a number >= 1.")
-        if n > max_points:
-            raise ParameterError(
-                f"the grid has {self.x.values.size} x {self.y.values.size} = {n} "
-                f"points, more than max_points = {int(max_points)}; use fewer "
-                "values or raise max_points."
-            )
-        self.structure, self.design = structure, design
-        chunking(n, chunk_size, shard)  # checks chunk_size now
-        self.chunk_size, self.shard, self.progress = chunk_size, shard, progress
-        self.out = check_out(out)
-        self.substeps = int(resolve_substeps(structure, design, [record], self.axes,
-                                             self.system, self.substeps_arg)[0])  # fmt: skip
-        self.ref_substeps = {
-            name: max(self.substeps, int(resolve_substeps(
-                structure, design, [record],
-                [a for a in self.axes if a.name not in as_system(name).unread_fields],
-                name, "auto")[0]))
-            for name, _ in _REFERENCES
-        }  # fmt: skip
-        axes = (self.x.name, self.y.name)
-        self.fixed_attrs = {k: v for k, v in {**d_attrs, **s_attrs}.items()
-                            if k.split(".", 1)[1] not in axes}  # fmt: skip
+        nx, ny = self.x.values.size, self.y.values.size
+        check_size(nx * ny, max_points, f"the grid has {nx} x {ny} = {nx * ny} points")
+        self.chunking(nx * ny, chunk_size, shard, progress)
+        self.substeps = int(
+            resolve_substeps(
+                structure, design, [record], self.axes, self.system, self.substeps_arg
+            )[0]
+        )
+        self.ref_substeps = {}
+        for name, _ in _REFERENCES:
+            axes = [a for a in self.axes if a.name not in as_system(name).unread_fields]
+            auto = resolve_substeps(structure, design, [record], axes, name, "auto")
+            self.ref_substeps[name] = max(self.substeps, int(auto[0]))
+        self.fix((self.x.name, self.y.name))
         self.fingerprint = {
-            "tunnel_jax_version": version(),
-            "system": self.system.name,
+            **self.base_fingerprint(),
             "substeps": self.substeps,
             "x": [self.x.name, self.x.values.tolist()],
             "y": [self.y.name, self.y.values.tolist()],
-            **{k: float.hex(v) for k, v in self.fixed_attrs.items()},
             "record_name": record.name,
             "record_sha256": record.sha256(),
             "record_n": int(record.n),
@@ -169,16 +158,16 @@ class _MapPlan:
     def axes(self) -> tuple[Axis, Axis]:
         return self.x, self.y
 
-    def stores(self) -> tuple[Sidecar | None, ZarrStore | None]:
-        """Where the completed chunks go while the map runs (`result_stores`)."""
-        return result_stores(self.out, self.fingerprint)
+    def store(self) -> ZarrStore | None:
+        """Where the completed chunks go while the map runs (`result_store`)."""
+        return result_store(self.out, self.fingerprint)
 
-    def run(self, sidecar=None, store=None) -> dict[str, np.ndarray] | None:
-        """The flat peaks of the grid, streamed to `sidecar` or `store`."""
+    def run(self, store=None) -> dict[str, np.ndarray] | None:
+        """The flat peaks of the grid, written to `store` (default in memory)."""
         return grid_peaks(
             self.structure, self.design, self.record, self.axes, self.system,
             self.substeps, chunk_size=self.chunk_size, shard=self.shard,
-            sidecar=sidecar, store=store, progress=self.progress,
+            store=store, progress=self.progress,
             desc=f"map {self.record.name}",
         )  # fmt: skip
 
@@ -219,18 +208,11 @@ class _MapPlan:
         ds = ds.assign(minima(ds, self.x.name, self.y.name))
         n_failed = int(ds["failed"].values.sum())
         ds.attrs = {
-            **self.fixed_attrs,
-            "system": self.system.name,
+            **self.base_attrs(self.fingerprint, wall_s, n_failed),
             "substeps": np.int32(self.substeps),
-            "substeps_rule": str(self.substeps_arg),
             "ref_fixed_substeps": np.int32(self.ref_substeps["fixed"]),
             "ref_isolated_substeps": np.int32(self.ref_substeps["isolated"]),
             **record_attrs(self.record),
-            "tunnel_jax_version": version(),
-            "created": now(),
-            "wall_time_s": float(wall_s),
-            "n_failed": np.int32(n_failed),
-            "fingerprint": json.dumps(self.fingerprint),
         }
         warn_failed(n_failed, ds["failed"].size, "map points",
                     f" under {self.record.name!r} (system {self.system.name!r})")  # fmt: skip
@@ -246,17 +228,17 @@ class _MapPlan:
         read it back (or, with `wait=False`, return None). See
         `stored_result`."""
 
-        def compute(sidecar, store):
+        def compute(store):
             t0 = time.perf_counter()
             if jax.process_index() != 0:  # process 0 assembles and writes the result
-                self.run(sidecar, store)
+                self.run(store)
                 return None
             # The references (one run per reference system) are traced, compiled and
             # run in a thread while the map computes: their tracing is Python work
             # that the map's XLA computation, which releases the GIL, leaves room for.
             with ThreadPoolExecutor(1, thread_name_prefix="tunnel-jax-refs") as pool:
                 references = pool.submit(self.references)
-                buffers = self.run(sidecar, store)
+                buffers = self.run(store)
                 levels = references.result()
             assert buffers is not None
             return self.assemble(buffers, levels, time.perf_counter() - t0)

@@ -16,13 +16,10 @@ from jaxtyping import ArrayLike, Float
 
 from .._warnings import warn_user
 from ..ground._motion import Record
-from ..model._params import Design, ParameterError, Structure, check_parameters
+from ..model._params import Design, ParameterError, Structure
 from ..runner._axes import Axis, parse_axis
-from ..runner._provenance import now, scalar_fields, version
 from ..runner._result import stored_result
-from ..runner._runner import chunking, label
-from ..runner._store import check_out
-from ..solve._step import check_substeps
+from ..runner._runner import label
 from ..systems._model import SystemLike, as_system
 from ._maps import (
     _REFERENCES,
@@ -32,6 +29,7 @@ from ._maps import (
     minima,
     reference_levels,
 )
+from ._plan import StudyPlan, check_size, record_coords
 from ._record_axis import check_records, resolve_substeps, run_records
 
 
@@ -87,17 +85,31 @@ def performance_map_suite(
     return plan.execute()
 
 
-class _SuitePlan:
+class _SuitePlan(StudyPlan):
     """Everything a map over records needs, checked before anything runs."""
 
-    def __init__(self, structure, design, records, x, y, *, system, substeps,
-                 chunk_size, out, progress, shard, max_points, factors=None,
-                 study="map_suite"):  # fmt: skip
-        check_parameters(structure, design)
+    def __init__(
+        self,
+        structure,
+        design,
+        records,
+        x,
+        y,
+        *,
+        system,
+        substeps,
+        chunk_size,
+        out,
+        progress,
+        shard,
+        max_points,
+        factors=None,
+        study="map_suite",
+    ):
+        super().__init__(structure, design, system=system, substeps=substeps, out=out)
+        self.study = study
         self.names = check_records(records)
         self.records = list(records)
-        self.system = as_system(system)
-        self.substeps_arg = check_substeps(substeps)
         self.x = parse_axis("x", x, structure, design, self.system)
         self.y = parse_axis("y", y, structure, design, self.system)
         if self.x.name == self.y.name:
@@ -112,35 +124,22 @@ class _SuitePlan:
                 f"factors must be {r} numbers > 0 (one per record), got "
                 f"{np.asarray(factors).tolist()!r}."
             )
-        self.factors, self.study = f, study
-        n = r * self.x.values.size * self.y.values.size
-        if not (isinstance(max_points, int | float) and max_points >= 1):
-            raise ParameterError(f"max_points = {max_points!r} must be a number >= 1.")
-        if n > max_points:
-            raise ParameterError(
-                f"the suite has {r} records x {self.x.values.size} x "
-                f"{self.y.values.size} = {n} points, more than max_points = "
-                f"{int(max_points)}; use fewer values or raise max_points."
-            )
-        self.structure, self.design = structure, design
-        chunking(n, chunk_size, shard)  # checks chunk_size now
-        self.chunk_size, self.shard, self.progress = chunk_size, shard, progress
-        self.out = check_out(out)
-        self.substeps = resolve_substeps(structure, design, self.records, self.axes,
-                                         self.system, self.substeps_arg)  # fmt: skip
-        axes = (self.x.name, self.y.name)
-        attrs = {**scalar_fields(design, "design"), **scalar_fields(structure,
-                 "structure")}  # fmt: skip
-        self.fixed_attrs = {k: v for k, v in attrs.items()
-                            if k.split(".", 1)[1] not in axes}  # fmt: skip
+        self.factors = f
+        nx, ny = self.x.values.size, self.y.values.size
+        n = r * nx * ny
+        check_size(
+            n, max_points, f"the suite has {r} records x {nx} x {ny} = {n} points"
+        )
+        self.chunking(n, chunk_size, shard, progress)
+        self.substeps = resolve_substeps(
+            structure, design, self.records, self.axes, self.system, self.substeps_arg
+        )
+        self.fix((self.x.name, self.y.name))
         self.fingerprint = {
-            "tunnel_jax_version": version(),
-            "study": study,
-            "system": self.system.name,
+            **self.base_fingerprint(),
             "substeps": [int(k) for k in self.substeps],
             "x": [self.x.name, self.x.values.tolist()],
             "y": [self.y.name, self.y.values.tolist()],
-            **{k: float.hex(v) for k, v in self.fixed_attrs.items()},
             "records": self.names,
             "record_sha256": [r.sha256() for r in self.records],
             "factors": [float.hex(float(v)) for v in self.factors],
@@ -188,14 +187,9 @@ class _SuitePlan:
         failed = ds["failed"].values
         n_failed = failed.reshape(r, -1).sum(axis=1).astype(np.int32)
         ds = ds.assign_coords(
-            record=("record", self.names),
-            record_sha256=("record", [x.sha256() for x in self.records]),
-            record_dt=("record", [float(x.dt) for x in self.records], {"units": "s"}),
-            record_n=("record", [int(x.n) for x in self.records]),
-            substeps=("record", np.asarray(self.substeps, dtype=np.int32),
-                      {"long_name": "RK4 steps per record sample"}),
+            **record_coords(self.records, self.names, self.substeps),
             n_failed=("record", n_failed, {"long_name": "failed grid points"}),
-        )  # fmt: skip
+        )
         ds = ds.assign(self.references())
         per = [minima(ds.isel(record=i), self.x.name, self.y.name) for i in range(r)]
         for k in per[0]:
@@ -204,16 +198,8 @@ class _SuitePlan:
             )
         ds = envelopes(ds)
         ds.attrs = {
-            **self.fixed_attrs,
-            "study": self.study,
-            "system": self.system.name,
-            "substeps_rule": str(self.substeps_arg),
+            **self.base_attrs(self.fingerprint, wall_s, int(n_failed.sum())),
             "records": json.dumps(self.names),
-            "tunnel_jax_version": version(),
-            "created": now(),
-            "wall_time_s": float(wall_s),
-            "n_failed": np.int32(n_failed.sum()),
-            "fingerprint": json.dumps(self.fingerprint),
         }
         if n_failed.any():
             which = ", ".join(f"{self.names[i]!r} ({int(n_failed[i])})"
@@ -226,12 +212,12 @@ class _SuitePlan:
         return ds
 
     def execute(self) -> xr.Dataset:
-        def compute(sidecar, store):
+        def compute(store):
             t0 = time.perf_counter()
             buffers = self._run(self.axes, self.system, self.substeps,
                                 chunk_size=self.chunk_size, shard=self.shard,
                                 progress=self.progress, desc="map suite",
-                                sidecar=sidecar, store=store)  # fmt: skip
+                                store=store)  # fmt: skip
             if buffers is None:  # not process 0: it writes the result
                 return None
             return self.assemble(buffers, time.perf_counter() - t0)

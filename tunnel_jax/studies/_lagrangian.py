@@ -14,20 +14,16 @@ import numpy as np
 from jaxtyping import Array
 
 from ..model._params import Design, Structure
-from ..runner._runner import content_key
+from ..runner._runner import batch_sharding, cached_jit, content_key
 from ..solve._peaks import peaks
 from ..systems._base import AbstractSystem
+from ._band import FrequencyBand
 from ._bounds import _to_phi, _to_theta
-from ._objective import (
-    FrequencyBand,
-    _anonymous,
-    _pnorm,
-    apply,
-    forward_mode,
-    peak_values,
-    values,
-)
+from ._forward import forward_mode
+from ._objective import peak_values, values
 from ._record_axis import run_record_points
+from ._reduction import AbstractReduction
+from ._theta import _anonymous, apply
 
 
 _RHO0, _RHO_MAX = 10.0, 1e4  # augmented-Lagrangian penalty: first and largest
@@ -41,12 +37,6 @@ def _stationary(record) -> bool:
     return isinstance(record, StationaryLoad)
 
 
-def _aggregate(a, objective, p):
-    if objective == "worst":
-        return _pnorm(a, p)
-    return jnp.mean(a)
-
-
 class _Problem(eqx.Module):
     """The smooth augmented-Lagrangian objective of one tuning problem."""
 
@@ -58,7 +48,7 @@ class _Problem(eqx.Module):
     vary: tuple = eqx.field(static=True)
     system: AbstractSystem = eqx.field(static=True)
     substeps: tuple[int, ...] = eqx.field(static=True)  # one count per record
-    objective: str = eqx.field(static=True)
+    objective: AbstractReduction = eqx.field(static=True)
 
     def responses(self, theta, p):
         """Smooth peaks [a_c/g of each record, u2/(2 l_x) of each record]."""
@@ -80,7 +70,7 @@ class _Problem(eqx.Module):
         r = forward_mode(lambda t: self.responses(t, p))(theta)
         n = len(self.records)
         a, u = r[:n], r[n:]
-        obj = _aggregate(a, self.objective, p)
+        obj = self.objective.smooth(a, p)
         c = u / limit - 1.0  # limit = inf without a limit: c = -1, no penalty
         pen = jnp.sum(jnp.maximum(0.0, lam + rho * c) ** 2 - lam**2) / (2 * rho)
         L = obj + pen
@@ -134,32 +124,21 @@ def _minimise(
     return phi, k, ok, {h: hist[:, i] for i, h in enumerate(_HISTORY)}
 
 
-_COMPILED: dict = {}
-_COMPILED_MAX = 8
-
-
 def _constant_jit(key: tuple, make):
-    """`jax.jit(make())`, cached by `key`: the problem's parameters and records are
-    compile-time constants of the function (XLA folds what they fix), and a
-    problem with the same content (a Pareto sweep's every limit) reuses it."""
-    fn = _COMPILED.get(key)
-    if fn is None:
-        while len(_COMPILED) >= _COMPILED_MAX:
-            _COMPILED.pop(next(iter(_COMPILED)))
-        fn = _COMPILED[key] = jax.jit(make())
-    return fn
+    """`jax.jit(make())`, in the runner's one cache of compiled study functions
+    (`cached_jit`): the problem's parameters and records are compile-time
+    constants of the function (XLA folds what they fix), and a problem with the
+    same content (a Pareto sweep's every limit) reuses it."""
+    return cached_jit(("tune",) + key, lambda: jax.jit(make()))
 
 
 def _batch_sharded(*arrays):
-    """The arrays split over the devices along their first axis, where it divides
-    evenly (the starts of a tuning run are independent)."""
-    n_dev = len(jax.devices())
+    """The arrays split over this process's devices along their first axis, where
+    it divides evenly (the starts of a tuning run are independent)."""
+    n_dev = len(jax.local_devices())
     if n_dev < 2 or arrays[0].shape[0] % n_dev:
         return arrays
-    from jax.sharding import Mesh, NamedSharding, PartitionSpec
-
-    mesh = Mesh(np.array(jax.devices()), ("batch",))
-    return jax.device_put(arrays, NamedSharding(mesh, PartitionSpec("batch")))
+    return jax.device_put(arrays, batch_sharding())
 
 
 def _solve_starts(problem, phis, lams, rhos, limit, p, rtol, atol, max_steps):
@@ -374,5 +353,5 @@ def _true_objective(thetas, structure, design, records, vary, system, substeps,
         bad = np.asarray(failed) | ~np.isfinite(a) | ~np.isfinite(u)
         a_true[:, j] = np.where(bad, np.inf, a)
         u_true[:, j] = np.where(bad, np.inf, u)
-    obj = a_true.max(axis=1) if objective == "worst" else a_true.mean(axis=1)
+    obj = objective.true(a_true)
     return a_true, u_true, obj, u_true.max(axis=1)

@@ -296,7 +296,8 @@ def test_true_peaks_of_a_suite_run_on_the_record_axis():
     tj.runner.clear_cache()
     r = tj.tune(tj.Structure(), tj.Design(T_h=1.5), recs, "mean", vary=("T_h",),
                 bounds={"T_h": (1.0, 2.5)}, starts=2, smooth=64.0, max_steps=20)  # fmt: skip
-    assert tj.runner.cache_info()["misses"] <= 2  # the starts, the polish stencil
+    # the runner's chunk functions: the starts, the polish stencil
+    assert tj.runner.cache_info("chunk")["misses"] <= 2
     got = [float(tj.peaks(tj.Structure(), r.design, x).a_c_max_g) for x in recs]
     np.testing.assert_allclose(r.a_c_max_g_records, got, rtol=1e-12)
     assert r.a_c_max_g == pytest.approx(np.mean(got), rel=1e-12)

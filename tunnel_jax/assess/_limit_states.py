@@ -17,6 +17,7 @@ import math
 import numpy as np
 
 from ..model._params import ParameterError
+from ..model._peak_table import PEAK_TABLE, PEAK_VARIABLES
 from ._fragility import (
     Fragility,
     bootstrap_capacities,
@@ -41,11 +42,10 @@ __all__ = [
 #: more records are needed to resolve it).
 BETA_SMALL = 0.05
 #: Units of the quantities, for messages.
-_UNITS = {"a_c_max_g": " g", "a_c_max": " m/s2", "u2_max": " m", "stroke_max": " m",
-          "u_h_max": " m", "u2_norm": ""}  # fmt: skip
+_UNITS = {p.name: p.unit_suffix for p in PEAK_TABLE}
 METHODS = ("capacities", "stripes")
 #: Peak variables a limit state may name.
-QUANTITIES = ("a_c_max_g", "a_c_max", "u2_norm", "u2_max", "stroke_max", "u_h_max")
+QUANTITIES = PEAK_VARIABLES
 
 
 @dataclasses.dataclass(frozen=True)

@@ -357,14 +357,10 @@ def common(sp) -> None:
 
 def print_peaks(rows: dict[str, dict], file=None) -> None:
     file = file or sys.stdout
-    keys = [
-        ("a_c_max_g", "a_c/g", "{:.4f}"),
-        ("a_c_max", "a_c (m/s2)", "{:.4f}"),
-        ("u2_max", "u2 (m)", "{:.4f}"),
-        ("u2_norm", "u2/(2 l_x)", "{:.5f}"),
-        ("stroke_max", "stroke (m)", "{:.4f}"),
-        ("u_h_max", "u_h (m)", "{:.4f}"),
-    ]
+    from ..model._peak_table import PEAK_TABLE
+
+    keys = [(p.name, p.label, "{:.5f}" if p.per == "2 l_x" else "{:.4f}")
+            for p in PEAK_TABLE]  # fmt: skip
     width = max(12, *(len(n) + 2 for n in rows))
     print("peak".ljust(14) + "".join(n.rjust(width) for n in rows), file=file)
     for key, label, fmt in keys:

@@ -11,28 +11,15 @@ import dataclasses
 import jax
 import numpy as np
 
+from ._peak_table import PEAK_TABLE
+
 
 __all__ = ["format_fields", "format_module", "format_peaks", "format_value"]
 
-#: units of the `Peaks` fields
-PEAK_UNITS = {
-    "a_c_max": " m/s^2",
-    "a_c_max_g": " g",
-    "u2_max": " m",
-    "u2_norm": "",
-    "stroke_max": " m",
-    "u_h_max": " m",
-    "failed": "",
-}
-
-PEAK_DOCS = {
-    "a_c_max": "peak content acceleration",
-    "a_c_max_g": "peak content acceleration / g",
-    "u2_max": "peak frame displacement",
-    "u2_norm": "u2_max / (2 l_x)",
-    "stroke_max": "peak isolator stroke |u2 - u1|",
-    "u_h_max": "peak HMDI displacement",
-    "failed": "the solve stopped or went non-finite",
+#: units and words of the `Peaks` fields (the one peak table)
+PEAK_UNITS = {p.name: p.unit_suffix for p in PEAK_TABLE} | {"failed": ""}
+PEAK_DOCS = {p.name: p.long_name for p in PEAK_TABLE} | {
+    "failed": "the solve stopped or went non-finite"
 }
 
 
@@ -110,8 +97,8 @@ def format_peaks(peaks) -> str:
     **Returns:** a string such as::
 
         Peaks
-          a_c_max    = 0.8263 m/s^2   peak content acceleration
-          a_c_max_g  = 0.08423 g      peak content acceleration / g
+          a_c_max    = 0.8263 m/s^2   peak absolute content acceleration
+          a_c_max_g  = 0.08423 g      peak absolute content acceleration / g
           ...
     """
     return format_module(peaks, PEAK_UNITS, PEAK_DOCS)

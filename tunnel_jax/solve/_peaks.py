@@ -3,6 +3,9 @@ steady state (`steady_state`)."""
 
 from __future__ import annotations
 
+import dataclasses
+from typing import Any
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -11,6 +14,7 @@ from jaxtyping import Array, ArrayLike, Bool, Float
 
 from ..ground._motion import Harmonic, Record
 from ..model._params import Design, ParameterError, Structure, in_range
+from ..model._peak_table import PEAK_VARIABLES, peaks_from_maxima
 from ..systems._model import Model, SystemLike
 from ._accumulators import RunningMax
 from ._forcing import HarmonicForcing, SampledForcing
@@ -57,9 +61,11 @@ class Peaks(eqx.Module):
 
     def as_dict(self) -> dict[str, float | None]:
         """The peaks as plain floats (JSON-ready); None where not applicable."""
-        keys = ("a_c_max", "a_c_max_g", "u2_max", "u2_norm", "stroke_max", "u_h_max")
-        return {k: (None if getattr(self, k) is None else float(getattr(self, k)))
-                for k in keys}  # fmt: skip
+        keys = [f.name for f in dataclasses.fields(self) if f.name != "failed"]
+        return {
+            k: (None if getattr(self, k) is None else float(getattr(self, k)))
+            for k in keys
+        }
 
 
 def make_peaks(model: Model, running: dict, failed) -> Peaks:
@@ -74,18 +80,9 @@ def make_peaks(model: Model, running: dict, failed) -> Peaks:
         k: v * jnp.where(ok, jnp.ones((), v.dtype), jnp.full((), jnp.nan, v.dtype))
         for k, v in running.items()
     }
-    s = model.structure
-    get = running.get
-    u2 = get("u2")
-    return Peaks(
-        a_c_max=running["a_c"],
-        a_c_max_g=running["a_c"] / s.g,
-        u2_max=u2,
-        u2_norm=None if u2 is None else u2 / (2 * s.l_x),
-        stroke_max=get("stroke"),
-        u_h_max=get("u_h"),
-        failed=failed,
-    )
+    values = peaks_from_maxima(model.structure, running)
+    fields: dict[str, Any] = {k: values.get(k) for k in PEAK_VARIABLES}
+    return Peaks(**fields, failed=failed)
 
 
 def peaks(

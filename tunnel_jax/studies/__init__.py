@@ -5,21 +5,28 @@ energy balance, peak functions and sensitivities, sensitivity maps, tuning and
 Pareto fronts.
 """
 
+from ._band import FrequencyBand
+from ._checks import OUTPUTS
 from ._energy import EnergyBalance, energy_balance
 from ._frequency import frequency_response
 from ._ida import IM_KINDS, ida, intensity_measures
 from ._linear import isolated_resonance, transfer
 from ._maps import MAP_VARIABLES, performance_map
-from ._objective import OUTPUTS, FrequencyBand, peak_function, sensitivities
+from ._objective import peak_function
 from ._pareto import ParetoFront, pareto_front, plot_pareto
+from ._reduction import AbstractReduction, Mean, Single, Worst
 from ._scaled import scaled_map
-from ._sensitivity import sensitivity_map
+from ._sensitivity import sensitivities, sensitivity_map
 from ._suite import performance_map_suite
 from ._tune import DEFAULT_BOUNDS, TuneResult, parse_bounds, tune
 
 
 __all__ = [
     "DEFAULT_BOUNDS",
+    "AbstractReduction",
+    "Mean",
+    "Single",
+    "Worst",
     "IM_KINDS",
     "MAP_VARIABLES",
     "OUTPUTS",

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..model._params import ParameterError
 from ..runner._axes import DESIGN_FIELDS
-from ._objective import apply, current
+from ._theta import apply, current
 
 
 __all__ = ["DEFAULT_BOUNDS", "parse_bounds"]

@@ -20,6 +20,7 @@ import xarray as xr
 from jaxtyping import ArrayLike, Float
 
 from ..model._params import Design, ParameterError, Structure, check_parameters
+from ..model._peak_table import PEAK_VARIABLES
 from ..runner._provenance import now, scalar_fields, version
 from ..runner._runner import run_batch
 from ..solve._accumulators import RunningMax, Windowed
@@ -34,7 +35,7 @@ from ._maps import VAR_ATTRS
 
 __all__ = ["frequency_response"]
 
-_KEYS = ("a_c_max", "a_c_max_g", "u2_max", "u2_norm", "stroke_max", "u_h_max")
+_KEYS = PEAK_VARIABLES
 
 
 def _harmonic_run(model, y0, Omega, a, n, p, m):

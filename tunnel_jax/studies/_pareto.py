@@ -12,7 +12,9 @@ from jaxtyping import ArrayLike, Float
 
 from ..ground._motion import Record
 from ..model._params import Design, ParameterError, Structure
-from ._objective import FrequencyBand, _check_fields
+from ._band import FrequencyBand
+from ._checks import _check_fields
+from ._reduction import AbstractReduction
 from ._tune import TuneResult, _check_bounds, _check_starts, tune
 
 
@@ -69,7 +71,7 @@ def pareto_front(
     *,
     n: int = 6,
     lowest: float = 0.6,
-    objective: Literal["mean", "worst", "single"] = "mean",
+    objective: Literal["mean", "worst", "single"] | AbstractReduction = "mean",
     vary: Sequence[str] | str = ("T_h", "eta_I"),
     bounds: Mapping[str, tuple[float, float]] | None = None,
     starts: int = 8,
@@ -156,10 +158,6 @@ def plot_pareto(front: ParetoFront, ds, path: str | None = None, *, title: str =
 
     **Returns:** the matplotlib Figure.
     """
-    import matplotlib
-
-    if path is not None:
-        matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
     for k in ("a_c_max_g", "u2_norm"):

@@ -5,45 +5,45 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, Literal
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 import xarray as xr
-from jaxtyping import ArrayLike, Float
+from jaxtyping import Array, ArrayLike, Float
 
 from ..ground._motion import Record
 from ..model._params import _UNITS, Design, ParameterError, Structure
+from ..model._peak_table import peak_variable
 from ..runner._axes import Axis, parse_axis
 from ..runner._provenance import field_attrs, now, scalar_fields, version
 from ..runner._runner import grid, run_batch
+from ..solve._peaks import SolverError
 from ..solve._step import check_substeps, record_substeps, spectral_bound
 from ..systems._model import SystemLike
-from ._objective import (
-    FrequencyBand,
-    _anonymous,
+from ._band import FrequencyBand
+from ._checks import (
     _check_fields,
+    _check_inputs,
     _check_linear,
     _check_modules,
     _check_output,
     _check_record,
     _check_smooth,
     _check_system,
-    current,
-    values,
 )
+from ._objective import values
+from ._theta import _anonymous, current
 
 
-__all__ = ["sensitivity_map"]
+__all__ = ["sensitivities", "sensitivity_map"]
 
 
 def _record_attrs(record) -> dict[str, Any]:
     if isinstance(record, FrequencyBand):
-        w = np.asarray(record.Omega)
-        return {"record_name": record.name, "band_Omega_min": float(w[0]),
-                "band_Omega_max": float(w[-1]), "band_n": np.int32(w.size),
-                "band_a": float(record.a)}  # fmt: skip
+        return record.attrs()
     return {"record_name": record.name, "record_sha256": record.sha256(),
             "record_dt": float(record.dt), "record_n": np.int32(record.n)}  # fmt: skip
 
@@ -76,9 +76,7 @@ def _point_fn(structure, design, record, fields, base, wrt_idx, system, substeps
 
 
 def _unit(o: str) -> str:
-    if o in ("u2_max", "stroke_max", "u_h_max"):
-        return "m"
-    return "m/s^2" if o == "a_c_max" else "1"
+    return peak_variable(o).units
 
 
 def sensitivity_map(
@@ -189,3 +187,82 @@ def sensitivity_map(
         "n_failed": np.int32(failed.sum()),
     }
     return ds
+
+
+# ------------------------------------------------------------- sensitivities
+_AUTO_FWD_MAX = 16  # forward mode up to this many fields (see `sensitivities`)
+
+
+def _pick_mode(mode: str, k: int) -> Literal["fwd", "rev"]:
+    if mode == "auto":
+        return "fwd" if k <= _AUTO_FWD_MAX else "rev"
+    if mode == "fwd":
+        return "fwd"
+    if mode == "rev":
+        return "rev"
+    raise ParameterError(f"mode = {mode!r} is unknown: use 'auto', 'fwd' or 'rev'.")
+
+
+@eqx.filter_jit
+def _value_grad_jit(theta, structure, design, record, fields, system, substeps,
+                    smooth, outputs, mode):  # fmt: skip
+    def fn(t):
+        return values(t, structure, design, record, fields, system, substeps,
+                       smooth, outputs)  # fmt: skip
+
+    def both(t):
+        v, failed = fn(t)
+        return v, (v, failed)
+
+    jacobian = jax.jacfwd if mode == "fwd" else jax.jacrev
+    jac, (value, failed) = jacobian(both, has_aux=True)(theta)
+    return value, jac, failed
+
+
+def sensitivities(
+    structure: Structure,
+    design: Design,
+    record: Record,
+    fields: Sequence[str] | str,
+    *,
+    system: SystemLike = "hmdi",
+    output: str = "a_c_max_g",
+    smooth: float | None = None,
+    substeps: int | str = "auto",
+    mode: Literal["auto", "fwd", "rev"] = "auto",
+) -> tuple[Float[Array, ""], dict[str, Float[Array, ""]]]:
+    """A peak response and its gradient with respect to some fields, at the current
+    values of `structure` and `design`.
+
+    **Arguments:**
+
+    - `structure`, `design`, `record`, `fields`, `system`, `output`, `smooth`,
+      `substeps`: as for `peak_function`.
+    - `mode`: `"fwd"` (jacfwd: k tangents in one scan, nothing stored per step),
+      `"rev"` (reverse mode through the scan), or `"auto"`: forward mode up to 16
+      fields, reverse above. Measured on the CPU for the 4096-sample Kobe record,
+      forward mode took 0.08-0.14 s for 1-11 fields and reverse mode 0.10-0.38 s
+      (with 1-3 MB of stored residuals).
+
+    **Returns:** `(value, grads)`: the peak (a scalar array) and a dict
+    `{field: d value / d field}` in SI units of the output per unit of the field.
+    Raises `SolverError` if the run went non-finite.
+    """
+    system, output, smooth, substeps, fields, record = _check_inputs(
+        structure, design, record, fields, system, output, smooth, substeps
+    )
+    mode = _pick_mode(mode, len(fields))
+    theta = jnp.asarray(current(structure, design, fields))
+    value, jac, failed = _value_grad_jit(
+        theta, structure, design, _anonymous(record), fields, system, substeps,
+        smooth, (output,), mode,
+    )  # fmt: skip
+    if bool(failed) or not bool(jnp.all(jnp.isfinite(jac))):
+        raise SolverError(
+            f"sensitivities: the run under {record.name!r} went non-finite at "
+            + ", ".join(
+                f"{f} = {float(v):g}" for f, v in zip(fields, theta, strict=True)
+            )
+            + "."
+        )
+    return value[0], {f: jac[0, i] for i, f in enumerate(fields)}

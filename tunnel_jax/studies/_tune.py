@@ -22,19 +22,19 @@ from ..solve._peaks import SolverError
 from ..solve._step import check_substeps, record_substeps, spectral_bound
 from ..systems._base import AbstractSystem
 from ..systems._model import SystemLike
+from ._band import FrequencyBand
 from ._bounds import DEFAULT_BOUNDS, _check_bounds, _check_starts, parse_bounds
-from ._objective import (
-    FrequencyBand,
-    _anonymous,
+from ._checks import (
     _check_fields,
     _check_linear,
     _check_modules,
     _check_record,
     _check_smooth,
     _check_system,
-    apply,
 )
-from ._solver import _Problem, _Schedule, _stationary, _true_objective
+from ._lagrangian import _Problem, _Schedule, _stationary, _true_objective
+from ._reduction import AbstractReduction, as_reduction
+from ._theta import _anonymous, apply
 
 
 if TYPE_CHECKING:
@@ -121,7 +121,7 @@ def tune(
     | FrequencyBand
     | StationaryLoad
     | Sequence[Record | FrequencyBand | StationaryLoad],
-    objective: Literal["mean", "worst", "single"] = "mean",
+    objective: Literal["mean", "worst", "single"] | AbstractReduction = "mean",
     vary: Sequence[str] | str = ("T_h", "eta_I"),
     bounds: Mapping[str, tuple[float, float]] | None = None,
     limit_u2: float | None = None,
@@ -174,7 +174,9 @@ def tune(
       `tunnel_jax.stochastic.StationaryLoad`s, a ground spectrum whose a_c is the
       RMS or expected peak of the stationary random response and whose u2 is the
       expected peak (smooth already: the p schedule does not change it).
-    - `objective`: `"mean"`, `"worst"` or `"single"` (one record only).
+    - `objective`: how the records' peaks make one objective: `"mean"`,
+      `"worst"` or `"single"` (one record only), or the types `Mean()`,
+      `Worst()`, `Single()` (`tunnel_jax.studies`).
     - `vary`: fields of `Design` or `Structure` to tune (not `n`).
     - `bounds`: `{field: (lo, hi)}`, lo < hi, inside the field's own range;
       `DEFAULT_BOUNDS` for the fields not given.
@@ -195,8 +197,9 @@ def tune(
     `SolverError` if the true peaks at the optimum are non-finite.
     """
     t_start = time.perf_counter()
+    reduction = as_reduction(objective)
     system, records, vary, schedule, substeps, limit = _check_tune(
-        structure, design, records, objective, vary, system, smooth, substeps,
+        structure, design, records, reduction, vary, system, smooth, substeps,
         limit_u2, dict(max_steps=max_steps, max_outer=max_outer, rtol=rtol,
                        atol=atol, feas_tol=feas_tol),
     )  # fmt: skip
@@ -207,10 +210,10 @@ def tune(
     problem = _Problem(
         structure, design,
         tuple(r if _stationary(r) else _anonymous(r) for r in records), jnp.asarray(lo),
-        jnp.asarray(hi), vary, system, per_record, objective,
+        jnp.asarray(hi), vary, system, per_record, reduction,
     )  # fmt: skip
     true = lambda th: _true_objective(th, structure, design, records, vary, system,
-                                      per_record, objective)  # fmt: skip
+                                      per_record, reduction)  # fmt: skip
     solve = _Schedule(problem, lo, hi, limit, limit_u2 is not None, max_steps,
                       max_outer, rtol, atol, feas_tol)  # fmt: skip
     thetas, ok, settled = solve.run(theta0, schedule, true)
@@ -248,7 +251,7 @@ def tune(
         a_c_max_g_records=tuple(float(v) for v in a_true[best]),
         u2_norm=float(u_worst[best]),
         u2_norm_records=tuple(float(v) for v in u_true[best]),
-        objective=objective,
+        objective=reduction.name,
         records=tuple(r.name for r in records),
         limit_u2=None if limit_u2 is None else limit,
         bounds={f: (float(a), float(c)) for f, a, c in zip(vary, lo, hi, strict=True)},
@@ -290,14 +293,7 @@ def _check_tune(structure, design, records, objective, vary, system: SystemLike,
     for r in records:
         if not _stationary(r):
             _check_record(r)
-    if objective not in ("mean", "worst", "single"):
-        raise ParameterError(
-            f"objective = {objective!r} is unknown: use 'mean', 'worst' or 'single'."
-        )
-    if objective == "single" and len(records) != 1:
-        raise ParameterError(
-            f"objective = 'single' needs exactly one record, got {len(records)}."
-        )
+    objective.check(len(records))
     vary = _check_fields(vary, what="vary")
     irrelevant = [f for f in vary if f in system.unread_fields]
     if irrelevant:

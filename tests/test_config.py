@@ -331,3 +331,34 @@ def test_host_devices_after_the_backend_warns(tmp_path):
     assert got["n"] == 1 and "already started with 1 CPU device" in got["warned"][0]
     with pytest.raises(ValueError, match="host_devices"):
         _config._host_device_count(0)
+
+
+MPL = """
+import json, sys
+import matplotlib
+matplotlib.use("svg")
+import tunnel_jax as tj
+import tunnel_jax.plot, tunnel_jax.studies._pareto, tunnel_jax.reproduction._report
+import numpy as np
+import xarray as xr
+v = np.array([[0.3, 0.2], [0.25, 0.1]])
+ds = xr.Dataset({"a_c_max_g": (("T_h", "eta_I"), v), "u2_norm": (("T_h", "eta_I"), v)},
+                coords={"T_h": [1.0, 2.0], "eta_I": [0.0, 0.2]})
+tunnel_jax.plot.performance_map(ds, sys.argv[1])
+print(json.dumps({"backend": matplotlib.get_backend()}))
+"""
+
+
+def test_plotting_leaves_the_users_matplotlib_backend(tmp_path):
+    """Importing the plotting modules and saving a figure keep the backend the
+    user chose (no `matplotlib.use` in the package)."""
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [sys.executable, "-c", MPL, str(tmp_path / "pareto.png")],
+        capture_output=True, text=True, timeout=300, check=False,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert json.loads(out.stdout.splitlines()[-1]) == {"backend": "svg"}
+    assert (tmp_path / "pareto.png").stat().st_size > 0

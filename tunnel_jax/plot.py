@@ -5,12 +5,10 @@ from __future__ import annotations
 import os
 from typing import Any
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-
-matplotlib.use("Agg", force=False)
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from .model._peak_table import PEAK_TABLE
 
 
 __all__ = [
@@ -95,10 +93,7 @@ def hysteresis(th, path: str | os.PathLike | None = None, *, ax=None):
 
 
 _LABELS = {
-    "a_c_max_g": r"$a_c/g$",
-    "u2_norm": r"$u_2/(2 l_x)$",
-    "stroke_max": r"stroke (m)",
-    "u_h_max": r"$u_h$ (m)",
+    **{p.name: p.tex for p in PEAK_TABLE},
     "T_h": r"$T_h$ (s)",
     "T_is": r"$T_{is}$ (s)",
     "eta_I": r"$\eta_I$",
@@ -208,13 +203,14 @@ def _annotate_min(ax, x, y, text):
 def keep_inside(fig, pad: float = 2.0) -> None:
     """Move the labels of the map minima back inside their axes (call after the
     layout is final: `tight_layout` changes the axes' size)."""
-    renderer = fig.canvas.get_renderer()
+    # No renderer passed: matplotlib measures with the figure's own, whatever the
+    # backend (only Agg canvases have `get_renderer`).
     for ax in fig.axes:
-        box = ax.get_window_extent(renderer)
+        box = ax.get_window_extent()
         for t in ax.texts:
             if not getattr(t, "_tj_keep_inside", False):
                 continue
-            bb = t.get_window_extent(renderer)
+            bb = t.get_window_extent()
             dx = max(0.0, box.x0 + pad - bb.x0) - max(0.0, bb.x1 - box.x1 + pad)
             dy = max(0.0, box.y0 + pad - bb.y0) - max(0.0, bb.y1 - box.y1 + pad)
             if dx or dy:

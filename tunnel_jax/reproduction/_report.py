@@ -246,9 +246,6 @@ def write_figures(result: dict, out: str | Path, reading: str = "paper") -> list
 
     **Returns:** the paths written.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     out, facts, paths = Path(out), result["facts"][reading], []

@@ -2,6 +2,9 @@ site_name: tunnel-jax
 site_description: JAX-vectorised batch simulator for the seismic protection of utility-tunnel contents (isolated frame + HMDI).
 repo_name: tunnel-jax
 strict: true
+# the griffe extension the API pages load (not a page)
+exclude_docs: |
+  _griffe_equinox.py
 
 theme:
   name: material
@@ -63,6 +66,9 @@ plugins:
             heading_level: 2
             inherited_members: false
             filters: ["!^_"]
+            # equinox fields as `name: type = default`, not `= eqx.field(...)`
+            extensions:
+              - docs/_griffe_equinox.py:EquinoxFields
 
 nav:
   - Home: index.md

@@ -11,6 +11,7 @@ import pytest  # noqa: E402
 import xarray as xr  # noqa: E402
 
 from tunnel_jax import figures, plot  # noqa: E402
+from tunnel_jax.studies._refine import refine_omegas  # noqa: E402
 
 
 def _map(shift=0.0, strip=0.0, n=21):
@@ -82,7 +83,7 @@ def test_refine_omegas_brackets_the_peaks():
         return 1 / np.sqrt((1 - (x / wn) ** 2) ** 2 + (2 * z * x / wn) ** 2)
 
     curves = [resp(w, 3.3, 0.05), resp(w, 5.3, 0.1)]
-    new = figures.refine_omegas(w, curves, 20)
+    new = refine_omegas(w, curves, 20)
     assert 18 <= new.size <= 20
     assert np.all(np.diff(new) > 0) and not np.isin(new, w).any()
     for wn in (3.3, 5.3):
@@ -91,7 +92,7 @@ def test_refine_omegas_brackets_the_peaks():
     # the refined curve reaches closer to the true peak than the coarse one
     ww = np.union1d(w, new)
     assert resp(ww, 3.3, 0.05).max() > 1.2 * resp(w, 3.3, 0.05).max()
-    assert figures.refine_omegas(w, [np.linspace(1, 2, 21)], 8).size == 8  # the end
+    assert refine_omegas(w, [np.linspace(1, 2, 21)], 8).size == 8  # the end
 
 
 def test_frequency_response_marks_points_and_uses_math_labels():

@@ -28,6 +28,7 @@ from test_lagrangian import lagrangian_matrices  # noqa: E402
 import tunnel_jax as tj  # noqa: E402
 from tunnel_jax import figures  # noqa: E402
 from tunnel_jax.studies import _maps  # noqa: E402
+from tunnel_jax.studies._refine import PANEL_PX, fill, pass_size, refine_omegas  # noqa: E402
 
 
 G = 9.81
@@ -248,8 +249,8 @@ def _resonance(w, wn=3.3, zeta=0.05):
 
 
 def _on_screen(w, y, top):
-    """Frequencies and values in pixels of a printed panel (`figures.PANEL_PX`)."""
-    width, height = figures.PANEL_PX
+    """Frequencies and values in pixels of a printed panel (`PANEL_PX`)."""
+    width, height = PANEL_PX
     return (w - 0.5) / 7.5 * width, y / top * height
 
 
@@ -274,11 +275,11 @@ def test_refined_curve_shows_no_corner_at_print_size(zeta):
     few pixels: the distance is the measure there); the top is reached to 1 %. The
     recipe before this one (21 uniform, then 20 around the peak) was 3.6 and 2.4
     pixels off and turned by up to 23 and 19 degrees below half the top."""
-    size = figures._pass_size(41)
+    size = pass_size(41)
     w = np.linspace(0.5, 8.0, size)
-    new = figures.refine_omegas(w, [_resonance(w, zeta=zeta)], size, max_peaks=2)
+    new = refine_omegas(w, [_resonance(w, zeta=zeta)], size, max_peaks=2)
     assert new.size == size and not np.isin(new, w).any()
-    w = np.union1d(w, figures._fill(w, new, size))
+    w = np.union1d(w, fill(w, new, size))
     assert w.size == 2 * size
     fine = np.linspace(0.5, 8.0, 40_001)
     top = _resonance(fine, zeta=zeta).max()
@@ -289,8 +290,8 @@ def test_refined_curve_shows_no_corner_at_print_size(zeta):
     turn = np.degrees(np.abs(np.arctan2(
         seg[:-1, 0] * seg[1:, 1] - seg[:-1, 1] * seg[1:, 0],
         np.sum(seg[:-1] * seg[1:], axis=1))))  # fmt: skip
-    assert turn[Y[1:-1] < 0.5 * figures.PANEL_PX[1]].max() < 10.0
-    assert Y.max() / figures.PANEL_PX[1] > 0.99
+    assert turn[Y[1:-1] < 0.5 * PANEL_PX[1]].max() < 10.0
+    assert Y.max() / PANEL_PX[1] > 0.99
 
 
 def test_refine_omegas_spends_its_points_where_the_curve_bends():
@@ -298,13 +299,13 @@ def test_refine_omegas_spends_its_points_where_the_curve_bends():
     not split below `min_width` pixels; a curve that bends nowhere spreads them."""
     w = np.linspace(0.5, 8.0, 31)
     bend = np.where(w < 4.0, 1.0, 1.0 + (w - 4.0))  # a corner at 4 rad/s
-    new = figures.refine_omegas(w, [bend], 6, max_peaks=0)
+    new = refine_omegas(w, [bend], 6, max_peaks=0)
     assert new.size == 6 and np.all(np.abs(new - 4.0) < 0.25 + 1e-9)
     jump = np.where(w < 4.1, 1.0, 2.0)
-    new = figures.refine_omegas(w, [jump], 40, max_peaks=0, min_width=4.0)
+    new = refine_omegas(w, [jump], 40, max_peaks=0, min_width=4.0)
     inside = new[(new > 3.75) & (new < 4.25)]
     assert inside.size >= 1 and np.diff(np.union1d(w, new)).min() * 400 / 7.5 >= 4.0
-    assert figures.refine_omegas(w, [np.ones_like(w)], 5).size == 5
+    assert refine_omegas(w, [np.ones_like(w)], 5).size == 5
 
 
 def test_frf_passes_share_one_compiled_size(monkeypatch):
@@ -331,7 +332,7 @@ def test_frf_passes_share_one_compiled_size(monkeypatch):
     monkeypatch.setattr(_frequency, "frequency_response", fake)
     s, d = tj.Structure.content("c1"), tj.Design(T_is=2.0, eta_I=0.3, beta=-0.5)
     iso, hmdi, hmd, res = figures._adaptive_frf(s, d, 41, extra=[3.1])
-    assert sizes == [figures._pass_size(41)] * (2 * figures.FRF_PASSES)
+    assert sizes == [pass_size(41)] * (2 * figures.FRF_PASSES)
     assert hmdi[0].size == figures.FRF_PASSES * sizes[0] and 3.1 in hmdi[0]
     assert np.all(np.diff(hmdi[0]) > 0) and np.all(np.diff(hmd[0]) > 0)
     assert res == 3.111
@@ -351,7 +352,7 @@ def test_fig8_fig9_ask_for_the_columns_of_notes(name, panels, tmp_path, monkeypa
     caption repeats -0.5, read +0.5)."""
     calls = []
     monkeypatch.setattr(figures, "_frf_panels", lambda out, title, T_is, T_hs, beta,
-                        n, structure=None, point=None: calls.append(
+                        n, structure=None, point=None, **kw: calls.append(
                             (out.name, T_is, tuple(T_hs), beta, n, title)))  # fmt: skip
     figures.make_figure(name, tmp_path, resolution=2)
     assert [c[:4] for c in calls] == panels
@@ -399,7 +400,7 @@ def test_fig11_records_and_spectra(tmp_path, drawn):
     axes = np.asarray(fig.axes).reshape(-1, 2)
     # Christchurch 2011 is not among the shared records: Kobe and Parkfield rows
     assert len(axes) == 2
-    kobe = figures.find_record("kobe", RECORDS)
+    kobe = tj.ground.find_record("kobe", RECORDS)
     assert axes[0][0].get_title(loc="left") == kobe.name
     [line] = axes[0][0].lines
     np.testing.assert_allclose(line.get_ydata(), np.asarray(kobe.accel) / tj.G_RECORD)

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from conftest import KOBE, require_file
 
-from tunnel_jax import ParameterError, figures
+from tunnel_jax import ParameterError
+from tunnel_jax.ground import find_record
 from tunnel_jax.reproduction import (
     CLAIMS,
     PAPER,
@@ -25,7 +26,7 @@ def _claim(cid):
 @pytest.fixture(scope="module")
 def kobe_maps():
     require_file(KOBE)
-    records = {"kobe": figures.find_record("kobe", KOBE.parent)}
+    records = {"kobe": find_record("kobe", KOBE.parent)}
     return {"maps": map_facts(PAPER, 21, records, stage=lambda s: None,
                               only=("12", "13"))}  # fmt: skip
 

@@ -315,3 +315,39 @@ def test_asce7_clause_and_maximum_direction_note(fema):
     assert c["achieved"] == pytest.approx(s.mean_to_target_min)
     assert "maximum-direction" in c["note"]
     assert s.required_mean_pga_g is None
+
+
+def _suite(n: int, code: str, description: str = "a target"):
+    from tunnel_jax.ground import ScaledSuite
+    from tunnel_jax.ground._scaled_suite import ScaledRecord
+
+    m = 3
+    return ScaledSuite(
+        records=tuple(ScaledRecord(f"r{i}", None, None, f"s{i}", 1.0) for i in range(n)),
+        period_range=(0.5, 4.0), periods=np.geomspace(0.5, 4.0, m),
+        target=np.ones(m), spectra=np.ones((n, m)), mean=np.ones(m),
+        mean_to_target_min=1.0, fraction=0.9, factor_limits=(0.5, 2.0), misfit=0.0,
+        record_misfit=0.0, zeta=0.05, description=description, code=code,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "n, code, rule, words",
+    [(7, "EC8", "mean", "4.3.3.4.3: mean over the 7"),
+     (5, "EC8", "worst", "most unfavourable of the 5"),
+     (3, "ASCE7", "mean", "ASCE 7-22: mean over the 3")],
+)  # fmt: skip
+def test_the_combination_rule_follows_the_suites_code(n, code, rule, words, tmp_path):
+    """EN 1998-1 4.3.3.4.3: the mean for >= 7 records, the most unfavourable for
+    fewer; ASCE 7-22: the mean. The code is saved with the suite; a file without it
+    (older versions) takes it from the target its description names."""
+    from tunnel_jax.ground import ScaledSuite
+
+    suite = _suite(n, code, "EN 1998-1 type 1" if code == "EC8" else "ASCE 7-22")
+    got, text = suite.combination_rule
+    assert got == rule and words in text
+    back = ScaledSuite.load(suite.save(tmp_path / "s.nc"))
+    assert back.code == code and back.combination_rule == suite.combination_rule
+    ds = suite.to_dataset()
+    del ds.attrs["code"]
+    assert ScaledSuite.from_dataset(ds).code == code

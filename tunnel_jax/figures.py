@@ -7,7 +7,6 @@ Records are found by file name in a records folder (`--records-dir` or the
 
 from __future__ import annotations
 
-import fnmatch
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -15,114 +14,27 @@ from pathlib import Path
 import numpy as np
 
 from . import plot
-from .ground._motion import Harmonic, Record
-from .ground.records import read_record
+from .ground._motion import Harmonic
+from .ground._paper_records import RecordNotFound, find_record
 from .model._devices import hysteresis_loop
 from .model._params import Design, ParameterError, Structure
 from .solve._adaptive import simulate
+from .studies._linear import linear_amplitudes
+from .studies._refine import fill, pass_size, refine_omegas
 from .systems._model import SystemName
 
 
 __all__ = [
     "EXTRA_FILES",
     "FIGURES",
-    "RECORDS",
-    "RecordNotFound",
     "figure_files",
-    "find_record",
     "make_figure",
-    "refine_omegas",
 ]
 
 
-class RecordNotFound(FileNotFoundError):
-    """A record needed by a figure is not in the records folder."""
-
-
-# name -> (accepted file patterns with their reader arguments, where to get it)
-RECORDS: dict[str, tuple[list[tuple[str, dict]], str]] = {
-    "kobe": (
-        [
-            ("kobe_takarazuka_000*.txt", dict(dt=0.01, units="cm/s2")),
-            ("*KOBE*TAZ000*.AT2", {}),
-            ("*TAZ000*.AT2", {}),
-        ],
-        "Kobe 1995, Takarazuka, component 000: PEER NGA-West2 RSN 1119 "
-        "(RSN1119_KOBE_TAZ000.AT2, https://ngawest2.berkeley.edu, free account), or "
-        "SLAMMER's records/Kobe, Japan 1995/TAZ-000 saved as "
-        "kobe_takarazuka_000.txt (cm/s^2, dt = 0.01 s)",
-    ),
-    "parkfield": (
-        [
-            ("parkfield_cholame2_065*.txt", dict(dt=0.01, units="g")),
-            ("*PARKF*C02065*.AT2", {}),
-            ("*C02065*.AT2", {}),
-        ],
-        "Parkfield 1966, Cholame-Shandon array no. 2, component 065: PEER record "
-        "PARKF/C02065 (*_PARKF_C02065.AT2 from https://ngawest2.berkeley.edu), or "
-        "SLAMMER's records/Parkfield 1966/C02-065 saved as "
-        "parkfield_cholame2_065.txt (g, dt = 0.01 s)",
-    ),
-    "christchurch": (
-        [
-            ("*CCHURCH*REHS*.AT2", {}),
-            ("*REHS*.AT2", {}),
-            ("20110221_235142_REHS*.V2A", dict(component="N02E")),
-        ],
-        "Christchurch 22 Feb 2011, Resthaven (REHS): PEER NGA-West2 RSN 8123 "
-        "(RSN8123_CCHURCH_REHSN02E.AT2, https://ngawest2.berkeley.edu, free account) "
-        "or GeoNet's Volume 2 file 20110221_235142_REHS*.V2A of event 3468575 "
-        "(https://www.geonet.org.nz/data/types/strong_motion); the 2016 REHS record is "
-        "a different earthquake and is not accepted",
-    ),
-}
-
-
-def records_dir(path: str | os.PathLike | None = None) -> Path:
-    """The records folder: `path`, else $TUNNEL_JAX_RECORDS, else the first
-    `shared/records` found in the working directory or one of its parents."""
-    if path is None:
-        path = os.environ.get("TUNNEL_JAX_RECORDS")
-    if path is None:
-        for folder in (Path.cwd(), *Path.cwd().parents):
-            if (folder / "shared" / "records").is_dir():
-                return folder / "shared" / "records"
-        return Path.cwd() / "shared" / "records"
-    return Path(path)
-
-
-def find_record(name: str, folder: str | os.PathLike | None = None) -> Record:
-    """Load the paper's record `name` ("kobe", "parkfield", "christchurch").
-
-    **Returns:** the `Record`. Raises `RecordNotFound` saying which record to get and
-    where when no accepted file name is in the folder.
-    """
-    if name not in RECORDS:
-        raise ParameterError(
-            f"record {name!r} is unknown: use one of {', '.join(RECORDS)}."
-        )
-    folder = records_dir(folder)
-    patterns, where = RECORDS[name]
-    files = sorted(p.name for p in folder.iterdir()) if folder.is_dir() else []
-    for pattern, kwargs in patterns:
-        hits = [f for f in files if fnmatch.fnmatch(f, pattern)]
-        if hits:
-            return read_record(folder / hits[0], **kwargs)
-    accepted = ", ".join(p for p, _ in patterns)
-    raise RecordNotFound(
-        f"the {name} record is not in {folder} (accepted names: {accepted}). "
-        f"Get it: {where}. Point --records-dir (or TUNNEL_JAX_RECORDS) at its folder."
-    )
-
-
 # ----------------------------------------------------------------- progress
-# Set by `make_figure` for the time of one figure: called with a stage line.
-_progress: Callable[[str], None] | None = None
-
-
-def _stage(text: str) -> None:
-    if _progress is not None:
-        _progress(text)
+def _quiet(text: str) -> None:
+    """The default `stage` of a recipe: no progress lines."""
 
 
 # ----------------------------------------------------------------- helpers
@@ -153,14 +65,14 @@ def _draw_maps(datasets, labels, title, path):
     plt.close(fig)
 
 
-def _map_pair(record, structure, design, x, y, title, path, **kw):
+def _map_pair(record, structure, design, x, y, title, path, *, stage=_quiet, **kw):
     """Hardening and softening rows (or whatever `rows` gives) of map pairs."""
     from .studies._maps import performance_map
 
     rows = kw.pop("rows")
     datasets = []
     for k, (label, d) in enumerate(rows):
-        _stage(f"map {k + 1}/{len(rows)} ({label}, {len(x[1])} x {len(y[1])} points)")
+        stage(f"map {k + 1}/{len(rows)} ({label}, {len(x[1])} x {len(y[1])} points)")
         datasets.append(
             performance_map(structure, d, record, x, y, progress=False, **kw)
         )
@@ -179,7 +91,7 @@ MAP_DESIGN = dict(eta_h=0.1, u_y=0.2, zeta_is=0.1, zeta_h=0.0, psi=0.0, gamma=0.
 
 
 # ------------------------------------------------------------------ recipes
-def fig2(out: Path, n: int, records: Path | None):
+def fig2(out: Path, n: int, records: Path | None, stage=_quiet):
     """Bouc-Wen loops, Delta_h = 2 u_y sin t, u_y = 0.1 m: roles of gamma and beta."""
     import matplotlib.pyplot as plt
 
@@ -209,159 +121,6 @@ def fig2(out: Path, n: int, records: Path | None):
     fig.tight_layout()
     fig.savefig(out, dpi=130)
     plt.close(fig)
-
-
-#: (width, height) in pixels of one curve panel of Figs. 8-9 as printed: 7.2 in wide,
-#: three columns, 200 dpi (`_frf_panels`).
-PANEL_PX = (400.0, 320.0)
-
-
-def refine_omegas(
-    omegas,
-    curves,
-    n_new: int,
-    *,
-    max_peaks: int = 4,
-    min_height: float = 0.2,
-    tops=None,
-    size: tuple[float, float] = PANEL_PX,
-    min_width: float = 0.5,
-) -> np.ndarray:
-    """New frequencies where sampled response curves bend, so that a second pass
-    draws them without corners at print size and does not cut their peaks flat.
-
-    Each curve is placed in a panel of `size` pixels (Omega over the range of
-    `omegas` across, 0 to its `top` up). A polyline through samples deviates from
-    the smooth curve between two samples by about `L theta / 8` pixels (the sagitta
-    of an arc of chord `L` turning by `theta`), with `L` the segment's length on
-    screen and `theta` the larger turning angle at its two ends; splitting a segment
-    into `m` parts divides that by `m^2`. The `n_new` frequencies go, one by one,
-    to the segment (over all curves) of the largest remaining deviation, split into
-    equal parts; a part is never narrower than `min_width` pixels across (a jump of
-    a nonlinear curve stays a steep segment). A segment that holds the vertex of
-    the parabola through a local maximum and its neighbours (the `max_peaks`
-    highest maxima of each curve, down to `min_height` of its top; a maximum at an
-    end of the range counts) is cut at that vertex first, so that the top of a
-    resonance is sampled where it is.
-
-    **Arguments:**
-
-    - `omegas`: the increasing frequencies the curves were sampled at (rad/s).
-    - `curves`: response arrays over `omegas` (NaN is ignored).
-    - `n_new`: how many frequencies to add (all are used while a segment can be
-      split).
-    - `max_peaks`: local maxima per curve whose parabola vertex is sampled.
-    - `min_height`: only maxima at least this fraction of the curve's top.
-    - `tops`: the value at the top of each curve's panel (without it: the curve's
-      maximum), e.g. one value for curves drawn on the same axes.
-    - `size`: (width, height) of a panel in pixels; default `PANEL_PX`.
-    - `min_width`: the narrowest part of a segment (pixels across).
-
-    **Returns:** the new frequencies, sorted, none equal to one of `omegas` (call
-    `frequency_response` with them and merge).
-    """
-    w = np.asarray(omegas, dtype=float)
-    if w.size < 2 or n_new < 1:
-        return np.array([])
-    width, height = (float(v) for v in size)
-    x = (w - w[0]) / (w[-1] - w[0]) * width
-    dx = np.diff(x)
-    err = np.zeros(w.size - 1)  # the deviation of each segment, worst curve
-    cuts: dict[int, float] = {}  # segment -> the vertex of a peak inside it
-    tops = [None] * len(curves) if tops is None else list(tops)
-    for c, top in zip(curves, tops, strict=True):
-        c = np.asarray(c, dtype=float)
-        ok = np.isfinite(c)
-        if c.shape != w.shape or ok.sum() < 2:
-            continue
-        top = float(np.max(c[ok])) if top is None else float(top)
-        y = np.where(ok, c, np.nan) / (top if top > 0 else 1.0) * height
-        err = np.fmax(err, _segment_deviation(x, y))
-        for j, v in _peak_vertices(w, c, max_peaks, min_height):
-            cuts.setdefault(j, v)
-    err = np.where(np.isfinite(err), err, 0.0)
-    parts = np.ones(w.size - 1, dtype=int)
-    inner: dict[int, list[float]] = {}
-    for j, v in sorted(cuts.items(), key=lambda jv: -err[jv[0]])[:n_new]:
-        inner[j] = [v]  # the peak's vertex: one of the segment's new points
-        parts[j] = 2
-    for _ in range(n_new - len(inner)):
-        room = dx / (parts + 1) >= min_width
-        if not room.any():
-            break
-        score = np.where(room, err / parts**2, -np.inf)  # the deviation left
-        if score.max() <= 0:  # nothing bends: the widest parts
-            score = np.where(room, dx / parts, -np.inf)
-        j = int(np.argmax(score))
-        parts[j] += 1
-        inner.setdefault(j, [])
-    points: list[float] = []
-    for j in inner:
-        points.extend(_split(float(w[j]), float(w[j + 1]), inner[j], int(parts[j]) - 1))
-    new = np.unique(np.asarray(points, dtype=float))
-    return new[~np.isclose(new[:, None], w[None, :], rtol=0, atol=1e-9).any(axis=1)]
-
-
-def _segment_deviation(x, y) -> np.ndarray:
-    """For a polyline through (x, y) in pixels: how far (pixels) the smooth curve
-    may be from each segment, `L max(theta_left, theta_right) / 8` (NaN where a
-    sample is missing; an end vertex does not turn)."""
-    d = np.stack([np.diff(x), np.diff(y)], axis=1)
-    length = np.hypot(d[:, 0], d[:, 1])
-    cross = d[:-1, 0] * d[1:, 1] - d[:-1, 1] * d[1:, 0]
-    dot = np.sum(d[:-1] * d[1:], axis=1)
-    theta = np.concatenate([[0.0], np.abs(np.arctan2(cross, dot)), [0.0]])
-    theta = np.where(np.isfinite(theta), theta, 0.0)
-    return length * np.maximum(theta[:-1], theta[1:]) / 8
-
-
-def _peak_vertices(w, c, max_peaks, min_height) -> list[tuple[int, float]]:
-    """(segment, Omega) of the vertex of the parabola through each local maximum
-    and its neighbours, the highest `max_peaks` down to `min_height` of the top;
-    a maximum at an end of the range gives the middle of its end segment."""
-    v = np.where(np.isfinite(c), c, -np.inf)
-    if w.size < 3 or not np.isfinite(v).any():
-        return []
-    i = np.arange(1, w.size - 1)
-    peaks = i[(v[i] >= v[i - 1]) & (v[i] >= v[i + 1]) & np.isfinite(v[i])]
-    if v[0] > v[1]:  # rising towards the lower end of the range
-        peaks = np.append(peaks, 0)
-    if v[-1] > v[-2]:
-        peaks = np.append(peaks, w.size - 1)
-    peaks = peaks[v[peaks] >= min_height * np.max(v[np.isfinite(v)])]
-    out = []
-    for k in peaks[np.argsort(v[peaks])[::-1][:max_peaks]]:
-        if k == 0 or k == w.size - 1:
-            j = 0 if k == 0 else w.size - 2
-            out.append((j, float(0.5 * (w[j] + w[j + 1]))))
-            continue
-        x, y = w[k - 1 : k + 2], v[k - 1 : k + 2]
-        den = (x[0] - x[1]) * (x[0] - x[2]) * (x[1] - x[2])
-        c2 = (x[2] * (y[1] - y[0]) + x[1] * (y[0] - y[2])
-              + x[0] * (y[2] - y[1])) / den  # fmt: skip
-        c1 = (x[2] ** 2 * (y[0] - y[1]) + x[1] ** 2 * (y[2] - y[0])
-              + x[0] ** 2 * (y[1] - y[2])) / den  # fmt: skip
-        top = -c1 / (2 * c2) if c2 < 0 else w[k]
-        # inside the segment on the vertex's side of the sample, off its ends
-        j = k - 1 if top < w[k] else k
-        lo, hi = w[j], w[j + 1]
-        top = min(max(top, lo + 0.05 * (hi - lo)), hi - 0.05 * (hi - lo))
-        out.append((int(j), float(top)))
-    return out
-
-
-def _split(lo: float, hi: float, fixed: list[float], n: int) -> list[float]:
-    """`n` points inside (lo, hi): `fixed`, and the others shared among the gaps
-    that `fixed` leaves in proportion to their widths, evenly inside each."""
-    edges = np.array([lo, *sorted(fixed), hi])
-    gaps = np.diff(edges)
-    count = np.zeros(gaps.size, dtype=int)
-    for _ in range(n - len(fixed)):
-        count[np.argmax(gaps / (count + 1))] += 1
-    out = list(fixed)
-    for a, b, k in zip(edges[:-1], edges[1:], count, strict=True):
-        out.extend(np.linspace(a, b, k + 2)[1:-1])
-    return out
 
 
 #: passes of `frequency_response` per HMD/HMDI curve of Figs. 8-9: a uniform one,
@@ -395,10 +154,10 @@ def _adaptive_frf(structure, d, n, extra=()):
         )
         return hmdi, hmd
 
-    size = _pass_size(n)
+    size = pass_size(n)
     extra = np.asarray(extra, float)
     omegas = np.union1d(_axis(0.5, 8.0, size - extra.size), extra)
-    omegas = np.union1d(omegas, _fill(omegas, [], size - omegas.size))
+    omegas = np.union1d(omegas, fill(omegas, [], size - omegas.size))
     dense = np.union1d(_axis(0.5, 8.0, 400), omegas)
     a_c, u2 = linear_amplitudes(Model(structure, d, "isolated"), dense)
     runs = [run(omegas)]
@@ -412,7 +171,7 @@ def _adaptive_frf(structure, d, n, extra=()):
         tops = [np.nanmax([a_c.max(), *curves[0], *curves[1]])] * 2
         tops += [np.nanmax([u2.max(), *curves[2], *curves[3]])] * 2
         new = refine_omegas(w, curves, size, max_peaks=2, tops=tops)
-        runs.append(run(_fill(w, new, size)))
+        runs.append(run(fill(w, new, size)))
     hmdi, hmd = (xr.concat(list(ds), dim="Omega", data_vars="minimal",
                            coords="minimal", compat="override").sortby("Omega")
                  for ds in zip(*runs, strict=True))  # fmt: skip
@@ -420,24 +179,9 @@ def _adaptive_frf(structure, d, n, extra=()):
     return (dense, a_c, u2), _curve(hmdi, "hmdi"), _curve(hmd, "hmdi"), res
 
 
-def _pass_size(n: int) -> int:
-    """Frequencies per pass of `_adaptive_frf` for `n` per curve: about 3n/4, even
-    (a whole number per device on 2 devices); 32 for n = 41."""
-    return max(2 * ((3 * n + 7) // 8), 4)
-
-
-def _fill(done, new, size: int) -> np.ndarray:
-    """`new` (sorted, none in `done`) completed to `size` frequencies with the
-    middles of the widest gaps left among `done` and `new` (and cut to `size`)."""
-    new = list(np.sort(np.asarray(new, float))[:size])
-    while len(new) < size:
-        w = np.union1d(done, new)
-        k = int(np.argmax(np.diff(w)))
-        new.append(0.5 * (w[k] + w[k + 1]))
-    return np.sort(np.asarray(new))
-
-
-def _frf_panels(out, title, T_is, T_hs, beta, n, structure=None, point=None):
+def _frf_panels(
+    out, title, T_is, T_hs, beta, n, structure=None, point=None, *, stage=_quiet
+):
     """One column per T_h; `point = (name, Omega, T_h)` marks a point of the paper
     (A of Fig. 8, B of Fig. 9) on the curves of that column."""
     import matplotlib.pyplot as plt
@@ -447,7 +191,7 @@ def _frf_panels(out, title, T_is, T_hs, beta, n, structure=None, point=None):
     fig, axes = plt.subplots(2, len(T_hs), figsize=(7.2, 4.6), squeeze=False,
                              sharex=True, sharey="row")  # fmt: skip
     for col, T_h in enumerate(T_hs):
-        _stage(f"{title}: frequency response {col + 1}/{len(T_hs)} (T_h = {T_h:g} s)")
+        stage(f"{title}: frequency response {col + 1}/{len(T_hs)} (T_h = {T_h:g} s)")
         d = base.replace(T_h=T_h)
         here = point is not None and np.isclose(point[2], T_h)
         iso, hmdi, hmd, res = _adaptive_frf(structure, d, n,
@@ -476,23 +220,7 @@ def _curve(ds, system):
     return np.asarray(ds["Omega"]), np.asarray(sub["a_c_max"]), u2
 
 
-def linear_amplitudes(model, omegas, a: float = 0.981):
-    """Exact steady-state amplitudes of a_c and u2 of a linear system under
-    a sin(Omega t) (`tunnel_jax.transfer`).
-
-    **Returns:** `(a_c, u2)` arrays over `omegas` (u2 is None where the system has
-    no frame).
-    """
-    from .studies._linear import transfer
-
-    amps = transfer(model, np.asarray(omegas, dtype=float), a)
-    u2 = amps.get("u2")
-    return np.abs(np.asarray(amps["a_c"])), (
-        None if u2 is None else np.abs(np.asarray(u2))
-    )
-
-
-def fig7(out: Path, n: int, records: Path | None):
+def fig7(out: Path, n: int, records: Path | None, stage=_quiet):
     """FRCs of a_c: isolated (thick) vs non-isolated (thin) for three soils (both
     systems are linear: exact transfer functions)."""
     import matplotlib.pyplot as plt
@@ -529,25 +257,25 @@ def fig7(out: Path, n: int, records: Path | None):
 POINTS = {"A": ("A", 3.1, 1.5), "B": ("B", 3.0, 1.5)}
 
 
-def fig8(out, n, records):
+def fig8(out, n, records, stage=_quiet):
     """FRCs, hardening (beta = -0.5): (a) T_is = 2 s, (b) T_is = 3 s in one PNG each."""
     _frf_panels(out.with_name(out.stem + "a.png"),
                 r"Fig. 8 (a): hardening ($\beta = -0.5$), $T_{is}$ = 2 s", 2.0,
-                (1.5, 2.0, 2.5), -0.5, n, point=POINTS["A"])  # fmt: skip
+                (1.5, 2.0, 2.5), -0.5, n, point=POINTS["A"], stage=stage)  # fmt: skip
     _frf_panels(out, r"Fig. 8 (b): hardening ($\beta = -0.5$), $T_{is}$ = 3 s", 3.0,
-                (2.5, 3.0, 3.5), -0.5, n)  # fmt: skip
+                (2.5, 3.0, 3.5), -0.5, n, stage=stage)  # fmt: skip
 
 
-def fig9(out, n, records):
+def fig9(out, n, records, stage=_quiet):
     """FRCs, softening (beta = +0.5, NOTES.md): (a) T_is = 2 s, (b) T_is = 3 s."""
     _frf_panels(out.with_name(out.stem + "a.png"),
                 r"Fig. 9 (a): softening ($\beta = +0.5$), $T_{is}$ = 2 s", 2.0,
-                (1.0, 1.5, 2.0), 0.5, n, point=POINTS["B"])  # fmt: skip
+                (1.0, 1.5, 2.0), 0.5, n, point=POINTS["B"], stage=stage)  # fmt: skip
     _frf_panels(out, r"Fig. 9 (b): softening ($\beta = +0.5$), $T_{is}$ = 3 s", 3.0,
-                (2.0, 2.5, 3.0), 0.5, n)  # fmt: skip
+                (2.0, 2.5, 3.0), 0.5, n, stage=stage)  # fmt: skip
 
 
-def fig10(out, n, records):
+def fig10(out, n, records, stage=_quiet):
     """Time histories at point A (Omega = 3.1, hardening, T_h = 1.5 s) and B
     (Omega = 3.0, softening, T_h = 1.5 s), T_is = 2 s, content c1 (`POINTS`)."""
     import matplotlib.pyplot as plt
@@ -558,7 +286,7 @@ def fig10(out, n, records):
     fig, axes = plt.subplots(2, 3, figsize=(13, 6))
     t_end = 60.0
     for row, (name, omega, beta, T_h) in zip(axes, points, strict=True):
-        _stage(f"time histories at point {name}")
+        stage(f"time histories at point {name}")
         d = Design(T_is=2.0, T_h=T_h, eta_h=0.2, eta_I=0.3, beta=beta, u_y=0.3)
         ground = Harmonic(omega)
         runs = {
@@ -594,7 +322,7 @@ def fig10(out, n, records):
     plt.close(fig)
 
 
-def fig11(out, n, records):
+def fig11(out, n, records, stage=_quiet):
     """The records and their 5 % pseudo-acceleration spectra (those available)."""
     recs, missing = [], []
     for name in ("christchurch", "kobe", "parkfield"):
@@ -608,29 +336,29 @@ def fig11(out, n, records):
     return missing
 
 
-def fig12(out, n, records, T_is=2.0, title="Fig. 12"):
+def fig12(out, n, records, T_is=2.0, title="Fig. 12", stage=_quiet):
     """T_h-eta_I maps under Kobe, T_is = 2 s, content c2, hardening and softening."""
     lo, hi = (0.5, 3.0) if T_is == 2.0 else (1.0, 4.0)
     d = Design(T_is=T_is, **MAP_DESIGN)
     return _map_pair(find_record("kobe", records), Structure.content("c2"), d,
                      ("T_h", _axis(lo, hi, n)), ("eta_I", _axis(0.0, 0.5, n)),
                      rf"{title}: $T_h$–$\eta_I$, Kobe, $T_{{is}}$ = {T_is:g} s", out,
-                     rows=_hard_soft(d))  # fmt: skip
+                     rows=_hard_soft(d), stage=stage)  # fmt: skip
 
 
-def fig13(out, n, records):
+def fig13(out, n, records, stage=_quiet):
     """As Fig. 12 with T_is = 3 s (T_h from 1 to 4 s)."""
-    return fig12(out, n, records, T_is=3.0, title="Fig. 13")
+    return fig12(out, n, records, T_is=3.0, title="Fig. 13", stage=stage)
 
 
-def fig14(out, n, records):
+def fig14(out, n, records, stage=_quiet):
     """Time histories at the minima A, B (hardening) and C, D (softening) of Fig. 12."""
     import matplotlib.pyplot as plt
 
     rec = find_record("kobe", records)
     s = Structure.content("c2")
     tmp = out.with_name(out.stem + "_maps.png")
-    datasets = fig12(tmp, n, records)
+    datasets = fig12(tmp, n, records, stage=stage)
     points = []
     for ds, (label, d), names in zip(datasets, _hard_soft(Design(**MAP_DESIGN)),
                                      (("A", "B"), ("C", "D")), strict=True):  # fmt: skip
@@ -640,7 +368,7 @@ def fig14(out, n, records):
             points.append((nm, label, d.replace(T_h=T_h, eta_I=eta_I)))
     fig, axes = plt.subplots(4, 3, figsize=(13, 11))
     for row, (nm, label, d) in zip(axes, points, strict=True):
-        _stage(f"time history at point {nm}")
+        stage(f"time history at point {nm}")
         th = simulate(s, d, rec)
         row[0].plot(
             th.t, np.asarray(th.outputs["a_c"]) / 9.81, "k", lw=1.4, label="a_c"
@@ -663,7 +391,7 @@ def fig14(out, n, records):
     plt.close(fig)
 
 
-def fig15(out, n, records):
+def fig15(out, n, records, stage=_quiet):
     """T_h-beta maps under Kobe, eta_I = 0.2: T_is = 2 s (top) and 3 s (bottom)."""
     from .studies._maps import performance_map
 
@@ -672,27 +400,27 @@ def fig15(out, n, records):
     datasets = []
     for T_is, lo, hi in ((2.0, 0.5, 3.0), (3.0, 1.0, 4.0)):
         d = Design(T_is=T_is, eta_I=0.2, **MAP_DESIGN)
-        _stage(f"map T_is = {T_is:g} s ({n} x {n} points)")
+        stage(f"map T_is = {T_is:g} s ({n} x {n} points)")
         datasets.append(performance_map(s, d, rec, ("T_h", _axis(lo, hi, n)),
                         ("beta", _axis(-0.75, 0.75, n)), progress=False))  # fmt: skip
     _draw_maps(datasets, [r"$T_{is}$ = 2 s", r"$T_{is}$ = 3 s"],
                r"Fig. 15: $T_h$–$\beta$, Kobe, $\eta_I$ = 0.2", out)  # fmt: skip
 
 
-def fig16(out, n, records):
+def fig16(out, n, records, stage=_quiet):
     """T_h-u_y maps under Kobe, eta_I = 0.2, T_is = 2 s, hardening and softening."""
     d = Design(T_is=2.0, eta_I=0.2, **MAP_DESIGN)
     return _map_pair(find_record("kobe", records), Structure.content("c2"), d,
                      ("T_h", _axis(0.5, 3.0, n)), ("u_y", _axis(0.05, 0.5, n)),
-                     r"Fig. 16: $T_h$–$u_y$, Kobe, $\eta_I$ = 0.2", out, rows=_hard_soft(d))  # fmt: skip
+                     r"Fig. 16: $T_h$–$u_y$, Kobe, $\eta_I$ = 0.2", out, rows=_hard_soft(d), stage=stage)  # fmt: skip
 
 
 def _record_maps(name, title):
-    def recipe(out, n, records):
+    def recipe(out, n, records, stage=_quiet):
         d = Design(T_is=2.0, **MAP_DESIGN)
         return _map_pair(find_record(name, records), Structure.content("c2"), d,
                          ("T_h", _axis(0.5, 3.0, n)), ("eta_I", _axis(0.0, 0.5, n)),
-                         title, out, rows=_hard_soft(d))  # fmt: skip
+                         title, out, rows=_hard_soft(d), stage=stage)  # fmt: skip
 
     recipe.__doc__ = f"{title}: T_h-eta_I maps, T_is = 2 s, hardening and softening."
     return recipe
@@ -739,7 +467,6 @@ def make_figure(name: str, out_dir: str | os.PathLike = ".", *, resolution: int 
 
     **Returns:** the PNG path (`figure_files` lists every file written).
     """
-    global _progress
     if name not in FIGURES:
         raise ParameterError(
             f"figure {name!r} is unknown: use one of {', '.join(FIGURES)}."
@@ -748,9 +475,5 @@ def make_figure(name: str, out_dir: str | os.PathLike = ".", *, resolution: int 
         raise ParameterError(f"resolution = {resolution!r} must be an integer >= 2.")
     out = Path(out_dir) / f"{name}.png"
     out.parent.mkdir(parents=True, exist_ok=True)
-    _progress = progress
-    try:
-        FIGURES[name](out, int(resolution), records_dir_)
-    finally:
-        _progress = None
+    FIGURES[name](out, int(resolution), records_dir_, stage=progress or _quiet)
     return out

@@ -231,20 +231,6 @@ def source_from_scaled(args, suite, option: str = "--scaled") -> None:
     args.suite = "fema-p695-far-field" + ("-normalized" if norm else "")
 
 
-def combination_rule(suite) -> tuple[str, str]:
-    """("mean" | "worst", the rule in words) for the records of a scaled suite:
-    EN 1998-1 4.3.3.4.3 (the mean of the responses for >= 7 records, the most
-    unfavourable for fewer); ASCE 7-22 16.2.4 / 17.6.3.3 (the mean)."""
-    n = len(suite.records)
-    if "EN 1998-1" in suite.description:
-        if n >= 7:
-            return "mean", f"EN 1998-1 4.3.3.4.3: mean over the {n} records (>= 7)"
-        return "worst", (
-            f"EN 1998-1 4.3.3.4.3: most unfavourable of the {n} records (< 7)"
-        )
-    return "mean", f"ASCE 7-22: mean over the {n} records"
-
-
 def scaled_records(args):
     """The records of `--scaled SUITE.nc`, scaled, from `--suite`/`--records-dir`
     (default: the FEMA P-695 suite when the names are its own); and the suite."""

@@ -240,18 +240,10 @@ def add_progress(sp) -> None:
 
 
 # ------------------------------------------------------------------ records
-_RECORD_FORMATS = {".at2": "at2", ".v2a": "v2a", ".csv": "csv"}
-
-
-def record_kind(path: str, fmt: str | None) -> str:
-    if fmt is not None:
-        return fmt
-    return _RECORD_FORMATS.get(Path(path).suffix.lower(), "column")
-
-
 def check_record_options(args, path: str) -> str:
     """The CLI's own checks of --dt/--units/--component against the format, so
     that messages name the options; returns the format."""
+    from tunnel_jax.ground._formats import FORMATS, record_format
     from tunnel_jax.ground.records import not_a_record
 
     p = Path(path)
@@ -262,10 +254,10 @@ def check_record_options(args, path: str) -> str:
     what = not_a_record(p)
     if what is not None:
         raise InputError(f"--record {path}: is not a record: it looks like {what}")
-    kind = record_kind(path, args.format)
+    kind = record_format(path, args.format)
+    rule = FORMATS[kind]
     dt, units, comp = args.dt, args.units, args.component
-    label = {"at2": "an AT2", "v2a": "a V2A", "csv": "a CSV", "column": "a one-column"}
-    if kind == "column":
+    if rule.takes_dt and rule.native_units is None:
         missing = [o for o, v in (("--dt", dt), ("--units", units)) if v is None]
         if missing:
             raise InputError(
@@ -274,19 +266,19 @@ def check_record_options(args, path: str) -> str:
                 "file (e.g. --dt 0.01 --units cm/s2), or give --format for another "
                 "format"
             )
-    if dt is not None and kind != "column":
+    if dt is not None and not rule.takes_dt:
         raise InputError(
-            f"{path}: --dt does not apply to {label[kind]} file (its time step is "
+            f"{path}: --dt does not apply to {rule.label} file (its time step is "
             "read from the file)"
         )
-    if units is not None and kind in ("at2", "v2a"):
-        native = "g" if kind == "at2" else "mm/s2"
+    if units is not None and not rule.takes_units:
         raise InputError(
-            f"{path}: --units does not apply to {label[kind]} file (it is in {native})"
+            f"{path}: --units does not apply to {rule.label} file (it is in "
+            f"{rule.native_units})"
         )
-    if comp is not None and kind != "v2a":
+    if comp is not None and not rule.needs_component:
         raise InputError(f"{path}: --component applies to V2A files only")
-    if kind == "v2a" and comp is None:
+    if rule.needs_component and comp is None:
         from tunnel_jax.ground.records import v2a_components
 
         try:
@@ -307,11 +299,11 @@ def load_record(args, path: str | None = None):
     PGA and dt are plausible (`--accept-pga`, `--accept-dt` to override)."""
     import tunnel_jax as tj
     from tunnel_jax.ground import records as rr
+    from tunnel_jax.ground._formats import FORMATS
 
     path = args.record if path is None else path
     kind = check_record_options(args, path)
-    fmt = {"column": "one-column"}.get(kind, kind)
-    rec = tj.read_record(path, fmt=fmt, dt=args.dt, units=args.units,
+    rec = tj.read_record(path, fmt=kind, dt=args.dt, units=args.units,
                          component=args.component)  # fmt: skip
     units = rr.record_units(kind, args.units)
     try:
@@ -320,7 +312,7 @@ def load_record(args, path: str | None = None):
     except rr.ImplausibleRecordError as e:
         option = "--accept-pga" if e.quantity == "pga" else "--accept-dt"
         hint = ""
-        if e.suggestion is not None and kind in ("column", "csv"):
+        if e.suggestion is not None and FORMATS[kind].takes_units:
             hint = f"; try --units {e.suggestion}"
         raise InputError(f"{e}{hint}. Pass {option} to use it anyway.") from None
     return rec

@@ -55,12 +55,12 @@ def cmd_map(args) -> int:
     window = getattr(args, "window", None)
     cut = (lambda rs: [r.window(window) for r in rs]) if window else (lambda rs: rs)
     if args.scaled:
-        from ._assess import combination_rule, scaled_records
+        from ._assess import scaled_records
 
         args.window = None
         full, scaled = scaled_records(args)
         args.window = window
-        rule = combination_rule(scaled)
+        rule = scaled.combination_rule
         stage(args, f"map: {len(full)} scaled records; {rule[1]}")
         t0 = time.perf_counter()
         ds = _suite(tj, structure, design, cut(full), x, y, args.out, kw)

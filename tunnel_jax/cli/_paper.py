@@ -31,15 +31,15 @@ FIGURE_RECORDS: dict[str, tuple[str, ...]] = {
 def _missing_records(name: str, folder, cache: dict) -> list[str]:
     """The records figure `name` lacks in `folder` (empty: it can be drawn);
     `cache` keeps each record's RecordNotFound message."""
-    from tunnel_jax import figures
+    from tunnel_jax.ground import RecordNotFound, find_record
 
     missing = []
     for rec in FIGURE_RECORDS.get(name, ()):
         if rec not in cache:
             try:
-                figures.find_record(rec, folder)
+                find_record(rec, folder)
                 cache[rec] = None
-            except figures.RecordNotFound as e:
+            except RecordNotFound as e:
                 cache[rec] = str(e)
         if cache[rec] is None:
             if name == "fig11":  # one of the three is enough
@@ -51,6 +51,7 @@ def _missing_records(name: str, folder, cache: dict) -> list[str]:
 
 def cmd_figure(args) -> int:
     from tunnel_jax import figures
+    from tunnel_jax.ground import records_dir
 
     if args.name != "all" and args.name not in figures.FIGURES:
         raise InputError(
@@ -68,7 +69,7 @@ def cmd_figure(args) -> int:
     if args.name != "all" and skipped:
         why = " ".join(messages[r] for r in skipped[args.name])  # type: ignore[misc]
         raise InputError(f"{args.name}: {why}")
-    folder = figures.records_dir(args.records_dir)
+    folder = records_dir(args.records_dir)
     if skipped:
         print(f"figure all: records missing in {folder}; skipping "
               f"{', '.join(skipped)} (drawing the others):", file=sys.stderr)  # fmt: skip
@@ -116,7 +117,7 @@ def _need_opensees() -> None:
 def cmd_validate(args) -> int:
     _need_opensees()
     import tunnel_jax as tj
-    from tunnel_jax import figures
+    from tunnel_jax.ground import RecordNotFound, find_record
     from tunnel_jax.validate import opensees as vo
 
     check_output_dir(args.plots_dir, "--plots-dir")
@@ -128,8 +129,8 @@ def cmd_validate(args) -> int:
         records = {}
         for key in ("kobe", "parkfield"):
             try:
-                records[key] = figures.find_record(key, args.records_dir)
-            except figures.RecordNotFound as e:
+                records[key] = find_record(key, args.records_dir)
+            except RecordNotFound as e:
                 print(f"validate: {e}", file=sys.stderr)
         if not records:
             raise InputError(

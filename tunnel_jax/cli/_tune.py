@@ -90,7 +90,7 @@ def _records(args):
     """The records (windowed) and the code's combination rule of a scaled suite
     (None without --scaled)."""
     if args.scaled:
-        from ._assess import combination_rule, scaled_records
+        from ._assess import scaled_records
 
         if args.record:
             raise InputError("give either --record or --scaled, not both")
@@ -99,7 +99,7 @@ def _records(args):
         full, scaled = scaled_records(args)
         args.window = window
         records = [r.window(window) for r in full] if window else full
-        rule = combination_rule(scaled)
+        rule = scaled.combination_rule
         if args.objective and args.objective != rule[0]:
             raise InputError(f"--objective {args.objective}: the scaled suite asks "
                              f"for {rule[0]} ({rule[1]})")  # fmt: skip

@@ -12,6 +12,7 @@ from ._motion import (
     RecordLabel,
     synthetic_record,
 )
+from ._paper_records import RecordNotFound, find_record, records_dir
 from ._scaling import (
     ScaledRecord,
     ScaledSuite,
@@ -40,6 +41,9 @@ from .suites import fema_p695_far_field, load_suite
 
 
 __all__ = [
+    "RecordNotFound",
+    "find_record",
+    "records_dir",
     "ScaledRecord",
     "ScaledSuite",
     "code_period_range",

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..model._params import ParameterError
+from ._formats import FORMATS
 from ._motion import G_RECORD, Record
 
 
@@ -137,7 +138,7 @@ PGA_RANGE_G: tuple[float, float] = (1e-3, 4.0)
 DT_RANGE: tuple[float, float] = (1e-5, 1.0)
 
 #: The units in which each format is read.
-_NATIVE_UNITS = {"at2": "g", "v2a": "mm/s2", "csv": "m/s2"}
+_NATIVE_UNITS = {k: r.native_units for k, r in FORMATS.items() if r.native_units}
 _UNIT_NAMES = ("g", "m/s2", "cm/s2", "mm/s2")
 
 

@@ -64,6 +64,8 @@ class ScaledSuite:
     - `source`: where the candidate records came from, for commands that read
       them again (the CLI writes `{"suite": NAME}` or `{"records_dir": PATH,
       ...}`); empty if unknown.
+    - `code`: the code whose rules the suite follows, `"EC8"` or `"ASCE7"` (its
+      combination rule: `combination_rule`).
     """
 
     records: tuple[ScaledRecord, ...]
@@ -85,6 +87,24 @@ class ScaledSuite:
     clauses: tuple[dict, ...] = ()
     target_parameters: dict = dataclasses.field(default_factory=dict)
     source: dict = dataclasses.field(default_factory=dict)
+    code: str = "ASCE7"
+
+    @property
+    def combination_rule(self) -> tuple[str, str]:
+        """How the responses to the records combine, by the suite's code: EN
+        1998-1 4.3.3.4.3 (the mean for >= 7 records, the most unfavourable for
+        fewer); ASCE 7-22 16.2.4 / 17.6.3.3 (the mean).
+
+        **Returns:** `("mean" | "worst", the rule in words)`.
+        """
+        n = len(self.records)
+        if self.code == "EC8":
+            if n >= 7:
+                return "mean", f"EN 1998-1 4.3.3.4.3: mean over the {n} records (>= 7)"
+            return "worst", (
+                f"EN 1998-1 4.3.3.4.3: most unfavourable of the {n} records (< 7)"
+            )
+        return "mean", f"ASCE 7-22: mean over the {n} records"
 
     @property
     def clauses_ok(self) -> bool:
@@ -166,6 +186,7 @@ class ScaledSuite:
                 "clauses": json.dumps(list(self.clauses)),
                 "target_parameters": json.dumps(self.target_parameters),
                 "source": json.dumps(self.source),
+                "code": self.code,
                 "units": "periods s, spectra g, pga g",
             },
         )
@@ -219,6 +240,7 @@ class ScaledSuite:
             clauses=tuple(json.loads(str(a.get("clauses", "[]")))),
             target_parameters=json.loads(str(a.get("target_parameters", "{}"))),
             source=json.loads(str(a.get("source", "{}"))),
+            code=str(a["code"]) if "code" in a else _code_of(str(a["description"])),
         )
 
     @classmethod
@@ -249,6 +271,12 @@ class ScaledSuite:
 def load_scaled_suite(path: str | Path) -> ScaledSuite:
     """`ScaledSuite.load(path)`."""
     return ScaledSuite.load(path)
+
+
+def _code_of(description: str) -> str:
+    """The code of a suite file written before `code` was stored, from the target
+    it names (EN 1998-1 for EC8 targets, else ASCE 7)."""
+    return "EC8" if "EN 1998-1" in description else "ASCE7"
 
 
 def _engine() -> str:

@@ -168,8 +168,8 @@ def scale_records(
 
     - `records`: candidate `Record`s (a suite, e.g. `load_suite(...)`, or your own).
     - `target`: an `AbstractTargetSpectrum` (Sa in g).
-    - `n`: number of records to select, >= 1 (EC8 asks for >= 3; ASCE 7-22 for
-      >= 11 pairs in Ch. 16 and >= 7 in Ch. 17).
+    - `n`: number of records to select, >= 1 (EC8 asks for at least 3; ASCE 7-22
+      for at least 11 pairs in Ch. 16 and 7 in Ch. 17).
     - `period_range`: (T_lo, T_hi) in s; default `code_period_range(code, T1)`.
     - `T1`: the structure's period (s) for the default range (for the isolated
       frame, T_is).
@@ -559,4 +559,5 @@ def _result(
         required_mean_pga_g=required_pga,
         clauses=tuple(clauses),
         target_parameters=target.as_dict(),
+        code=code,
     )

@@ -22,6 +22,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..model._params import ParameterError
+from ._formats import record_format
 from ._motion import G_RECORD, Record
 from ._record_checks import (
     DT_RANGE,
@@ -393,12 +394,6 @@ def read_v2a(path: PathLike, component: str | None) -> Record:
 # --------------------------------------------------------------------------------------
 # Dispatch
 
-_FORMATS = {
-    ".at2": "at2",
-    ".v2a": "v2a",
-    ".csv": "csv",
-}
-
 
 def _reject(path: Path, fmt: str, **given) -> None:
     for name, value in given.items():
@@ -436,16 +431,10 @@ def read_record(
     A `Record` in m/s^2.
     """
     path = Path(path)
-    if fmt is None:
-        kind = _FORMATS.get(path.suffix.lower(), "one-column")
-    else:
-        kind = str(fmt).strip().lower().replace("_", "-").lstrip(".")
-        kind = {"onecolumn": "one-column", "txt": "one-column"}.get(kind, kind)
-        if kind not in ("at2", "v2a", "csv", "one-column"):
-            raise ParameterError(
-                f"fmt={fmt!r} is not a known format; use 'at2', 'v2a', 'csv' or "
-                "'one-column'."
-            )
+    try:
+        kind = record_format(path, fmt)
+    except ValueError as e:
+        raise ParameterError(str(e)) from None
     if kind == "at2":
         _reject(path, "AT2", dt=dt, units=units, component=component)
         return read_at2(path)

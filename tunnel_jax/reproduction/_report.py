@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from ..figures import RecordNotFound, find_record
+from ..ground._paper_records import RecordNotFound, find_record
 from ..runner._provenance import version
 from ._claims import judge_all, tally
 from ._facts import (
@@ -36,7 +36,7 @@ __all__ = [
 
 
 def records_for(folder=None) -> dict:
-    """The paper's records found in `folder` (see `figures.records_dir`): Kobe and
+    """The paper's records found in `folder` (see `ground.records_dir`): Kobe and
     Parkfield are shared; Christchurch 2011 only if the user has it."""
     out = {}
     for name in ("kobe", "parkfield", "christchurch"):
@@ -121,7 +121,7 @@ def reproduce(
       fine grid; the verdicts of the map claims are stable from about 21).
     - `n_omega`: frequencies of the uniform grid of the frequency-response curves
       (0.5-8 rad/s; the isolated resonance and the points of Fig. 10 are added).
-    - `records`: the records folder (default `figures.records_dir()`).
+    - `records`: the records folder (default `ground.records_dir()`).
     - `stage`: called with a line before each computation (None: silent).
     - `out`: a JSON file to write the result to, facts included.
     - `cache`: a folder where the facts of each reading are kept (JSON, keyed by

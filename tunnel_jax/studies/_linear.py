@@ -22,6 +22,7 @@ from ..systems._model import Model
 
 __all__ = [
     "isolated_resonance",
+    "linear_amplitudes",
     "linear_matrices",
     "slowest_decay",
     "transfer",
@@ -98,3 +99,17 @@ def isolated_resonance(structure, design) -> tuple[float, float]:
         else:
             lo = c1
     return 0.5 * (lo + hi), w_n
+
+
+def linear_amplitudes(model, omegas, a: float = 0.981):
+    """Exact steady-state amplitudes of a_c and u2 of a linear system under
+    a sin(Omega t) (`tunnel_jax.transfer`).
+
+    **Returns:** `(a_c, u2)` arrays over `omegas` (u2 is None where the system has
+    no frame).
+    """
+    amps = transfer(model, np.asarray(omegas, dtype=float), a)
+    u2 = amps.get("u2")
+    return np.abs(np.asarray(amps["a_c"])), (
+        None if u2 is None else np.abs(np.asarray(u2))
+    )

@@ -226,27 +226,28 @@ _SHARD_SCRIPT = textwrap.dedent(
     import jax
     import tunnel_jax as tj
     tj.configure(xla_cpu_flags=True)
-    from tunnel_jax.studies import _maps
     rec = tj.Record(np.loadtxt(sys.argv[1]) * 0.01, 0.01, name="kobe").window(2.0)
     d = tj.Design()
     x, y = ("m_c", np.array([3000.0, 4000.0, 5000.0])), ("K", np.array([1e8, 2e8]))
     s = tj.Structure.content("c2")
-    kw = dict(system="fixed", substeps=2, chunk_size=3, out=None, progress=False,
-              max_points=100)
+    kw = dict(system="fixed", substeps=2, chunk_size=3, progress=False)
     # The sharded part is the grid; the reference runs are not sharded.
-    a = _maps._MapPlan(s, d, rec, x, y, shard=True, **kw).run()
-    b = _maps._MapPlan(s, d, rec, x, y, shard=False, **kw).run()
-    diff = max(float(np.max(np.abs(a[k] / b[k] - 1)))
+    a = tj.performance_map(s, d, rec, x, y, shard=True, **kw)
+    b = tj.performance_map(s, d, rec, x, y, shard=False, **kw)
+    diff = max(float(np.max(np.abs(a[k].values / b[k].values - 1)))
                for k in ("a_c_max_g", "a_c_max"))
     sharding = tj.runner.batch_sharding()
     vals = jax.device_put((np.linspace(3e3, 5e3, 4), np.full(4, 1e8)), sharding)
-    fn = _maps._peaks_at(s, d, _maps.anonymous(rec), ("m_c", "K"),
-                         tj.as_system("fixed"), 2)
+
+    def fn(m_c, K):
+        pk = tj.peaks(s.replace(m_c=m_c, K=K), d, rec, "fixed", substeps=2)
+        return {"a_c_max": pk.a_c_max}
+
     r = jax.jit(jax.vmap(fn))(*vals)
     spread = len(r["a_c_max"].sharding.device_set)
     print(json.dumps({"devices": jax.device_count(), "spread": spread,
-                      "diff": diff, "done": bool(a["done"].all()),
-                      "finite": bool(np.isfinite(a["a_c_max_g"]).all())}))
+                      "diff": diff, "done": not bool(a["failed"].any()),
+                      "finite": bool(np.isfinite(a["a_c_max_g"].values).all())}))
     """
 )
 

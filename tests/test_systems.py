@@ -101,7 +101,7 @@ def exact_amplitudes(model, Omega, a):
     m = {k: np.asarray(v) for k, v in model.matrices().items()}
     H = np.linalg.solve(m["K"] - Omega**2 * m["M"] + 1j * Omega * m["C"], -m["r"] * a)
     yc = float(model.structure.y_c)
-    if model.system == "fixed":
+    if model.system.name == "fixed":
         a_c = -(Omega**2) * (H[0] - yc * H[2]) + a
         return abs(a_c), None
     a_c = -(Omega**2) * (H[3] - yc * H[2]) + a

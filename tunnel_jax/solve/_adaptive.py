@@ -219,4 +219,4 @@ def _history(model, dyn, ground, ts, ys, result=None):
     if result is not None:
         ok = ok & (result == diffrax.RESULTS.successful)
     pk = make_peaks(model, running, ~ok)
-    return TimeHistory(ts, state, outs, ag, model.system.name, pk)
+    return TimeHistory(ts, state, outs, ag, model.system, pk)

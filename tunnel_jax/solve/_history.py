@@ -9,6 +9,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from ..ground._motion import Record
+from ..systems._base import AbstractSystem
 from ..systems._model import Model
 from ._accumulators import Samples
 from ._forcing import SampledForcing
@@ -25,14 +26,15 @@ class TimeHistory(eqx.Module):
     **Fields:** `t` (s); `state`, a dict of every generalised coordinate, velocity
     (`du1`, ...) and `z`; `outputs`, a dict of `a_c` (absolute content acceleration,
     m/s^2), `u_c`, and where they apply `u2`, `stroke`, `u_h`, `a_h` (absolute),
-    `Delta_h`, `F_h`, `z`; `xdd_G`, the ground acceleration; `system`.
+    `Delta_h`, `F_h`, `z`; `xdd_G`, the ground acceleration; `system`, the
+    `AbstractSystem` (its name: `system.name`).
     """
 
     t: Float[Array, " n"]
     state: dict[str, Float[Array, " n"]]
     outputs: dict[str, Float[Array, " n"]]
     xdd_G: Float[Array, " n"]
-    system: str = eqx.field(static=True)
+    system: AbstractSystem = eqx.field(static=True)
     peaks: Peaks
 
     def __getitem__(self, key: str) -> Float[Array, " n"]:
@@ -68,4 +70,4 @@ def fixed_history(model: Model, record: Record, n: int, substeps) -> TimeHistory
     pk = make_peaks(model, running, run.failed)
     state = dict(zip(model.state_names, ys, strict=True))
     t = jnp.arange(n, dtype=record.accel.dtype) * record.dt
-    return TimeHistory(t, state, kept, record.accel[:n], model.system.name, pk)
+    return TimeHistory(t, state, kept, record.accel[:n], model.system, pk)

@@ -65,10 +65,9 @@ class AbstractSystem(eqx.Module):
     def __str__(self) -> str:
         return self.name
 
-    # A system equals its alias, so `model.system == "hmdi"` keeps working.
+    # Systems of one type are equal (they have no fields); compare names with
+    # `system.name == "hmdi"` (or `as_system("hmdi")`).
     def __eq__(self, other) -> bool:
-        if isinstance(other, str):
-            return other == self.name
         return type(self) is type(other)
 
     def __hash__(self) -> int:

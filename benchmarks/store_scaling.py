@@ -13,8 +13,9 @@
 2. The store alone on a `--layout-n` x `--layout-n` map's layout, no compute
    (synthetic chunk results in the map's dtypes, 1024 points a chunk): the time
    per chunk and in all, the peak memory, against the old `.partial.npz` sidecar
-   rewritten after every chunk (a few saves timed, then extrapolated to every
-   chunk: the output says so).
+   rewritten after every chunk (removed from the package; its save, `np.savez` of
+   the whole buffers, is re-created here: a few saves timed, then extrapolated to
+   every chunk: the output says so).
 3. One process on one core (one device, pinned with taskset) against two
    processes of one core each (jax.distributed on 127.0.0.1, pinned to cores 0
    and 1) on the same `--ratio-n` map (default `--n`): the wall times from the
@@ -122,7 +123,7 @@ def worker_layout(a) -> dict:
 
     import numpy as np
 
-    from tunnel_jax.runner import Sidecar, ZarrStore
+    from tunnel_jax.runner import ZarrStore
 
     n, cs = a.n * a.n, 1024
     layout = {k: ((), np.float64) for k in ("a_c_max_g", "u2_norm", "stroke_max",
@@ -151,12 +152,16 @@ def worker_layout(a) -> dict:
     size = sum(
         f.stat().st_size for f in (root / "layout.zarr").rglob("*") if f.is_file()
     )
-    # The old sidecar: the whole buffers rewritten after every chunk.
-    side = Sidecar(root / "map.nc", {"bench": n})
+    # The old sidecar (removed from the package): the whole buffers rewritten to
+    # one .npz after every chunk, as its `save` did.
+    side = root / "map.nc.partial.npz"
     saves = 3
     t0 = time.perf_counter()
     for _ in range(saves):
-        side.save(buffers)
+        tmp = side.with_name(side.name + ".tmp")
+        with open(tmp, "wb") as f:
+            np.savez(f, fingerprint=np.array(json.dumps({"bench": n})), **buffers)
+        os.replace(tmp, side)
     t_side = (time.perf_counter() - t0) / saves
     return {"n_points": n, "chunk_size": cs, "n_chunks": n_chunks,
             "zarr_prepare_s": t_prep, "zarr_write_all_s": t_write,
@@ -164,7 +169,7 @@ def worker_layout(a) -> dict:
             "zarr_read_mask_s": t_mask, "zarr_gather_s": t_gather,
             "zarr_bytes": size, "max_rss_mb_after_store": rss_store,
             "sidecar_save_s": t_side,
-            "sidecar_bytes": side.path.stat().st_size,
+            "sidecar_bytes": side.stat().st_size,
             "sidecar_all_chunks_s_extrapolated": t_side * n_chunks,
             "sidecar_saves_timed": saves}  # fmt: skip
 

@@ -236,3 +236,72 @@ def test_traced_substeps_under_the_users_shard_map_do_not_deadlock():
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     assert out["devices"] == 2 and out["finite"]
     np.testing.assert_allclose(out["sharded"], out["eager"], rtol=1e-12)
+
+
+_NAMED_SHARDING = """
+import json
+import jax
+import jax.numpy as jnp
+import numpy as np
+import tunnel_jax as tj
+from jax.sharding import NamedSharding, PartitionSpec
+tj.configure()
+S, D = tj.Structure.content("c2"), tj.Design(beta=-0.5, gamma=0.25, u_y=0.2)
+R = tj.synthetic_record(duration=1.0, seed=2)
+out = {"devices": jax.device_count()}
+mesh = jax.make_mesh((2,), ("p",))
+sharding = NamedSharding(mesh, PartitionSpec("p"))
+for dtype in ("float64", "float32"):
+    cast = lambda t: jax.tree.map(
+        lambda x: x.astype(dtype) if jnp.issubdtype(x.dtype, jnp.floating) else x, t)
+    s, d, r = (cast(t) for t in (S, D, R))
+    def one(T, E):
+        pk = tj.peaks(s, d.replace(T_h=T, eta_I=E), r)
+        return pk.a_c_max_g, pk.u2_norm
+    Tn = np.linspace(0.5, 3.0, 6).astype(dtype)
+    En = np.linspace(0.0, 0.5, 6).astype(dtype)
+    T, E = jax.device_put(Tn, sharding), jax.device_put(En, sharding)
+    a, u = jax.jit(jax.vmap(one))(T, E)
+    jaxpr = jax.make_jaxpr(jax.vmap(one))(T, E)  # the benchmark's dtype check
+    a0, u0 = jax.jit(jax.vmap(one))(jnp.asarray(Tn), jnp.asarray(En))
+    out[dtype] = [np.asarray(a).tolist(), np.asarray(a0).tolist(),
+                  np.asarray(u).tolist(), np.asarray(u0).tolist(),
+                  str(a.dtype), len(jaxpr.eqns) > 0]
+print(json.dumps(out))
+"""
+
+
+def test_peaks_over_inputs_placed_with_a_named_sharding():
+    """`jit(vmap(peaks))` over inputs placed with a `NamedSharding` (explicit mesh
+    axes): `Model.matrices` concatenated sharded and unsharded entries and the
+    step's bound ran `lax.map` over a sharded batch ("Resource axis: p ... not found
+    in mesh: ()", issue #22). Both precisions equal the unsharded run."""
+    from conftest import run_two_devices
+
+    out = run_two_devices(_NAMED_SHARDING, timeout=300)
+    assert out["devices"] == 2
+    for dtype, rtol in (("float64", 1e-12), ("float32", 1e-6)):
+        a, a0, u, u0, kind, traced = out[dtype]
+        assert kind == dtype and traced
+        assert np.all(np.isfinite(a)) and np.all(np.isfinite(u))
+        np.testing.assert_allclose(a, a0, rtol=rtol, err_msg=dtype)
+        np.testing.assert_allclose(u, u0, rtol=rtol, err_msg=dtype)
+
+
+def test_dense_matrices_equal_asarray():
+    """`systems._model.dense` gives what `jnp.asarray` of the nested list gave:
+    values, the entries' dtype (float32 stays float32) and batch axes last."""
+    from tunnel_jax.systems._model import dense
+
+    x = jnp.array([1.0, 2.0, 3.0], jnp.float32)
+    nested = [[x, 0.0 * x], [2.0 + 0 * x, -x]]
+    got = dense(nested)
+    assert got.dtype == jnp.float32 and got.shape == (2, 2, 3)
+    np.testing.assert_array_equal(got, jnp.asarray(nested))
+    v = dense([1.0, 2.5, -3.0])
+    assert v.shape == (3,)
+    np.testing.assert_array_equal(v, [1.0, 2.5, -3.0])
+    model = tj.Model(S, D)
+    nested = model.system.matrices(S, model.coefficients(), D)
+    for k, got in model.matrices().items():
+        np.testing.assert_array_equal(got, jnp.asarray(nested[k]), err_msg=k)

@@ -88,7 +88,30 @@ def _pencil_bound_vmap(axis_size, in_batched, M, C, K):
         x if b else jnp.broadcast_to(x, (axis_size,) + jnp.shape(x))
         for x, b in zip((M, C, K), in_batched, strict=True)
     )
-    return jax.lax.map(lambda a: _pencil_bound(*a), args), True
+    spec = _batch_spec(args)
+    if spec is not None:  # a sharded batch: lax.map needs it replicated
+        args = tuple(_reshard(x, None) for x in args)
+    out = jax.lax.map(lambda a: _pencil_bound(*a), args)
+    return (out if spec is None else _reshard(out, spec)), True
+
+
+def _batch_spec(args):
+    """The mesh axis that shards the batch (leading) axis of `args` under explicit
+    sharding (inputs placed with a `NamedSharding` under `jit(vmap)`), or None."""
+    for x in args:
+        sharding = getattr(jax.typeof(x), "sharding", None)
+        spec = getattr(sharding, "spec", None)
+        if spec is not None and len(spec) and spec[0] is not None:
+            return spec[0]
+    return None
+
+
+def _reshard(x, axis):
+    """`x` with its leading axis sharded over mesh axis `axis` (None: replicated),
+    the other axes replicated (issue #22: lax.map refuses a sharded leading axis)."""
+    mesh = jax.typeof(x).sharding.mesh
+    spec = jax.sharding.PartitionSpec(axis, *([None] * (jnp.ndim(x) - 1)))
+    return jax.sharding.reshard(x, jax.sharding.NamedSharding(mesh, spec))
 
 
 def _pencil_bound_one(M, C, K) -> Float[Array, ""]:

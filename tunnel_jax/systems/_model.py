@@ -10,7 +10,9 @@ import typing
 from typing import Literal, TypeAlias
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float
 
 from ..model._params import (
@@ -69,6 +71,39 @@ def as_system(system: SystemLike) -> AbstractSystem:
         ) from None
 
 
+def dense(nested) -> Array:
+    """A nested list of scalars (a vector or a matrix; Python numbers or arrays of
+    one shape) as one array, of shape `(n,)` or `(n, m)` + the entries' shape.
+
+    What `jnp.asarray(nested)` gives, built as a sum of entries times one-hot
+    constants instead of by concatenation: under `jit(vmap)` over inputs placed
+    with a `NamedSharding`, the concatenation of sharded (batched) and unsharded
+    (unbatched or literal) entries failed ("Resource axis: p ... not found in
+    mesh: ()", issue #22); multiplication broadcasts them as any arithmetic does.
+
+    **Arguments:**
+
+    - `nested`: a list of scalars or a list of equal-length lists of scalars.
+
+    **Returns:** the array, in the entries' promoted dtype.
+    """
+    rows = [list(r) for r in nested] if isinstance(nested[0], list | tuple) else None
+    flat = [x for r in rows for x in r] if rows is not None else list(nested)
+    shape: tuple[int, ...] = (len(flat),)
+    if rows is not None:
+        shape = (len(rows), len(rows[0]))
+        if any(len(r) != len(rows[0]) for r in rows):
+            raise ValueError("dense: the rows have different lengths.")
+    dtype = jnp.result_type(*flat)
+    batch = jnp.broadcast_shapes(*(jnp.shape(x) for x in flat))
+    basis = np.eye(len(flat), dtype=dtype).reshape((len(flat),) + shape)
+    out = jnp.zeros(shape + batch, dtype)
+    for k, x in enumerate(flat):
+        e = basis[k].reshape(shape + (1,) * len(batch))
+        out = out + e * jnp.asarray(x, dtype)
+    return jax.lax.convert_element_type(out, dtype)
+
+
 class Model(eqx.Module):
     """One configuration: the structure, the design and which system to simulate.
 
@@ -123,7 +158,7 @@ class Model(eqx.Module):
         **Returns:** a dict with keys `M`, `C`, `K`, `r`, `G`, `b`.
         """
         m = self.system.matrices(self.structure, self.coefficients(), self.design)
-        return {k: jnp.asarray(v) for k, v in m.items()}
+        return {k: dense(v) for k, v in m.items()}
 
     def linear_matrices(self) -> dict[str, Float[Array, "..."]]:
         """`matrices()` of the linear(ised) system: the hysteretic part of the HMDI

@@ -8,12 +8,14 @@ import math
 import diffrax
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, ArrayLike, Float, Real
 
 from ._params import ParameterError
 
 
 __all__ = [
+    "abs_power",
     "bouc_wen_force",
     "bouc_wen_rate",
     "hysteresis_loop",
@@ -38,6 +40,24 @@ def kelvin_voigt(k: _In, c: _In, delta: _In, delta_dot: _In) -> _Out:
     return k * delta + c * delta_dot
 
 
+def abs_power(z: _In, n: _In) -> Float[Array, "*batch"]:
+    """|z|^n, without a power where n = 1 is known when the program is traced.
+
+    A concrete n (a number, or an array that is no tracer: a closed-over design
+    under `jit`) that is 1 everywhere gives |z| itself; otherwise (n traced, e.g.
+    batched under `vmap`, or another value) `where(n == 1, |z|, |z|^n)`, so a
+    traced n = 1 gives the same |z|.
+
+    **Arguments:** `z` and the exponent `n`, broadcast together.
+
+    **Returns:** |z|^n, a JAX array.
+    """
+    az = jnp.abs(z)
+    if not isinstance(n, jax.core.Tracer) and np.all(np.asarray(n) == 1):
+        return az
+    return jnp.where(n == 1, az, az**n)
+
+
 def bouc_wen_rate(
     delta_dot: _In, z: _In, u_y: _In, A: _In, beta: _In, gamma: _In, n: _In
 ) -> Float[Array, "*batch"]:
@@ -52,9 +72,7 @@ def bouc_wen_rate(
 
     **Returns:** dz/dt (1/s), a JAX array.
     """
-    az = jnp.abs(z)
-    # |z|^n; n = 1 (the paper's value) without the cost of a power.
-    azn = jnp.where(n == 1, az, az**n)
+    azn = abs_power(z, n)  # n = 1 (the paper's value) without a power
     rate = delta_dot / u_y * (A - azn * (beta + gamma * jnp.sign(delta_dot * z)))
     return jnp.asarray(rate)  # already one (the jnp terms); typed as one
 

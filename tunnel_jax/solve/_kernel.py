@@ -155,17 +155,12 @@ def integrate(
         args = forcing.interval(i)
         if isinstance(substeps, int):
             for j in range(substeps):
-                y, _, _, dy, _ = solver.step(
-                    term, j * h, (j + 1) * h, y, args, dy, False
-                )
+                y, dy = solver.advance(vf, j * h, (j + 1) * h, y, args, dy)
         else:
 
             def substep(j, c):
                 yj, dyj = c
-                yj, _, _, dyj, _ = solver.step(
-                    term, j * h, (j + 1) * h, yj, args, dyj, False
-                )
-                return yj, dyj
+                return solver.advance(vf, j * h, (j + 1) * h, yj, args, dyj)
 
             y, dy = jax.lax.fori_loop(0, substeps, substep, (y, dy))
         out = outputs(y, dy, forcing.end(args))

@@ -63,18 +63,7 @@ class FsalRK4(diffrax.AbstractSolver):
         if made_jump is not False:  # after a jump the carried f(t0, y0) is stale
             f0 = jax.lax.cond(made_jump, lambda: terms.vf(t0, y0, args), lambda: f0)
         h = t1 - t0
-        t_half = t0 + 0.5 * h
-
-        def ahead(c, k):
-            return jax.tree.map(lambda y, k: y + c * k, y0, k)
-
-        # Stages written out, no stage loop over stacked buffers: XLA fuses the step.
-        k2 = terms.vf(t_half, ahead(0.5 * h, f0), args)
-        k3 = terms.vf(t_half, ahead(0.5 * h, k2), args)
-        k4 = terms.vf(t1, ahead(h, k3), args)
-        combine = lambda y, a, b, c, d: y + h / 6 * ((a + d) + 2 * (b + c))
-        y1 = jax.tree.map(combine, y0, f0, k2, k3, k4)
-        f1 = terms.vf(t1, y1, args)  # FSAL: the next step's first stage
+        y1, f1 = self.advance(terms.vf, t0, t1, y0, args, f0)
         dense_info = dict(
             y0=y0,
             y1=y1,
@@ -82,6 +71,31 @@ class FsalRK4(diffrax.AbstractSolver):
             k1=jax.tree.map(lambda f: h * f, f1),
         )
         return y1, None, dense_info, f1, diffrax.RESULTS.successful
+
+    @staticmethod
+    def advance(vf, t0, t1, y0, args, f0):
+        """One step from (t0, y0) with f0 = vf(t0, y0, args): `(y1, f1)`, the new
+        state and vf(t1, y1, args) (the next step's first stage). `step` without
+        its dense output: the kernel's hot path.
+
+        **Arguments:** the vector field `vf(t, y, args)`, the step's ends `t0` and
+        `t1`, the state `y0` (a pytree), `args` and the carried `f0`.
+
+        **Returns:** `(y1, f1)`.
+        """
+        h = t1 - t0
+        t_half = t0 + 0.5 * h
+
+        def ahead(c, k):
+            return jax.tree.map(lambda y, k: y + c * k, y0, k)
+
+        # Stages written out, no stage loop over stacked buffers: XLA fuses the step.
+        k2 = vf(t_half, ahead(0.5 * h, f0), args)
+        k3 = vf(t_half, ahead(0.5 * h, k2), args)
+        k4 = vf(t1, ahead(h, k3), args)
+        combine = lambda y, a, b, c, d: y + h / 6 * ((a + d) + 2 * (b + c))
+        y1 = jax.tree.map(combine, y0, f0, k2, k3, k4)
+        return y1, vf(t1, y1, args)  # FSAL: the next step's first stage
 
     def func(self, terms, t0, y0, args):
         return terms.vf(t0, y0, args)

@@ -98,6 +98,12 @@ class AbstractSystem(eqx.Module):
     def accelerations(self, Minv: tuple, f: tuple) -> tuple[Array, ...]:
         """q'' = M^-1 f."""
 
+    def prepared_rates(self, s: Structure, c: Coefficients, d: Design):
+        """The vector field with its per-design constants computed once, as a
+        callable `(y, ag) -> (dy, qdd)`, or None (the default): then `Dynamics`
+        uses `forces` and `accelerations`."""
+        return None
+
     @abc.abstractmethod
     def equilibrium(self, s: Structure, c: Coefficients) -> dict[str, Array]:
         """The static equilibrium under gravity, as a dict over `dofs`."""

@@ -13,6 +13,7 @@ from ..model._devices import bouc_wen_force, bouc_wen_rate, kelvin_voigt
 from ..model._params import Design
 from ._base import AbstractSystem
 from ._linear_algebra import inv3, mv3
+from ._rates import hmdi_rates
 from ._soil import soil_forces, soil_matrices
 
 
@@ -198,6 +199,9 @@ class HMDIFrame(AbstractSystem):
 
     def accelerations(self, Minv, f):
         return _frame_accelerations(Minv, f) + (f[4] * Minv[2],)
+
+    def prepared_rates(self, s, c, d):
+        return hmdi_rates(s, c, d)
 
     def equilibrium(self, s, c):
         q = _frame_equilibrium(s, c)

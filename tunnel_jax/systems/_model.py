@@ -202,11 +202,13 @@ class Dynamics(eqx.Module):
     s: Structure
     d: Design
     Minv: tuple
+    prepared: object = None
 
     @classmethod
     def from_model(cls, model: Model) -> Dynamics:
-        s, c = model.structure, model.coefficients()
-        return cls(model.system, c, s, model.design, model.system.mass_inverse(s, c))
+        s, c, d = model.structure, model.coefficients(), model.design
+        Minv = model.system.mass_inverse(s, c)
+        return cls(model.system, c, s, d, Minv, model.system.prepared_rates(s, c, d))
 
     def split(self, y):
         """(q, q', z) of a state tuple."""
@@ -224,6 +226,8 @@ class Dynamics(eqx.Module):
 
         **Returns:** `(dy, qdd)`, tuples of scalars.
         """
+        if self.prepared is not None:  # the per-design constants folded
+            return self.prepared(tuple(y), ag)
         _, qd, _ = self.split(y)
         f, dz = self.forces(y, ag)
         qdd = self.system.accelerations(self.Minv, f)

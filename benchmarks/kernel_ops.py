@@ -112,17 +112,33 @@ def time_loop_body(text: str) -> tuple[str, str]:
     return best[1], best[2]
 
 
-def hlo_counts(text: str) -> tuple[Counter, int]:
-    """(elementwise ops per point of the time loop's body, kernels it launches)."""
+def hlo_counts(text: str) -> tuple[Counter, int, int, int]:
+    """(elementwise ops per point of the time loop's body, kernels it launches,
+    batch arrays they read, batch arrays they write): the reads and writes are the
+    memory traffic between the kernels, per point and step x 8 bytes (float64)."""
     comps = hlo_computations(text)
     body, n = time_loop_body(text)
     ops = _count(comps, body, n, Counter())
-    kernels = 0
+    batch = re.compile(rf"f(?:32|64)\[{n}\]")
+    shapes, kernels, reads, writes = {}, 0, 0, 0
     for line in comps[body]:
         m = _INST.match(line)
-        if m is not None and m.group(2) not in _NO_KERNEL:
-            kernels += 1
-    return ops, kernels
+        if m is None:
+            continue
+        name = line.removeprefix("ROOT ").split(" = ", 1)[0].lstrip("%")
+        shapes[name] = m.group(1)
+        if m.group(2) in _NO_KERNEL:
+            continue
+        kernels += 1
+        writes += len(batch.findall(m.group(1)))
+        args = line.split(" = ", 1)[1].split("(", 1)[1]
+        args = re.split(r"\), (?:kind|calls|to_apply|metadata|dimensions|slice)", args)[
+            0
+        ]
+        used = set(re.findall(r"%([\w.\-]+)", args))
+        reads += sum(bool(batch.fullmatch(shapes.get(u, "").split("{")[0]))
+                     for u in used)  # fmt: skip
+    return ops, kernels, reads, writes
 
 
 # ------------------------------------------------------------ jaxpr counting
@@ -209,9 +225,10 @@ def child(args) -> dict:
             walls.append(time.perf_counter() - t0)
         if failed.any():
             raise RuntimeError(f"{int(failed.sum())} points failed ({prec})")
-        ops, kernels = hlo_counts(tjmap.compiled.as_text())
+        ops, kernels, reads, writes = hlo_counts(tjmap.compiled.as_text())
         out[prec] = {
             "hlo": dict(ops), "kernels": kernels, "compile_s": compile_s,
+            "reads": reads, "writes": writes,
             "walls": walls, "loads": loads, "a": a.tolist(), "u": u.tolist(),
         }  # fmt: skip
     out["points"], out["steps"] = len(T), steps
@@ -261,6 +278,10 @@ def report(before: dict, after: dict, args, labels) -> None:
           f"{ha / hb - 1:+.1%}")  # fmt: skip
     kb, ka = before["float64"]["kernels"], after["float64"]["kernels"]
     print(f"{'HLO kernels per step':44s} {kb:14d} {ka:14d}  {ka / kb - 1:+.1%}")
+    for key in ("reads", "writes"):
+        b, a = before["float64"][key], after["float64"][key]
+        print(f"{'HLO batch arrays ' + key + ' per step':44s} {b:14d} {a:14d}  "
+              f"{a / b - 1:+.1%}")  # fmt: skip
     for label, r in zip(labels, (before, after), strict=True):
         print(f"\n{label}: jaxpr state ops {_fmt(r['jaxpr_state'])}")
         print(f"{label}: vector field {sum(r['jaxpr_rhs'].values())} "

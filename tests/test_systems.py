@@ -143,3 +143,50 @@ def test_energy_balance_under_record(system, kobe):
     assert res < 1e-4
     if system == "hmdi":
         assert float(eb.W_hys[-1]) > 0.05 * E_in.max()  # hysteresis really works
+
+
+def test_prepared_hmdi_rates_equal_forces_and_mass_inverse():
+    """The HMDI vector field with its constants folded (systems/_rates.py) equals
+    `forces` + `accelerations` to rounding, with every term on (psi, zeta_h,
+    n != 1, z != 0), and with n traced (vmap over n) it equals the concrete n."""
+    import dataclasses
+
+    rng = np.random.default_rng(3)
+    for n in (1.0, 1.7):
+        d = tj.Design(psi=0.3, zeta_h=0.05, eta_I=0.2, n=n, beta=-0.5, gamma=0.25)
+        dyn = tj.Model(S2, d, "hmdi").prepare()
+        assert dyn.prepared is not None
+        ref = dataclasses.replace(dyn, prepared=None)
+        for _ in range(5):
+            y = tuple(jnp.asarray(v) for v in rng.normal(size=11) * 1e-2)
+            y = y[:10] + (jnp.asarray(0.6 * rng.uniform(-1, 1)),)
+            (dy, qdd), (dy0, qdd0) = dyn.rates(y, 1.3), ref.rates(y, 1.3)
+            np.testing.assert_allclose(dy, dy0, rtol=1e-12, atol=1e-14)
+            np.testing.assert_allclose(qdd, qdd0, rtol=1e-12, atol=1e-14)
+
+    y = (0.0,) * 10 + (0.4,)
+    y = y[:5] + (0.1, 0.0, 0.02, 0.3, -0.2) + y[10:]
+
+    def dz(n):
+        dyn = tj.Model(S2, tj.Design(n=n), "hmdi").prepare()
+        return dyn.rates(tuple(jnp.asarray(v) for v in y), 0.0)[0][-1]
+
+    ns = jnp.array([1.0, 2.0, 1.5])
+    traced = jax.vmap(dz)(ns)
+    np.testing.assert_allclose(traced, [float(dz(float(k))) for k in ns], rtol=1e-14)
+
+
+def test_abs_power_has_no_power_for_a_concrete_n_of_one():
+    """|z|^n: a concrete n = 1 gives |z| with no pow or select in the jaxpr; a
+    traced n keeps them and gives the same values."""
+    from tunnel_jax.model._devices import abs_power
+
+    prims = lambda f, *a: {e.primitive.name for e in jax.make_jaxpr(f)(*a).eqns}
+    one, two = jnp.asarray(1.0), jnp.asarray(2.0)  # concrete, closed over
+    assert prims(lambda z: abs_power(z, one), 0.3) == {"abs"}
+    assert "pow" in prims(lambda z: abs_power(z, two), 0.3)
+    assert "pow" in prims(abs_power, 0.3, 1.0)  # n traced
+    for n in (1.0, 2.0, 0.5):
+        z = jnp.array([-0.7, 0.0, 0.4])
+        np.testing.assert_allclose(jax.jit(abs_power)(z, n), np.abs(z) ** n)
+        np.testing.assert_allclose(abs_power(z, n), np.abs(z) ** n)

@@ -23,8 +23,9 @@ side by side. A child reports:
   here even where LLVM contracts them into one FMA.
 - **throughput**: the minimum wall time of `--runs` calls of the map, as
   system-steps/s (points x record steps / s), and the share of the flop bound of
-  this CPU: cores x `--ghz` x 8 float64 lanes (AVX-512) x 2 FMA ports, an FMA
-  counted as one op, divided by the HLO count per step (twice that in float32).
+  this CPU: cores x `--ghz` x float64 lanes (8 with AVX-512, 4 with AVX2, from
+  /proc/cpuinfo; `--lanes`) x 2 FMA ports, an FMA counted as one op, divided by
+  the HLO count per step (twice that in float32).
   The load average is printed with it: the machine is shared.
 - **accuracy**: the float64 peaks of a_c (/g) and u2 (/2 l_x) over the whole map;
   the parent prints the largest relative difference between the two trees (equal
@@ -263,9 +264,30 @@ def _fmt(c: dict) -> str:
     return ", ".join(f"{k} {v}" for k, v in sorted(c.items(), key=lambda kv: -kv[1]))
 
 
+def simd_lanes() -> tuple[int, str, float]:
+    """(float64 lanes of the widest vector unit, the CPU's model name, its clock
+    in MHz or 0), from /proc/cpuinfo: 8 lanes with AVX-512, 4 with AVX2, else 2."""
+    model, flags, mhz = "unknown", set(), 0.0
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name") and model == "unknown":
+                model = line.split(":", 1)[1].strip()
+            if line.startswith("flags") and not flags:
+                flags = set(line.split(":", 1)[1].split())
+            if line.startswith("cpu MHz") and not mhz:
+                mhz = float(line.split(":", 1)[1])
+    except OSError:
+        pass
+    lanes = 8 if "avx512f" in flags else 4 if "avx2" in flags else 2
+    return lanes, model, mhz
+
+
 def report(before: dict, after: dict, args, labels) -> None:
     cores = os.cpu_count() or 1
-    peak = cores * args.ghz * 1e9 * 8 * 2  # float64 ops/s, an FMA counted as one
+    lanes, model, mhz = simd_lanes()
+    lanes = args.lanes or lanes
+    ghz = args.ghz or (mhz / 1e3 if mhz else 2.1)
+    peak = cores * ghz * 1e9 * lanes * 2  # float64 ops/s, an FMA counted as one
     n_pts, steps = after["points"], after["steps"]
     rows = [("jaxpr, state ops per step (scaling.py)", "jaxpr_state"),
             ("jaxpr, per design per step", "jaxpr_design")]  # fmt: skip
@@ -290,7 +312,8 @@ def report(before: dict, after: dict, args, labels) -> None:
         print(f"{label}: HLO per design {_fmt(r['float64']['hlo'])}")
     print(f"\nthroughput ({args.nx} x {args.ny} = {n_pts} points x {steps} steps, "
           f"{args.devices} devices, chunk {args.chunk}, min of {args.runs} runs; "
-          f"bound {cores} cores x {args.ghz:g} GHz x 8 lanes x 2 FMA ports = "
+          f"{model}: bound {cores} cores x {ghz:.2f} GHz x {lanes} lanes x 2 FMA "
+          "ports = "
           f"{peak / 1e9:.0f} G ops/s in float64, x2 in float32)")  # fmt: skip
     print(f"{'':22s} {'wall s':>8s} {'steps/s':>10s} {'HLO ops':>8s} "
           f"{'bound steps/s':>14s} {'% bound':>8s} {'load':>10s}")  # fmt: skip
@@ -328,7 +351,11 @@ def parse(argv=None):
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--chunk", type=int, default=2048)
     ap.add_argument("--devices", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--ghz", type=float, default=2.1, help="clock for the flop bound")
+    ap.add_argument("--ghz", type=float, default=None,
+                    help="clock for the flop bound (default: cpu MHz of "
+                         "/proc/cpuinfo, else 2.1)")  # fmt: skip
+    ap.add_argument("--lanes", type=int, default=0,
+                    help="float64 SIMD lanes (default: from /proc/cpuinfo)")  # fmt: skip
     ap.add_argument("--record", type=Path, default=DEFAULT_RECORD)
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     return ap.parse_args(argv)

@@ -176,6 +176,28 @@ def test_prepared_hmdi_rates_equal_forces_and_mass_inverse():
     np.testing.assert_allclose(traced, [float(dz(float(k))) for k in ns], rtol=1e-14)
 
 
+def test_prepared_hmdi_rates_leave_out_known_zero_link_terms():
+    """psi = 0 and zeta_h = 0 concrete (the paper's maps): the link's spring and
+    dashpot terms are left out, the rates unchanged; traced, they are kept and
+    give the same rates."""
+    import dataclasses
+
+    y = tuple(jnp.asarray(v) for v in np.random.default_rng(5).normal(size=11) * 1e-2)
+
+    def rates(psi, zeta_h):
+        dyn = tj.Model(S2, tj.Design(psi=psi, zeta_h=zeta_h), "hmdi").prepare()
+        return dyn, jnp.stack(dyn.rates(y, 0.8)[0])
+
+    dyn, got = rates(0.0, 0.0)
+    assert dyn.prepared.k_psi is None and dyn.prepared.c_h is None
+    ref = jnp.stack(dataclasses.replace(dyn, prepared=None).rates(y, 0.8)[0])
+    np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-14)
+    traced = jax.vmap(lambda p, zh: rates(p, zh)[1])(jnp.array([0.0, 0.2]),
+                                                     jnp.array([0.0, 0.05]))  # fmt: skip
+    np.testing.assert_allclose(traced[0], got, rtol=1e-14, atol=1e-16)
+    np.testing.assert_allclose(traced[1], rates(0.2, 0.05)[1], rtol=1e-14)
+
+
 def test_abs_power_has_no_power_for_a_concrete_n_of_one():
     """|z|^n: a concrete n = 1 gives |z| with no pow or select in the jaxpr; a
     traced n keeps them and gives the same values."""

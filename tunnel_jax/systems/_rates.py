@@ -12,7 +12,10 @@ Besides folding, it uses the structure of Eq. 16:
   (M_h + M_I)), so xdd_G enters the accelerations of u1, u2 and u_h only, and not
   through B^-1;
 - the Bouc-Wen rate's 1 / u_y is folded into A, beta and gamma, and |z|^n is |z|
-  where n = 1 is known when the program is traced (a traced n keeps the power).
+  where n = 1 is known when the program is traced (a traced n keeps the power);
+- the link's linear spring psi k_h Delta_h and dashpot c_h dDelta_h/dt are left
+  out where psi = 0 or zeta_h = 0 is known when the program is traced (the paper's
+  maps, Sect. 4.2): they add an exact zero. A traced psi or zeta_h keeps them.
 
 The numbers are those of `forces` + `accelerations` up to rounding
 (tests/test_systems.py).
@@ -23,7 +26,9 @@ from __future__ import annotations
 from typing import Any, cast
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from ..model._devices import abs_power
@@ -36,6 +41,11 @@ __all__ = ["HMDIRates"]
 _F = Float[ArrayLike, ""]
 
 
+def known_zero(x) -> bool:
+    """True where `x` is concrete (no tracer) and zero everywhere."""
+    return not isinstance(x, jax.core.Tracer) and bool(np.all(np.asarray(x) == 0))
+
+
 class HMDIRates(eqx.Module):
     """The per-design constants of the HMDI frame's vector field.
 
@@ -45,7 +55,8 @@ class HMDIRates(eqx.Module):
     phi1), `l` (l_y*), `k_psi` (psi k_h), `k_z` (k_h u_y (1 - psi)), `c_h`,
     `m1_inv`, `B_inv` (the (v1, phi1, u2) block of M^-1), `mh_inv` (1 / (M_h +
     M_I)), `rho` (M_h / (M_h + M_I)), `A_u`, `beta_u`, `gamma_u` (A, beta, gamma
-    over u_y) and `n`.
+    over u_y) and `n`. `k_psi` and `c_h` are None where psi = 0 or zeta_h = 0 is
+    concrete.
     """
 
     k_u: _F
@@ -59,9 +70,9 @@ class HMDIRates(eqx.Module):
     g_v: _F
     g_p: _F
     l: _F
-    k_psi: _F
+    k_psi: _F | None
     k_z: _F
-    c_h: _F
+    c_h: _F | None
     m1_inv: _F
     B_inv: tuple
     mh_inv: _F
@@ -90,8 +101,9 @@ class HMDIRates(eqx.Module):
             k_p=-w["phi1"] * c.k_s, c_p=-w["phi1"] * c.c_s,
             k_4=4 * c.k_is, c_4=4 * c.c_is,
             g_v=-(s.m1 + s.m2 + mc) * s.g, g_p=-mc * s.x_c * s.g,
-            l=s.l_y_star, k_psi=d.psi * c.k_h, k_z=c.k_h * d.u_y * (1 - d.psi),
-            c_h=c.c_h, m1_inv=1.0 / s.m1, B_inv=B_inv, mh_inv=1.0 / m_h,
+            l=s.l_y_star, k_psi=None if known_zero(d.psi) else d.psi * c.k_h,
+            k_z=c.k_h * d.u_y * (1 - d.psi),
+            c_h=None if known_zero(d.zeta_h) else c.c_h, m1_inv=1.0 / s.m1, B_inv=B_inv, mh_inv=1.0 / m_h,
             rho=c.M_h / m_h, A_u=d.A / d.u_y, beta_u=d.beta / d.u_y,
             gamma_u=d.gamma / d.u_y, n=d.n,
         )  # fmt: skip
@@ -104,9 +116,13 @@ class HMDIRates(eqx.Module):
         """
         u1, v1, p, u2, uh, du1, dv1, dp, du2, duh, z = y
         F_is = self.k_4 * (u1 - u2) + self.c_4 * (du1 - du2)  # 4 F_is^+
-        delta = (u2 - uh) + self.l * p  # Delta_h = u2 + phi1 l_y* - u_h
+        delta = (u2 - uh) + self.l * p  # Delta_h = u2 + phi1 l_y* - u_h (if psi)
         ddelta = (du2 - duh) + self.l * dp
-        F_h = self.k_psi * delta + self.c_h * ddelta + self.k_z * z
+        F_h = self.k_z * z  # Eq. 3, its zero terms left out
+        if self.k_psi is not None:
+            F_h = self.k_psi * delta + F_h
+        if self.c_h is not None:
+            F_h = F_h + self.c_h * ddelta
         f_u1 = (self.k_u * u1 + self.c_u * du1) - F_is
         f_v = (self.k_v * v1 + self.c_v * dv1) + self.g_v
         f_p = (self.k_p * p + self.c_p * dp) + self.g_p - self.l * F_h

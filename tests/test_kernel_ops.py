@@ -47,7 +47,7 @@ def test_hlo_counts_of_the_time_loop(record):
     # the four Bouc-Wen rates: |z| and sign(dDelta z) in each evaluation
     assert ops["sign"] == 4 and ops["abs"] >= 4
     assert "power" not in ops  # n = 1 is concrete: no pow
-    assert 300 < sum(ops.values()) < 400
+    assert 300 < sum(ops.values()) <= 350
     assert 0 < kernels < reads and 0 < writes < reads
 
 
@@ -59,9 +59,10 @@ def test_jaxpr_counts_per_design_and_per_state(record):
     assert scan is not None
     per_design = kernel_ops.batched_ops(scan.params["jaxpr"].jaxpr, n)
     per_rhs, per_step = profile_counts(S, D, record)
-    # what the README and CHANGELOG state (issue #22: 492 and 72 before)
-    assert sum(per_rhs.values()) <= 60 and "pow" not in per_rhs
-    assert sum(per_step.values()) <= 422
+    # what the README and CHANGELOG state (issue #22: 492 and 72 before, 406 and 56
+    # after, for psi = zeta_h = 0 concrete)
+    assert sum(per_rhs.values()) <= 56 and "pow" not in per_rhs
+    assert sum(per_step.values()) <= 406
     assert sum(per_design.values()) <= sum(per_step.values())
 
 

@@ -22,7 +22,7 @@ from .._warnings import warn_user
 from ..ground._motion import Record
 from ..model._params import Design, ParameterError, Structure
 from ..model._peak_table import PEAK_VARIABLES, peak_attrs
-from ..runner._axes import Axis, parse_axis, with_fields
+from ..runner._axes import Axis, with_fields
 from ..runner._provenance import record_attrs
 from ..runner._result import result_store, stored_result
 from ..runner._runner import grid, label, run_batch, warn_failed
@@ -121,13 +121,7 @@ class _MapPlan(StudyPlan):
     ):
         super().__init__(structure, design, system=system, substeps=substeps, out=out)
         self.record = _check_record(record)
-        self.x = parse_axis("x", x, structure, design, self.system)
-        self.y = parse_axis("y", y, structure, design, self.system)
-        if self.x.name == self.y.name:
-            raise ParameterError(
-                f"x and y are the same field {self.x.name!r}: choose two different "
-                "fields."
-            )
+        self.grid_axes(x, y)
         nx, ny = self.x.values.size, self.y.values.size
         check_size(nx * ny, max_points, f"the grid has {nx} x {ny} = {nx * ny} points")
         self.chunking(nx * ny, chunk_size, shard, progress)

@@ -15,6 +15,7 @@ import json
 import numpy as np
 
 from ..model._params import ParameterError, check_parameters
+from ..runner._axes import parse_axis
 from ..runner._provenance import now, scalar_fields, version
 from ..runner._result import check_out
 from ..runner._runner import chunking
@@ -60,6 +61,17 @@ class StudyPlan:
             **scalar_fields(design, "design"),
             **scalar_fields(structure, "structure"),
         }
+
+    def grid_axes(self, x, y) -> None:
+        """The study's two axes `x`, `y` (checked by `parse_axis`), over two
+        different fields."""
+        self.x = parse_axis("x", x, self.structure, self.design, self.system)
+        self.y = parse_axis("y", y, self.structure, self.design, self.system)
+        if self.x.name == self.y.name:
+            raise ParameterError(
+                f"x and y are the same field {self.x.name!r}: choose two different "
+                "fields."
+            )
 
     def chunking(self, n: int, chunk_size, shard, progress=False) -> None:
         """Check `chunk_size` for `n` points now, and keep the run's options."""

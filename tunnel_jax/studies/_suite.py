@@ -17,7 +17,7 @@ from jaxtyping import ArrayLike, Float
 from .._warnings import warn_user
 from ..ground._motion import Record
 from ..model._params import Design, ParameterError, Structure
-from ..runner._axes import Axis, parse_axis
+from ..runner._axes import Axis
 from ..runner._result import stored_result
 from ..runner._runner import label
 from ..systems._model import SystemLike, as_system
@@ -110,13 +110,7 @@ class _SuitePlan(StudyPlan):
         self.study = study
         self.names = check_records(records)
         self.records = list(records)
-        self.x = parse_axis("x", x, structure, design, self.system)
-        self.y = parse_axis("y", y, structure, design, self.system)
-        if self.x.name == self.y.name:
-            raise ParameterError(
-                f"x and y are the same field {self.x.name!r}: choose two different "
-                "fields."
-            )
+        self.grid_axes(x, y)
         r = len(self.records)
         f = np.ones(r) if factors is None else np.asarray(factors, dtype=float)
         if f.shape != (r,) or not np.all(np.isfinite(f) & (f > 0)):

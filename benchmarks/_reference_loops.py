@@ -37,11 +37,33 @@ __all__ = [
 
 #: Structure and design parameters the transcription needs (names of the paper).
 PARAM_NAMES = (
-    "m1", "J1", "l_x", "l_y", "l_z", "m2", "J2", "l_y_star", "m_c", "x_c", "y_c",
-    "K", "zeta_s", "g",
-    "T_is", "zeta_is", "T_h", "zeta_h", "eta_h", "eta_I", "psi", "A", "beta",
-    "gamma", "n", "u_y",
-)  # fmt: skip
+    "m1",
+    "J1",
+    "l_x",
+    "l_y",
+    "l_z",
+    "m2",
+    "J2",
+    "l_y_star",
+    "m_c",
+    "x_c",
+    "y_c",
+    "K",
+    "zeta_s",
+    "g",
+    "T_is",
+    "zeta_is",
+    "T_h",
+    "zeta_h",
+    "eta_h",
+    "eta_I",
+    "psi",
+    "A",
+    "beta",
+    "gamma",
+    "n",
+    "u_y",
+)
 
 
 def calibrate(p: dict) -> dict:
@@ -62,8 +84,9 @@ def calibrate(p: dict) -> dict:
     M = M_h + M_I  # Eq. 18
     k_h = 4 * np.pi**2 * M / p["T_h"] ** 2  # Eq. 19
     c_h = 4 * np.pi * M / p["T_h"] * p["zeta_h"]
-    return dict(k_s=k_s, c_s=c_s, k_is=k_is, c_is=c_is, M_h=M_h, M_I=M_I, k_h=k_h,
-                c_h=c_h)  # fmt: skip
+    return dict(
+        k_s=k_s, c_s=c_s, k_is=k_is, c_is=c_is, M_h=M_h, M_I=M_I, k_h=k_h, c_h=c_h
+    )
 
 
 def eq16_matrices(p: dict) -> dict[str, np.ndarray]:
@@ -156,8 +179,12 @@ def _first_order(p: dict) -> dict[str, np.ndarray]:
     Minv = np.linalg.inv(mats["M"])
     mv = lambda v: np.einsum("...ij,...j->...i", Minv, v)
     c = calibrate(p)
-    bw = np.stack(np.broadcast_arrays(1 / np.asarray(p["u_y"]), p["A"], p["beta"],
-                                      p["gamma"], p["n"]), axis=-1)  # fmt: skip
+    bw = np.stack(
+        np.broadcast_arrays(
+            1 / np.asarray(p["u_y"]), p["A"], p["beta"], p["gamma"], p["n"]
+        ),
+        axis=-1,
+    )
     return dict(
         MC=Minv @ mats["C"],
         MK=Minv @ mats["K"],
@@ -208,8 +235,9 @@ def scipy_peaks(
         return np.concatenate([qd, qdd, [dz]])
 
     y0 = np.concatenate([f["q0"], np.zeros(6)])
-    sol = solve_ivp(rhs, (0.0, times[-1]), y0, method=method, t_eval=times,
-                    rtol=rtol, atol=atol)  # fmt: skip
+    sol = solve_ivp(
+        rhs, (0.0, times[-1]), y0, method=method, t_eval=times, rtol=rtol, atol=atol
+    )
     if not sol.success:
         raise RuntimeError(f"solve_ivp ({method}) failed: {sol.message}")
     ys = sol.y
@@ -230,13 +258,47 @@ def scipy_peaks(
 _U1, _V1, _PH, _U2, _UH = range(5)
 _K0_PATTERN = ((_U1, _U1), (_U1, _U2), (_V1, _V1), (_PH, _PH), (_U2, _U1), (_U2, _U2))
 _COEFFS = (
-    "k11", "k14", "k22", "k33", "k41", "k44",  # K0 entries (1-based DOF indices)
-    "c11", "c14", "c22", "c33", "c41", "c44",  # C0 entries
-    "m1_inv", "B22", "B23", "B24", "B32", "B33", "B34", "B42", "B43", "B44",  # Minv
-    "mh_inv", "r1", "r2", "r3", "r4", "r5", "G2", "G3",  # loads
-    "l_b", "k_d", "c_h", "k_z",  # b = (0, 0, l_b, 1, -1); F_h = k_d D + c_h D' + k_z z
-    "uy_inv", "A", "beta", "gamma", "n", "y_c",
-)  # fmt: skip
+    "k11",
+    "k14",
+    "k22",
+    "k33",
+    "k41",
+    "k44",  # K0 entries (1-based DOF indices)
+    "c11",
+    "c14",
+    "c22",
+    "c33",
+    "c41",
+    "c44",  # C0 entries
+    "m1_inv",
+    "B22",
+    "B23",
+    "B24",
+    "B32",
+    "B33",
+    "B34",
+    "B42",
+    "B43",
+    "B44",  # Minv
+    "mh_inv",
+    "r1",
+    "r2",
+    "r3",
+    "r4",
+    "r5",
+    "G2",
+    "G3",  # loads
+    "l_b",
+    "k_d",
+    "c_h",
+    "k_z",  # b = (0, 0, l_b, 1, -1); F_h = k_d D + c_h D' + k_z z
+    "uy_inv",
+    "A",
+    "beta",
+    "gamma",
+    "n",
+    "y_c",
+)
 
 
 def numba_prepare(p: dict) -> np.ndarray:
@@ -277,27 +339,48 @@ def numba_prepare(p: dict) -> np.ndarray:
     if np.any(mats["G"][..., [_U1, _U2, _UH]] != 0):
         raise ValueError("gravity loads outside v1 and phi1.")
     cols = dict(
-        k11=K0[..., 0, 0], k14=K0[..., 0, 3], k22=K0[..., 1, 1], k33=K0[..., 2, 2],
-        k41=K0[..., 3, 0], k44=K0[..., 3, 3],
-        c11=C0[..., 0, 0], c14=C0[..., 0, 3], c22=C0[..., 1, 1], c33=C0[..., 2, 2],
-        c41=C0[..., 3, 0], c44=C0[..., 3, 3],
-        m1_inv=Minv[..., 0, 0], mh_inv=Minv[..., 4, 4],
-        r1=mats["r"][..., 0], r2=mats["r"][..., 1], r3=mats["r"][..., 2],
-        r4=mats["r"][..., 3], r5=mats["r"][..., 4],
-        G2=mats["G"][..., 1], G3=mats["G"][..., 2],
-        l_b=b[..., _PH], k_d=k_d, c_h=c_h,
+        k11=K0[..., 0, 0],
+        k14=K0[..., 0, 3],
+        k22=K0[..., 1, 1],
+        k33=K0[..., 2, 2],
+        k41=K0[..., 3, 0],
+        k44=K0[..., 3, 3],
+        c11=C0[..., 0, 0],
+        c14=C0[..., 0, 3],
+        c22=C0[..., 1, 1],
+        c33=C0[..., 2, 2],
+        c41=C0[..., 3, 0],
+        c44=C0[..., 3, 3],
+        m1_inv=Minv[..., 0, 0],
+        mh_inv=Minv[..., 4, 4],
+        r1=mats["r"][..., 0],
+        r2=mats["r"][..., 1],
+        r3=mats["r"][..., 2],
+        r4=mats["r"][..., 3],
+        r5=mats["r"][..., 4],
+        G2=mats["G"][..., 1],
+        G3=mats["G"][..., 2],
+        l_b=b[..., _PH],
+        k_d=k_d,
+        c_h=c_h,
         k_z=c["k_h"] * p["u_y"] * (1 - p["psi"]),
-        uy_inv=1 / np.asarray(p["u_y"]), A=p["A"], beta=p["beta"],
-        gamma=p["gamma"], n=p["n"], y_c=p["y_c"],
-    )  # fmt: skip
+        uy_inv=1 / np.asarray(p["u_y"]),
+        A=p["A"],
+        beta=p["beta"],
+        gamma=p["gamma"],
+        n=p["n"],
+        y_c=p["y_c"],
+    )
     for i in range(3):
         for j in range(3):
             cols[f"B{i + 2}{j + 2}"] = Minv[..., 1 + i, 1 + j]
     table = np.stack([np.broadcast_to(cols[k], shape) for k in _COEFFS], axis=-1)
     q0 = np.broadcast_to(equilibrium(p), shape + (5,))
     n = int(np.prod(shape))
-    return (np.ascontiguousarray(table.reshape(n, len(_COEFFS))),
-            np.ascontiguousarray(q0.reshape(n, 5)))  # fmt: skip
+    return (
+        np.ascontiguousarray(table.reshape(n, len(_COEFFS))),
+        np.ascontiguousarray(q0.reshape(n, 5)),
+    )
 
 
 def _numba_kernel():
@@ -335,9 +418,19 @@ def _numba_kernel():
 
     @jit
     def axpy(x, c, k):
-        return (x[0] + c * k[0], x[1] + c * k[1], x[2] + c * k[2], x[3] + c * k[3],
-                x[4] + c * k[4], x[5] + c * k[5], x[6] + c * k[6], x[7] + c * k[7],
-                x[8] + c * k[8], x[9] + c * k[9], x[10] + c * k[10])  # fmt: skip
+        return (
+            x[0] + c * k[0],
+            x[1] + c * k[1],
+            x[2] + c * k[2],
+            x[3] + c * k[3],
+            x[4] + c * k[4],
+            x[5] + c * k[5],
+            x[6] + c * k[6],
+            x[7] + c * k[7],
+            x[8] + c * k[8],
+            x[9] + c * k[9],
+            x[10] + c * k[10],
+        )
 
     @jit
     def rk4_sum(x, h, k1, k2, k3, k4):
@@ -360,8 +453,19 @@ def _numba_kernel():
     def kernel(accel, h, table, q0, out):
         for p in numba.prange(table.shape[0]):
             P = table[p]
-            x = (q0[p, 0], q0[p, 1], q0[p, 2], q0[p, 3], q0[p, 4],
-                 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # fmt: skip
+            x = (
+                q0[p, 0],
+                q0[p, 1],
+                q0[p, 2],
+                q0[p, 3],
+                q0[p, 4],
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+            )
             a_max = 0.0
             u_max = 0.0
             for i in range(accel.shape[0] - 1):

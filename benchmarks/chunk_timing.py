@@ -34,8 +34,9 @@ def main(points: int = 1021, runs: int = 5) -> None:
     record = anonymous(record)
     T, E = grid(101, 101)
     vals = (jax.numpy.asarray(T[:points]), jax.numpy.asarray(E[:points]))
-    point = _peaks_at(structure, design, record, ("T_h", "eta_I"),
-                      tj.as_system("hmdi"), 1)  # fmt: skip
+    point = _peaks_at(
+        structure, design, record, ("T_h", "eta_I"), tj.as_system("hmdi"), 1
+    )
     fn = _compiled(point, (structure, design, record), ("chunk timing",))
     call = lambda: jax.block_until_ready(fn(*vals))  # noqa: E731
     t0 = time.perf_counter()
@@ -47,9 +48,11 @@ def main(points: int = 1021, runs: int = 5) -> None:
         call()
         times.append(time.perf_counter() - t0)
     print(f"XLA_FLAGS={os.environ.get('XLA_FLAGS')!r} devices {len(jax.devices())}")
-    print(f"{points} points: compile + first run {first:.2f} s; runs "
-          f"{' '.join(f'{t:.3f}' for t in times)} s; min {min(times):.3f} s, "
-          f"median {float(np.median(times)):.3f} s; load {os.getloadavg()[0]:.2f}")  # fmt: skip
+    print(
+        f"{points} points: compile + first run {first:.2f} s; runs "
+        f"{' '.join(f'{t:.3f}' for t in times)} s; min {min(times):.3f} s, "
+        f"median {float(np.median(times)):.3f} s; load {os.getloadavg()[0]:.2f}"
+    )
 
 
 if __name__ == "__main__":

@@ -60,8 +60,13 @@ def rows(baseline: Path | None) -> list[tuple[str, list[str], Path]]:
     out = [('python -c "import jax, diffrax"', [py, "-c", "import jax, diffrax"], ROOT)]
     trees = [("", ROOT)] + ([(" [baseline]", baseline)] if baseline else [])
     for tag, tree in trees:
-        out.append((f'python -c "import tunnel_jax"{tag}',
-                    [py, "-c", "import tunnel_jax"], tree))  # fmt: skip
+        out.append(
+            (
+                f'python -c "import tunnel_jax"{tag}',
+                [py, "-c", "import tunnel_jax"],
+                tree,
+            )
+        )
         for label, args in COMMANDS.items():
             out.append((label + tag, [py, "-c", _SCRIPT, *args], tree))
     return out
@@ -94,18 +99,29 @@ def imports_jax(argv: list[str], cwd: Path) -> bool:
 
     True if `jax` appears among the imported modules.
     """
-    p = subprocess.run([argv[0], "-X", "importtime", *argv[1:]], cwd=cwd,
-                       capture_output=True, text=True)  # fmt: skip
-    names = {line.rsplit("|", 1)[-1].strip() for line in p.stderr.splitlines()
-             if line.startswith("import time:")}  # fmt: skip
+    p = subprocess.run(
+        [argv[0], "-X", "importtime", *argv[1:]],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+    )
+    names = {
+        line.rsplit("|", 1)[-1].strip()
+        for line in p.stderr.splitlines()
+        if line.startswith("import time:")
+    }
     return "jax" in names
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=5, help="runs per row (default 5)")
-    ap.add_argument("--baseline-src", type=Path, metavar="PATH",
-                    help="root of an earlier checkout, timed side by side")  # fmt: skip
+    ap.add_argument(
+        "--baseline-src",
+        type=Path,
+        metavar="PATH",
+        help="root of an earlier checkout, timed side by side",
+    )
     ap.add_argument("--json", type=Path, metavar="OUT", help="write the rows as JSON")
     args = ap.parse_args(argv)
     todo = rows(args.baseline_src.resolve() if args.baseline_src else None)
@@ -119,22 +135,35 @@ def main(argv: list[str] | None = None) -> int:
     jax = {label: imports_jax(cmd, cwd) for label, cmd, cwd in todo}
     ref = statistics.median(times[todo[0][0]])
     print(f"{args.runs} runs per row, interleaved; python {sys.version.split()[0]}")
-    print(f"{'command':50s} {'median s':>8s} {'min s':>6s} {'max s':>6s} "
-          f"{'/ jax':>6s} {'exit':>4s}  jax")  # fmt: skip
+    print(
+        f"{'command':50s} {'median s':>8s} {'min s':>6s} {'max s':>6s} "
+        f"{'/ jax':>6s} {'exit':>4s}  jax"
+    )
     print("-" * 92)
     result = []
     for label, _, _ in todo:
         t = times[label]
         med = statistics.median(t)
-        print(f"{label:50s} {med:8.3f} {min(t):6.3f} {max(t):6.3f} {med / ref:6.2f} "
-              f"{codes[label]:4d}  {'yes' if jax[label] else 'no'}")  # fmt: skip
-        result.append({"command": label, "median_s": med, "runs_s": t,
-                       "exit": codes[label], "imports_jax": jax[label]})  # fmt: skip
+        print(
+            f"{label:50s} {med:8.3f} {min(t):6.3f} {max(t):6.3f} {med / ref:6.2f} "
+            f"{codes[label]:4d}  {'yes' if jax[label] else 'no'}"
+        )
+        result.append(
+            {
+                "command": label,
+                "median_s": med,
+                "runs_s": t,
+                "exit": codes[label],
+                "imports_jax": jax[label],
+            }
+        )
     mine = [r for r in result[1:] if "[baseline]" not in r["command"]]
     worst = max(r["median_s"] for r in mine if r["command"].startswith("tunnel-jax"))
     ok = worst < 0.5 * ref and not any(r["imports_jax"] for r in mine)
-    print(f"slowest tunnel-jax row / import of jax and diffrax: {worst / ref:.2f} "
-          f"(goal < 0.5, no jax imported): {'met' if ok else 'NOT met'}")  # fmt: skip
+    print(
+        f"slowest tunnel-jax row / import of jax and diffrax: {worst / ref:.2f} "
+        f"(goal < 0.5, no jax imported): {'met' if ok else 'NOT met'}"
+    )
     if args.json:
         args.json.write_text(json.dumps({"runs": args.runs, "rows": result}, indent=1))
     return 0

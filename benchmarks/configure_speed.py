@@ -73,8 +73,11 @@ def one_mode(mode: str, env: dict, n: int, runs: int) -> dict:
     full.pop("XLA_FLAGS", None)
     out = subprocess.run(
         [sys.executable, "-c", CHILD, mode, str(n), str(runs), str(KOBE)],
-        env=full, capture_output=True, text=True, check=True,
-    )  # fmt: skip
+        env=full,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -118,8 +121,10 @@ def concurrent_dispatch(n: int) -> dict:
             o.block_until_ready()
 
     def threaded():
-        ts = [threading.Thread(target=lambda x=x: f(x).block_until_ready())
-              for x in chunks]  # fmt: skip
+        ts = [
+            threading.Thread(target=lambda x=x: f(x).block_until_ready())
+            for x in chunks
+        ]
         for t in ts:
             t.start()
         for t in ts:
@@ -138,8 +143,10 @@ def main() -> None:
     ap.add_argument("--chunk", type=int, default=2048, help="points per chunk")
     ap.add_argument("--json", type=Path, default=None, help="write the rows here")
     args = ap.parse_args()
-    print(f"performance_map {args.n} x {args.n}, Kobe 000, float64, cpus "
-          f"{os.cpu_count()}, load {os.getloadavg()[0]:.2f}")  # fmt: skip
+    print(
+        f"performance_map {args.n} x {args.n}, Kobe 000, float64, cpus "
+        f"{os.cpu_count()}, load {os.getloadavg()[0]:.2f}"
+    )
     print(
         f"{'configuration':24s} {'devices':>7s} {'first (s)':>10s} {'after (s)':>10s}"
     )
@@ -149,8 +156,10 @@ def main() -> None:
         rows.append({"configuration": label, **r})
         print(f"{label:24s} {r['devices']:7d} {r['first']:10.2f} {r['best']:10.3f}")
     c = concurrent_dispatch(args.chunk)
-    print(f"\ntwo chunks of {args.chunk} points on {c['devices']} CPU device "
-          "(wall s, process CPU s):")  # fmt: skip
+    print(
+        f"\ntwo chunks of {args.chunk} points on {c['devices']} CPU device "
+        "(wall s, process CPU s):"
+    )
     for k in ("serial", "async", "threads"):
         wall, cpu = c[k]
         print(f"  {k:8s} wall {wall:7.3f}  cpu {cpu:7.3f}  cpu/wall {cpu / wall:5.2f}")

@@ -37,9 +37,10 @@ def records():
     return [
         tj.read_record(RECORDS / "kobe_takarazuka_000.slammer_full_cmps2.txt", **kw),
         tj.read_record(RECORDS / "kobe_takarazuka_090.slammer_full_cmps2.txt", **kw),
-        tj.read_record(RECORDS / "parkfield_cholame2_065.slammer_g.txt", dt=0.01,
-                       units="g"),
-    ]  # fmt: skip
+        tj.read_record(
+            RECORDS / "parkfield_cholame2_065.slammer_g.txt", dt=0.01, units="g"
+        ),
+    ]
 
 
 def best_of(fns, repeats: int) -> list[float]:
@@ -60,10 +61,14 @@ def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--points", type=int, default=1024, help="points of each study")
     p.add_argument("--repeats", type=int, default=10, help="timed runs (best of)")
-    p.add_argument("--chunk", type=int, default=None,
-                   help="points per runner call for both (default: each one's own "
-                        "default: 1024 for the map, 128 for an IDA of records of "
-                        "different lengths)")  # fmt: skip
+    p.add_argument(
+        "--chunk",
+        type=int,
+        default=None,
+        help="points per runner call for both (default: each one's own "
+        "default: 1024 for the map, 128 for an IDA of records of "
+        "different lengths)",
+    )
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     args = p.parse_args(argv)
     import jax
@@ -98,8 +103,14 @@ def main(argv=None) -> dict:
     point = _peaks_at(s, d, rec, names, hmdi, 1)
 
     def run_grid():
-        run_batch(point, values, statics=(s, d, rec), config=(names, hmdi, 1),
-                  progress=False, chunk_size=args.chunk)  # fmt: skip
+        run_batch(
+            point,
+            values,
+            statics=(s, d, rec),
+            config=(names, hmdi, 1),
+            progress=False,
+            chunk_size=args.chunk,
+        )
 
     t_map, t_ida = best_of([run_grid, run_ida], args.repeats)
     steps_map = side * side * (recs[0].n - 1)

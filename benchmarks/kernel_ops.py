@@ -53,15 +53,43 @@ ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
 
 #: Elementwise HLO opcodes counted as operations.
-HLO_ARITH = frozenset({
-    "add", "subtract", "multiply", "divide", "negate", "abs", "sign", "maximum",
-    "minimum", "power", "exponential", "log", "sqrt", "rsqrt", "select", "compare",
-    "and", "or", "not", "clamp", "tanh", "exponential-minus-one", "log-plus-one",
-    "is-finite", "convert", "floor", "ceil", "round-nearest-even", "remainder",
-})  # fmt: skip
+HLO_ARITH = frozenset(
+    {
+        "add",
+        "subtract",
+        "multiply",
+        "divide",
+        "negate",
+        "abs",
+        "sign",
+        "maximum",
+        "minimum",
+        "power",
+        "exponential",
+        "log",
+        "sqrt",
+        "rsqrt",
+        "select",
+        "compare",
+        "and",
+        "or",
+        "not",
+        "clamp",
+        "tanh",
+        "exponential-minus-one",
+        "log-plus-one",
+        "is-finite",
+        "convert",
+        "floor",
+        "ceil",
+        "round-nearest-even",
+        "remainder",
+    }
+)
 #: HLO instructions that launch no kernel of their own.
-_NO_KERNEL = frozenset({"parameter", "constant", "get-tuple-element", "tuple",
-                        "bitcast"})  # fmt: skip
+_NO_KERNEL = frozenset(
+    {"parameter", "constant", "get-tuple-element", "tuple", "bitcast"}
+)
 
 
 # -------------------------------------------------------------- HLO counting
@@ -137,8 +165,9 @@ def hlo_counts(text: str) -> tuple[Counter, int, int, int]:
             0
         ]
         used = set(re.findall(r"%([\w.\-]+)", args))
-        reads += sum(bool(batch.fullmatch(shapes.get(u, "").split("{")[0]))
-                     for u in used)  # fmt: skip
+        reads += sum(
+            bool(batch.fullmatch(shapes.get(u, "").split("{")[0])) for u in used
+        )
     return ops, kernels, reads, writes
 
 
@@ -214,8 +243,14 @@ def child(args) -> dict:
     scan = _time_scan(top, steps)
     out["jaxpr_design"] = dict(batched_ops(scan.params["jaxpr"].jaxpr, nb))
     for prec in ("float64", "float32"):
-        tjmap = TunnelJaxMap(structure, design, record, dtype=prec, chunk=args.chunk,
-                             devices=args.devices)  # fmt: skip
+        tjmap = TunnelJaxMap(
+            structure,
+            design,
+            record,
+            dtype=prec,
+            chunk=args.chunk,
+            devices=args.devices,
+        )
         compile_s = tjmap.compile(T, E)
         tjmap(T, E)  # warm
         walls, loads = [], []
@@ -228,10 +263,16 @@ def child(args) -> dict:
             raise RuntimeError(f"{int(failed.sum())} points failed ({prec})")
         ops, kernels, reads, writes = hlo_counts(tjmap.compiled.as_text())
         out[prec] = {
-            "hlo": dict(ops), "kernels": kernels, "compile_s": compile_s,
-            "reads": reads, "writes": writes,
-            "walls": walls, "loads": loads, "a": a.tolist(), "u": u.tolist(),
-        }  # fmt: skip
+            "hlo": dict(ops),
+            "kernels": kernels,
+            "compile_s": compile_s,
+            "reads": reads,
+            "writes": writes,
+            "walls": walls,
+            "loads": loads,
+            "a": a.tolist(),
+            "u": u.tolist(),
+        }
     out["points"], out["steps"] = len(T), steps
     return out
 
@@ -239,10 +280,23 @@ def child(args) -> dict:
 def run_child(tree: Path, args) -> dict:
     """Run the child on `tree` (a directory holding `tunnel_jax`)."""
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tree), str(HERE)]))
-    cmd = [sys.executable, str(Path(__file__).resolve()), "--child",
-           "--nx", str(args.nx), "--ny", str(args.ny), "--runs", str(args.runs),
-           "--chunk", str(args.chunk), "--devices", str(args.devices),
-           "--record", str(args.record)]  # fmt: skip
+    cmd = [
+        sys.executable,
+        str(Path(__file__).resolve()),
+        "--child",
+        "--nx",
+        str(args.nx),
+        "--ny",
+        str(args.ny),
+        "--runs",
+        str(args.runs),
+        "--chunk",
+        str(args.chunk),
+        "--devices",
+        str(args.devices),
+        "--record",
+        str(args.record),
+    ]
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=tree)
     if proc.returncode != 0:
         raise RuntimeError(f"child on {tree} failed:\n{proc.stderr[-4000:]}")
@@ -251,10 +305,19 @@ def run_child(tree: Path, args) -> dict:
 
 def export(rev: str, dest: Path) -> str:
     """`tunnel_jax` of git revision `rev` into `dest`; returns the commit."""
-    commit = subprocess.run(["git", "rev-parse", "--short", rev], cwd=ROOT,
-                            check=True, capture_output=True, text=True).stdout.strip()  # fmt: skip
-    archive = subprocess.run(["git", "archive", commit, "tunnel_jax"], cwd=ROOT,
-                             check=True, capture_output=True).stdout  # fmt: skip
+    commit = subprocess.run(
+        ["git", "rev-parse", "--short", rev],
+        cwd=ROOT,
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout.strip()
+    archive = subprocess.run(
+        ["git", "archive", commit, "tunnel_jax"],
+        cwd=ROOT,
+        check=True,
+        capture_output=True,
+    ).stdout
     subprocess.run(["tar", "-x", "-C", str(dest)], input=archive, check=True)
     return commit
 
@@ -289,34 +352,46 @@ def report(before: dict, after: dict, args, labels) -> None:
     ghz = args.ghz or (mhz / 1e3 if mhz else 2.1)
     peak = cores * ghz * 1e9 * lanes * 2  # float64 ops/s, an FMA counted as one
     n_pts, steps = after["points"], after["steps"]
-    rows = [("jaxpr, state ops per step (scaling.py)", "jaxpr_state"),
-            ("jaxpr, per design per step", "jaxpr_design")]  # fmt: skip
+    rows = [
+        ("jaxpr, state ops per step (scaling.py)", "jaxpr_state"),
+        ("jaxpr, per design per step", "jaxpr_design"),
+    ]
     print(f"{'operations per RK4 step':44s} {labels[0]:>14s} {labels[1]:>14s}  change")
     for name, key in rows:
         b, a = sum(before[key].values()), sum(after[key].values())
         print(f"{name:44s} {b:14d} {a:14d}  {a / b - 1:+.1%}")
     hb, ha = (sum(r["float64"]["hlo"].values()) for r in (before, after))
-    print(f"{'HLO, per design per step (what runs)':44s} {hb:14d} {ha:14d}  "
-          f"{ha / hb - 1:+.1%}")  # fmt: skip
+    print(
+        f"{'HLO, per design per step (what runs)':44s} {hb:14d} {ha:14d}  "
+        f"{ha / hb - 1:+.1%}"
+    )
     kb, ka = before["float64"]["kernels"], after["float64"]["kernels"]
     print(f"{'HLO kernels per step':44s} {kb:14d} {ka:14d}  {ka / kb - 1:+.1%}")
     for key in ("reads", "writes"):
         b, a = before["float64"][key], after["float64"][key]
-        print(f"{'HLO batch arrays ' + key + ' per step':44s} {b:14d} {a:14d}  "
-              f"{a / b - 1:+.1%}")  # fmt: skip
+        print(
+            f"{'HLO batch arrays ' + key + ' per step':44s} {b:14d} {a:14d}  "
+            f"{a / b - 1:+.1%}"
+        )
     for label, r in zip(labels, (before, after), strict=True):
         print(f"\n{label}: jaxpr state ops {_fmt(r['jaxpr_state'])}")
-        print(f"{label}: vector field {sum(r['jaxpr_rhs'].values())} "
-              f"({_fmt(r['jaxpr_rhs'])})")  # fmt: skip
+        print(
+            f"{label}: vector field {sum(r['jaxpr_rhs'].values())} "
+            f"({_fmt(r['jaxpr_rhs'])})"
+        )
         print(f"{label}: jaxpr per design {_fmt(r['jaxpr_design'])}")
         print(f"{label}: HLO per design {_fmt(r['float64']['hlo'])}")
-    print(f"\nthroughput ({args.nx} x {args.ny} = {n_pts} points x {steps} steps, "
-          f"{args.devices} devices, chunk {args.chunk}, min of {args.runs} runs; "
-          f"{model}: bound {cores} cores x {ghz:.2f} GHz x {lanes} lanes x 2 FMA "
-          "ports = "
-          f"{peak / 1e9:.0f} G ops/s in float64, x2 in float32)")  # fmt: skip
-    print(f"{'':22s} {'wall s':>8s} {'steps/s':>10s} {'HLO ops':>8s} "
-          f"{'bound steps/s':>14s} {'% bound':>8s} {'load':>10s}")  # fmt: skip
+    print(
+        f"\nthroughput ({args.nx} x {args.ny} = {n_pts} points x {steps} steps, "
+        f"{args.devices} devices, chunk {args.chunk}, min of {args.runs} runs; "
+        f"{model}: bound {cores} cores x {ghz:.2f} GHz x {lanes} lanes x 2 FMA "
+        "ports = "
+        f"{peak / 1e9:.0f} G ops/s in float64, x2 in float32)"
+    )
+    print(
+        f"{'':22s} {'wall s':>8s} {'steps/s':>10s} {'HLO ops':>8s} "
+        f"{'bound steps/s':>14s} {'% bound':>8s} {'load':>10s}"
+    )
     for label, r in zip(labels, (before, after), strict=True):
         for prec, lanes in (("float64", 1), ("float32", 2)):
             x = r[prec]
@@ -325,8 +400,10 @@ def report(before: dict, after: dict, args, labels) -> None:
             ops = sum(x["hlo"].values())
             bound = peak * lanes / ops
             load = f"{min(x['loads']):.2f}-{max(x['loads']):.2f}"
-            print(f"{label + ' ' + prec:22s} {wall:8.4f} {rate:10.3g} {ops:8d} "
-                  f"{bound:14.3g} {rate / bound:8.0%} {load:>10s}")  # fmt: skip
+            print(
+                f"{label + ' ' + prec:22s} {wall:8.4f} {rate:10.3g} {ops:8d} "
+                f"{bound:14.3g} {rate / bound:8.0%} {load:>10s}"
+            )
     print("\naccuracy (whole map, max relative difference)")
     for key, name in (("a", "a_c/g"), ("u", "u2/(2 l_x)")):
         b64, a64 = (np.asarray(r["float64"][key]) for r in (before, after))
@@ -343,19 +420,28 @@ def parse(argv=None):
     from map_throughput import DEFAULT_RECORD
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--before", default=None,
-                    help="git revision of the 'before' tree (default: merge base "
-                         "with main)")  # fmt: skip
+    ap.add_argument(
+        "--before",
+        default=None,
+        help="git revision of the 'before' tree (default: merge base with main)",
+    )
     ap.add_argument("--nx", type=int, default=41)
     ap.add_argument("--ny", type=int, default=41)
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--chunk", type=int, default=2048)
     ap.add_argument("--devices", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--ghz", type=float, default=None,
-                    help="clock for the flop bound (default: cpu MHz of "
-                         "/proc/cpuinfo, else 2.1)")  # fmt: skip
-    ap.add_argument("--lanes", type=int, default=0,
-                    help="float64 SIMD lanes (default: from /proc/cpuinfo)")  # fmt: skip
+    ap.add_argument(
+        "--ghz",
+        type=float,
+        default=None,
+        help="clock for the flop bound (default: cpu MHz of /proc/cpuinfo, else 2.1)",
+    )
+    ap.add_argument(
+        "--lanes",
+        type=int,
+        default=0,
+        help="float64 SIMD lanes (default: from /proc/cpuinfo)",
+    )
     ap.add_argument("--record", type=Path, default=DEFAULT_RECORD)
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     return ap.parse_args(argv)
@@ -368,15 +454,24 @@ def main(argv=None):
         return None
     rev = args.before
     if rev is None:
-        rev = subprocess.run(["git", "merge-base", "HEAD", "main"], cwd=ROOT,
-                             check=True, capture_output=True, text=True).stdout.strip()  # fmt: skip
+        rev = subprocess.run(
+            ["git", "merge-base", "HEAD", "main"],
+            cwd=ROOT,
+            check=True,
+            capture_output=True,
+            text=True,
+        ).stdout.strip()
     print(f"load average {os.getloadavg()[0]:.2f} at start ({os.cpu_count()} cores)")
     with tempfile.TemporaryDirectory() as tmp:
         commit = export(rev, Path(tmp))
         before = run_child(Path(tmp), args)
     after = run_child(ROOT, args)
-    head = subprocess.run(["git", "describe", "--always", "--dirty"], cwd=ROOT,
-                          capture_output=True, text=True).stdout.strip()  # fmt: skip
+    head = subprocess.run(
+        ["git", "describe", "--always", "--dirty"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    ).stdout.strip()
     print(f"before: tunnel_jax of {commit}; after: the checkout ({head})\n")
     report(before, after, args, ("before", "after"))
     return before, after

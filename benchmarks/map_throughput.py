@@ -81,8 +81,7 @@ def problem(record_path=DEFAULT_RECORD, dt=0.01, units="cm/s2"):
     tj.configure(host_devices="all", compilation_cache=True, xla_cpu_flags=True)
 
     structure = tj.Structure.content("c2")
-    design = tj.Design(T_is=2.0, zeta_is=0.1, eta_h=0.1, beta=-0.5, gamma=0.25,
-                       u_y=0.2)  # fmt: skip
+    design = tj.Design(T_is=2.0, zeta_is=0.1, eta_h=0.1, beta=-0.5, gamma=0.25, u_y=0.2)
     record = tj.read_record(record_path, dt=dt, units=units)
     return structure, design, record
 
@@ -163,8 +162,9 @@ class TunnelJaxMap:
             mesh = jax.make_mesh((devices,), ("p",))
             spec = PartitionSpec("p")
             self.sharding = NamedSharding(mesh, spec)
-            local = jax.shard_map(local, mesh=mesh, in_specs=(spec, spec),
-                                  out_specs=spec)  # fmt: skip
+            local = jax.shard_map(
+                local, mesh=mesh, in_specs=(spec, spec), out_specs=spec
+            )
         else:
             self.sharding = None
         self.fn = jax.jit(local)
@@ -261,8 +261,14 @@ def reference_peaks(structure, design, record, T_h, eta_I, rtol=1e-10, atol=1e-1
 
     out = []
     for T, E in zip(T_h, eta_I, strict=True):
-        pk = tj.simulate(structure, design.replace(T_h=float(T), eta_I=float(E)),
-                         record, rtol=rtol, atol=atol, method="adaptive").peaks  # fmt: skip
+        pk = tj.simulate(
+            structure,
+            design.replace(T_h=float(T), eta_I=float(E)),
+            record,
+            rtol=rtol,
+            atol=atol,
+            method="adaptive",
+        ).peaks
         out.append((float(pk.a_c_max_g), float(pk.u2_norm)))
     return np.array(out)
 
@@ -363,13 +369,22 @@ def run_numba(structure, design, record, T, E, sample, ref, runs, n_steps):
     vals = np.stack([out[:, 0] / float(s.g), out[:, 1] / (2 * float(s.l_x))], axis=1)
     err = max_rel_error(vals[sample], ref)
     note = f"{numba.get_num_threads()} threads; {_runs_note(times)}"
-    row = Row("numba RK4 prange, h = dt", wall, compile_s, len(T), n_steps,
-              mem.increment, err, note)  # fmt: skip
+    row = Row(
+        "numba RK4 prange, h = dt",
+        wall,
+        compile_s,
+        len(T),
+        n_steps,
+        mem.increment,
+        err,
+        note,
+    )
     return row, vals
 
 
-def run_scipy(structure, design, record, T, E, points, sample, ref, n_steps, *,
-              method, rtol, atol):  # fmt: skip
+def run_scipy(
+    structure, design, record, T, E, points, sample, ref, n_steps, *, method, rtol, atol
+):
     from _reference_loops import scipy_peaks
 
     s = structure
@@ -388,12 +403,22 @@ def run_scipy(structure, design, record, T, E, points, sample, ref, n_steps, *,
     err = max_rel_error(vals[: len(sample)], ref)
     mean = statistics.fmean(per_point)
     wall = mean * len(T)
-    note = (f"EXTRAPOLATED: {len(points)} random points timed, {mean:.2f} s/point "
-            f"(min {min(per_point):.2f}, max {max(per_point):.2f}) x {len(T)} points; "
-            f"{method} rtol {rtol:g} atol {atol:g}, {statistics.fmean(nfev):.0f} "
-            "RHS evaluations per point")  # fmt: skip
-    row = Row(f"scipy solve_ivp {method} loop", wall, 0.0, len(T), n_steps,
-              mem.increment, err, note)  # fmt: skip
+    note = (
+        f"EXTRAPOLATED: {len(points)} random points timed, {mean:.2f} s/point "
+        f"(min {min(per_point):.2f}, max {max(per_point):.2f}) x {len(T)} points; "
+        f"{method} rtol {rtol:g} atol {atol:g}, {statistics.fmean(nfev):.0f} "
+        "RHS evaluations per point"
+    )
+    row = Row(
+        f"scipy solve_ivp {method} loop",
+        wall,
+        0.0,
+        len(T),
+        n_steps,
+        mem.increment,
+        err,
+        note,
+    )
     return row
 
 
@@ -424,18 +449,22 @@ def versions() -> str:
 
 
 def print_table(rows, base):
-    head = (f"{'method':<44} {'wall s':>8} {'compile s':>9} {'sims/s':>9} "
-            f"{'steps/s':>9} {'RSS MB':>7} {'err a_c/g':>9} {'err u2n':>9} "
-            f"{'tj64 x':>7}  ok")  # fmt: skip
+    head = (
+        f"{'method':<44} {'wall s':>8} {'compile s':>9} {'sims/s':>9} "
+        f"{'steps/s':>9} {'RSS MB':>7} {'err a_c/g':>9} {'err u2n':>9} "
+        f"{'tj64 x':>7}  ok"
+    )
     print(head)
     print("-" * len(head))
     for r in rows:
         sims = r.n_points / r.wall
         ratio = r.wall / base.wall
         ok = "yes" if r.accurate else "NO"
-        print(f"{r.name:<44} {r.wall:8.3f} {r.compile_s:9.2f} {sims:9.3g} "
-              f"{sims * r.n_steps:9.3g} {r.rss / 2**20:7.0f} {r.err[0]:9.1e} "
-              f"{r.err[1]:9.1e} {ratio:7.3g}  {ok}")  # fmt: skip
+        print(
+            f"{r.name:<44} {r.wall:8.3f} {r.compile_s:9.2f} {sims:9.3g} "
+            f"{sims * r.n_steps:9.3g} {r.rss / 2**20:7.0f} {r.err[0]:9.1e} "
+            f"{r.err[1]:9.1e} {ratio:7.3g}  {ok}"
+        )
     print()
     print("tj64 x: wall time of the method / wall time of tunnel-jax float64 (how many")
     print("times faster tunnel-jax float64 is). steps/s: grid points x record steps")
@@ -447,11 +476,15 @@ def print_table(rows, base):
             print(f"  {r.name}: {r.note}")
     bad = [r.name for r in rows if not r.accurate]
     if bad:
-        print(f"NOT A FAIR COMPARISON: {', '.join(bad)} not within {ACCURACY:.1%} "
-              "of the reference.")  # fmt: skip
+        print(
+            f"NOT A FAIR COMPARISON: {', '.join(bad)} not within {ACCURACY:.1%} "
+            "of the reference."
+        )
     else:
-        print(f"All methods are within {ACCURACY:.1%} of the reference: the comparison "
-              "is at equal accuracy.")  # fmt: skip
+        print(
+            f"All methods are within {ACCURACY:.1%} of the reference: the comparison "
+            "is at equal accuracy."
+        )
 
 
 # ------------------------------------------------- what a user gets by default
@@ -478,8 +511,9 @@ print(json.dumps({"walls": walls, "devices": len(jax.devices())}))
 
 def _clean_env(cache: str = "off") -> dict:
     """The environment of a new user: no XLA_FLAGS or tunnel-jax settings."""
-    env = {k: v for k, v in os.environ.items()
-           if not k.startswith(("XLA_", "TUNNEL_JAX_"))}  # fmt: skip
+    env = {
+        k: v for k, v in os.environ.items() if not k.startswith(("XLA_", "TUNNEL_JAX_"))
+    }
     env["TUNNEL_JAX_CACHE_DIR"] = cache
     env["PYTHONPATH"] = str(HERE.parent)
     return env
@@ -493,9 +527,18 @@ def run_library_defaults(args, T, E, sample, ref, n_steps):
 
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "map.npz"
-        argv = [sys.executable, "-c", _DEFAULTS_CHILD, str(args.record),
-                str(args.dt), args.units, str(args.nx), str(args.ny), str(out),
-                str(max(2, args.runs))]  # fmt: skip
+        argv = [
+            sys.executable,
+            "-c",
+            _DEFAULTS_CHILD,
+            str(args.record),
+            str(args.dt),
+            args.units,
+            str(args.nx),
+            str(args.ny),
+            str(out),
+            str(max(2, args.runs)),
+        ]
         proc = subprocess.run(argv, env=_clean_env(), capture_output=True, text=True)
         if proc.returncode:
             raise RuntimeError(proc.stderr[-3000:])
@@ -505,10 +548,20 @@ def run_library_defaults(args, T, E, sample, ref, n_steps):
     walls = got["walls"]
     wall = statistics.median(walls[1:])
     err = max_rel_error(np.stack([a[sample], u[sample]], axis=1), ref)
-    note = (f"fresh process, no flags set by the user; {got['devices']} device(s); "
-            f"calls {' '.join(f'{w:.3f}' for w in walls)} s (the first compiles)")  # fmt: skip
-    row = Row("performance_map, defaults (new process)", wall, walls[0] - wall,
-              len(T), n_steps, 0, err, note)  # fmt: skip
+    note = (
+        f"fresh process, no flags set by the user; {got['devices']} device(s); "
+        f"calls {' '.join(f'{w:.3f}' for w in walls)} s (the first compiles)"
+    )
+    row = Row(
+        "performance_map, defaults (new process)",
+        wall,
+        walls[0] - wall,
+        len(T),
+        n_steps,
+        0,
+        err,
+        note,
+    )
     return row, a, u
 
 
@@ -519,11 +572,33 @@ def run_cli_map(args, T, E, n_steps, lib) -> Row:
     import subprocess
 
     def wall(nx, ny):
-        cmd = [sys.executable, "-m", "tunnel_jax.cli", "map", "--record",
-               str(args.record), "--dt", str(args.dt), "--units", args.units,
-               "--x", f"T_h=0.5:3.0:{nx}", "--y", f"eta_I=0:0.5:{ny}",
-               "--set", "beta=-0.5", "--set", "u_y=0.2", "--set", "eta_h=0.1",
-               "--set", "gamma=0.25", "--set", "zeta_is=0.1", "--json"]  # fmt: skip
+        cmd = [
+            sys.executable,
+            "-m",
+            "tunnel_jax.cli",
+            "map",
+            "--record",
+            str(args.record),
+            "--dt",
+            str(args.dt),
+            "--units",
+            args.units,
+            "--x",
+            f"T_h=0.5:3.0:{nx}",
+            "--y",
+            f"eta_I=0:0.5:{ny}",
+            "--set",
+            "beta=-0.5",
+            "--set",
+            "u_y=0.2",
+            "--set",
+            "eta_h=0.1",
+            "--set",
+            "gamma=0.25",
+            "--set",
+            "zeta_is=0.1",
+            "--json",
+        ]
         t = time.perf_counter()
         proc = subprocess.run(cmd, env=_clean_env(), capture_output=True, text=True)
         took = time.perf_counter() - t
@@ -536,13 +611,20 @@ def run_cli_map(args, T, E, n_steps, lib) -> Row:
     compute = big - small
     # The CLI prints the grid minima: compare them with those of the library map.
     a, u = lib
-    err = np.array([abs(summary["min_a_c_max_g"] / np.nanmin(a) - 1),
-                    abs(summary["min_u2_norm"] / np.nanmin(u) - 1)])  # fmt: skip
-    note = (f"wall {big:.2f} s ({args.nx} x {args.ny}) - {small:.2f} s (2 x 2), "
-            "new processes, no flags set by the user; err: its grid minima against "
-            "those of performance_map")  # fmt: skip
-    return Row("tunnel-jax map (CLI, defaults)", compute, 0.0, len(T), n_steps, 0,
-               err, note)  # fmt: skip
+    err = np.array(
+        [
+            abs(summary["min_a_c_max_g"] / np.nanmin(a) - 1),
+            abs(summary["min_u2_norm"] / np.nanmin(u) - 1),
+        ]
+    )
+    note = (
+        f"wall {big:.2f} s ({args.nx} x {args.ny}) - {small:.2f} s (2 x 2), "
+        "new processes, no flags set by the user; err: its grid minima against "
+        "those of performance_map"
+    )
+    return Row(
+        "tunnel-jax map (CLI, defaults)", compute, 0.0, len(T), n_steps, 0, err, note
+    )
 
 
 # ------------------------------------------------------------------------ main
@@ -553,11 +635,16 @@ def parse(argv=None):
     ap.add_argument("--record", type=Path, default=DEFAULT_RECORD)
     ap.add_argument("--dt", type=float, default=0.01, help="record sample interval")
     ap.add_argument("--units", default="cm/s2", help="record units: cm/s2, m/s2, g")
-    ap.add_argument("--precision", choices=("both", "float64", "float32"),
-                    default="both")  # fmt: skip
+    ap.add_argument(
+        "--precision", choices=("both", "float64", "float32"), default="both"
+    )
     ap.add_argument("--chunk", type=int, default=2048, help="points per vmap batch")
-    ap.add_argument("--devices", type=int, default=os.cpu_count() or 1,
-                    help="host devices to shard over (default one per core)")  # fmt: skip
+    ap.add_argument(
+        "--devices",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="host devices to shard over (default one per core)",
+    )
     ap.add_argument("--xla-flags", choices=("tuned", "none"), default="tuned")
     ap.add_argument("--runs", type=int, default=3, help="timed runs per method (>=3)")
     ap.add_argument("--error-points", type=int, default=8)
@@ -597,24 +684,34 @@ def main(argv=None):
     print(f"machine : {machine()}; load average {os.getloadavg()[0]:.2f} at start")
     print(f"versions: {versions()}")
     print(f"XLA_FLAGS='{flags}'  devices: {jax.devices()}")
-    print(f"record  : {record.name}, {record.n} samples, dt {float(record.dt):g} s, "
-          f"PGA {float(record.pga) / tj.G_RECORD:.3f} g")  # fmt: skip
+    print(
+        f"record  : {record.name}, {record.n} samples, dt {float(record.dt):g} s, "
+        f"PGA {float(record.pga) / tj.G_RECORD:.3f} g"
+    )
     print(
         f"grid    : {args.nx} x {args.ny} = {n_pts} points (T_h 0.5-3.0 s, eta_I "
         f"0-0.5), content c2, beta -0.5, gamma 0.25, u_y 0.2 m, eta_h 0.1, T_is 2 s"
     )
     t0 = time.perf_counter()
     ref = reference_peaks(structure, design, record, T[sample], E[sample])
-    print(f"reference: tj.simulate (Tsit5, rtol 1e-10, atol 1e-12) at {len(sample)} "
-          f"random grid points, {time.perf_counter() - t0:.1f} s\n")  # fmt: skip
+    print(
+        f"reference: tj.simulate (Tsit5, rtol 1e-10, atol 1e-12) at {len(sample)} "
+        f"random grid points, {time.perf_counter() - t0:.1f} s\n"
+    )
 
     rows, maps = [], {}
     precisions = (
         ("float64", "float32") if args.precision == "both" else (args.precision,)
     )
     for prec in precisions:
-        tjmap = TunnelJaxMap(structure, design, record, dtype=prec, chunk=args.chunk,
-                             devices=args.devices)  # fmt: skip
+        tjmap = TunnelJaxMap(
+            structure,
+            design,
+            record,
+            dtype=prec,
+            chunk=args.chunk,
+            devices=args.devices,
+        )
         name = f"tunnel-jax {prec} ({args.devices} dev, chunk {args.chunk})"
         row, a, u = run_tunnel_jax(name, tjmap, T, E, sample, ref, args.runs, n_steps)
         rows.append(row)
@@ -625,17 +722,39 @@ def main(argv=None):
         rows.append(run_cli_map(args, T, E, n_steps, (a_lib, u_lib)))
     if "plain" not in args.skip:
         tjmap = TunnelJaxMap(structure, design, record, dtype="float64")
-        row, *_ = run_tunnel_jax("tunnel-jax float64 plain jit(vmap), 1 dev", tjmap,
-                                 T, E, sample, ref, args.runs, n_steps)  # fmt: skip
+        row, *_ = run_tunnel_jax(
+            "tunnel-jax float64 plain jit(vmap), 1 dev",
+            tjmap,
+            T,
+            E,
+            sample,
+            ref,
+            args.runs,
+            n_steps,
+        )
         rows.append(row)
     if "numba" not in args.skip:
-        row, _ = run_numba(structure, design, record, T, E, sample, ref, args.runs,
-                           n_steps)  # fmt: skip
+        row, _ = run_numba(
+            structure, design, record, T, E, sample, ref, args.runs, n_steps
+        )
         rows.append(row)
     if "scipy" not in args.skip:
-        rows.append(run_scipy(structure, design, record, T, E, points, sample, ref,
-                              n_steps, method=args.scipy_method, rtol=args.scipy_rtol,
-                              atol=args.scipy_atol))  # fmt: skip
+        rows.append(
+            run_scipy(
+                structure,
+                design,
+                record,
+                T,
+                E,
+                points,
+                sample,
+                ref,
+                n_steps,
+                method=args.scipy_method,
+                rtol=args.scipy_rtol,
+                atol=args.scipy_atol,
+            )
+        )
 
     print_table(rows, rows[0])
     print()
@@ -658,9 +777,11 @@ def main(argv=None):
     if "float64" in maps:
         text = maps["float64"][2].compiled.as_text()
         n_arr, shapes = loop_carry_layout(text)
-        print(f"HLO layout: the time loop carries {n_arr} float arrays of shape(s) "
-              f"{sorted(shapes)} (one chunk on one device): a struct of arrays, "
-              "one 1-D array per state component.")  # fmt: skip
+        print(
+            f"HLO layout: the time loop carries {n_arr} float arrays of shape(s) "
+            f"{sorted(shapes)} (one chunk on one device): a struct of arrays, "
+            "one 1-D array per state component."
+        )
     import resource
 
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**10

@@ -44,8 +44,25 @@ from map_throughput import (  # noqa: E402
 )
 
 
-ARITH = {"add", "sub", "mul", "div", "neg", "abs", "sign", "max", "min", "pow",
-         "integer_pow", "exp", "log", "sqrt", "rsqrt", "select_n", "square"}  # fmt: skip
+ARITH = {
+    "add",
+    "sub",
+    "mul",
+    "div",
+    "neg",
+    "abs",
+    "sign",
+    "max",
+    "min",
+    "pow",
+    "integer_pow",
+    "exp",
+    "log",
+    "sqrt",
+    "rsqrt",
+    "select_n",
+    "square",
+}
 
 
 # ----------------------------------------------------------------- op counting
@@ -57,8 +74,9 @@ def count_ops(jaxpr, dependent) -> Counter:
     dep = {v: d for v, d in zip(jaxpr.invars, dependent, strict=True)}
     ops = Counter()
     for eqn in jaxpr.eqns:
-        flags = [False if isinstance(v, Literal) else dep.get(v, False)
-                 for v in eqn.invars]  # fmt: skip
+        flags = [
+            False if isinstance(v, Literal) else dep.get(v, False) for v in eqn.invars
+        ]
         if not any(flags):
             continue
         sub = eqn.params.get("jaxpr")
@@ -83,8 +101,9 @@ def profile_counts(structure, design, record):
     dyn, y0 = model.prepare(), model.equilibrium()
     rhs = jax.make_jaxpr(lambda y, a: dyn.rates(y, a)[0])(y0, 0.1).jaxpr
     per_rhs = count_ops(rhs, [True] * len(rhs.invars))
-    top = jax.make_jaxpr(lambda T: tj.peaks(structure, design.replace(T_h=T),
-                                            record))(1.5).jaxpr  # fmt: skip
+    top = jax.make_jaxpr(lambda T: tj.peaks(structure, design.replace(T_h=T), record))(
+        1.5
+    ).jaxpr
     (scan,) = [e for e in top.eqns if e.primitive.name == "scan"]
     body = scan.params["jaxpr"].jaxpr
     n_consts = scan.params["num_consts"]
@@ -106,8 +125,9 @@ def fit_linear(x, t):
 
 def time_map(structure, design, record, T, E, *, chunk, devices, runs):
     """(compile s, median wall s, min wall s) of the map over the points (T, E)."""
-    tjmap = TunnelJaxMap(structure, design, record, dtype="float64", chunk=chunk,
-                         devices=devices)  # fmt: skip
+    tjmap = TunnelJaxMap(
+        structure, design, record, dtype="float64", chunk=chunk, devices=devices
+    )
     compile_s = tjmap.compile(T, E)
     times = []
     for _ in range(runs):
@@ -124,35 +144,55 @@ def random_points(n, rng):
 
 
 def scan_points(args, structure, design, record, rng):
-    print(f"== 1. time against grid points (record {record.n} samples, chunk "
-          f"{args.chunk}, {args.devices} devices)")  # fmt: skip
-    print(f"{'points':>8} {'compile s':>9} {'wall s':>8} {'min s':>8} "
-          f"{'us/point':>9} {'ns/point-step':>13} {'steps/s':>9}")  # fmt: skip
+    print(
+        f"== 1. time against grid points (record {record.n} samples, chunk "
+        f"{args.chunk}, {args.devices} devices)"
+    )
+    print(
+        f"{'points':>8} {'compile s':>9} {'wall s':>8} {'min s':>8} "
+        f"{'us/point':>9} {'ns/point-step':>13} {'steps/s':>9}"
+    )
     sizes = [int(round(v)) for v in np.logspace(0, 5, 11)]
     sizes = [n for n in sizes if n <= args.max_points]
     done, per_point = [], None
     for n in sizes:
         if per_point is not None and per_point * n * (args.runs + 1) > args.budget:
-            print(f"  capped: {n} points and more skipped (predicted "
-                  f"{per_point * n:.0f} s per run, budget {args.budget:g} s for "
-                  f"{args.runs} runs on this {os.cpu_count()}-core machine)")  # fmt: skip
+            print(
+                f"  capped: {n} points and more skipped (predicted "
+                f"{per_point * n:.0f} s per run, budget {args.budget:g} s for "
+                f"{args.runs} runs on this {os.cpu_count()}-core machine)"
+            )
             break
         T, E = random_points(n, rng)
-        c, med, mn = time_map(structure, design, record, T, E, chunk=args.chunk,
-                              devices=args.devices, runs=args.runs)  # fmt: skip
+        c, med, mn = time_map(
+            structure,
+            design,
+            record,
+            T,
+            E,
+            chunk=args.chunk,
+            devices=args.devices,
+            runs=args.runs,
+        )
         steps = n * (record.n - 1)
-        print(f"{n:8d} {c:9.2f} {med:8.4f} {mn:8.4f} {mn / n * 1e6:9.1f} "
-              f"{mn / steps * 1e9:13.2f} {steps / mn:9.3g}")  # fmt: skip
+        print(
+            f"{n:8d} {c:9.2f} {med:8.4f} {mn:8.4f} {mn / n * 1e6:9.1f} "
+            f"{mn / steps * 1e9:13.2f} {steps / mn:9.3g}"
+        )
         done.append((n, mn))
         per_point = mn / n
     else:
-        print(f"  no size capped: all sizes up to {sizes[-1]} points ran within the "
-              f"budget of {args.budget:g} s")  # fmt: skip
+        print(
+            f"  no size capped: all sizes up to {sizes[-1]} points ran within the "
+            f"budget of {args.budget:g} s"
+        )
     t0, c = fit_linear(*zip(*done, strict=True))
-    print(f"fit: t = {t0 * 1e3:.1f} ms + {c * 1e6:.2f} us x points; the fixed per-call "
-          f"cost (per-step loop overhead x {record.n - 1} steps + dispatch) ends and "
-          f"the linear cost begins at about {t0 / c:.0f} points "
-          f"({t0 / c / args.devices:.0f} per device).")  # fmt: skip
+    print(
+        f"fit: t = {t0 * 1e3:.1f} ms + {c * 1e6:.2f} us x points; the fixed per-call "
+        f"cost (per-step loop overhead x {record.n - 1} steps + dispatch) ends and "
+        f"the linear cost begins at about {t0 / c:.0f} points "
+        f"({t0 / c / args.devices:.0f} per device)."
+    )
     return done, (t0, c)
 
 
@@ -169,15 +209,26 @@ def scan_length(args, structure, design, record, n_points, rng):
     accel = np.asarray(record.accel)
     dt = float(record.dt)
     records = [record.window(L) for L in (1.0, 2.5, 5.0, 10.0, 20.0)] + [record]
-    records += [tj.Record(np.tile(accel, k), dt, name=f"{record.name} x{k}")
-                for k in (2, 4)]  # the record repeated end to end  # fmt: skip
+    records += [
+        tj.Record(np.tile(accel, k), dt, name=f"{record.name} x{k}") for k in (2, 4)
+    ]  # the record repeated end to end
     rows = []
     for rec in records:
-        _, med, mn = time_map(structure, design, rec, T, E, chunk=args.chunk,
-                              devices=args.devices, runs=args.runs)  # fmt: skip
+        _, med, mn = time_map(
+            structure,
+            design,
+            rec,
+            T,
+            E,
+            chunk=args.chunk,
+            devices=args.devices,
+            runs=args.runs,
+        )
         steps = rec.n - 1
-        print(f"{float(rec.duration):8.2f} {steps:7d} {med:8.4f} {mn:8.4f} "
-              f"{mn / steps / n_points * 1e9:13.2f}")  # fmt: skip
+        print(
+            f"{float(rec.duration):8.2f} {steps:7d} {med:8.4f} {mn:8.4f} "
+            f"{mn / steps / n_points * 1e9:13.2f}"
+        )
         rows.append((steps, mn))
     t0, c = fit_linear(*zip(*rows, strict=True))
     print(
@@ -191,8 +242,10 @@ def profile(args, structure, design, record, by_points):
     print("\n== 3. where the time of one step goes")
     per_rhs, per_step = profile_counts(structure, design, record)
     n_rhs, n_step = sum(per_rhs.values()), sum(per_step.values())
-    print(f"ops per vector-field evaluation: {n_rhs} ({dict(per_rhs)}; the pow and "
-          "select of |z|^n fold away for a constant n = 1)")  # fmt: skip
+    print(
+        f"ops per vector-field evaluation: {n_rhs} ({dict(per_rhs)}; the pow and "
+        "select of |z|^n fold away for a constant n = 1)"
+    )
     print(
         f"ops per RK4 step with running peaks: {n_step} (4 evaluations = "
         f"{4 * n_rhs}, RK4 combination and peaks {n_step - 4 * n_rhs})"
@@ -207,23 +260,31 @@ def profile(args, structure, design, record, by_points):
         )
     ns = big[1] / (big[0] * steps) * 1e9
     rate = n_step / (ns * 1e-9)
-    print(f"time per point-step at {big[0]} points: {ns:.2f} ns on {args.devices} "
-          f"devices, i.e. {rate / 1e9:.1f} G ops/s")  # fmt: skip
+    print(
+        f"time per point-step at {big[0]} points: {ns:.2f} ns on {args.devices} "
+        f"devices, i.e. {rate / 1e9:.1f} G ops/s"
+    )
     ghz, lanes, ports = args.ghz, 8, 2  # AVX-512: 8 float64 lanes, 2 FMA ports
     peak = os.cpu_count() * ghz * 1e9 * lanes * ports
-    print(f"flop-bound limit: {os.cpu_count()} cores x {ghz:g} GHz x {lanes} lanes "
-          f"x {ports} vector ports = {peak / 1e9:.0f} G ops/s (an FMA counted as one "
-          f"op), i.e. {peak / n_step:.3g} steps/s ({n_step / peak * 1e9:.2f} "
-          "ns/point-step) in float64, twice that in float32; the map runs at "
-          f"{rate / peak:.0%} of it.")  # fmt: skip
+    print(
+        f"flop-bound limit: {os.cpu_count()} cores x {ghz:g} GHz x {lanes} lanes "
+        f"x {ports} vector ports = {peak / 1e9:.0f} G ops/s (an FMA counted as one "
+        f"op), i.e. {peak / n_step:.3g} steps/s ({n_step / peak * 1e9:.2f} "
+        "ns/point-step) in float64, twice that in float32; the map runs at "
+        f"{rate / peak:.0%} of it."
+    )
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--record", type=Path, default=DEFAULT_RECORD)
     ap.add_argument("--max-points", type=int, default=100_000)
-    ap.add_argument("--budget", type=float, default=90.0,
-                    help="skip sizes predicted to take longer (s, all runs)")  # fmt: skip
+    ap.add_argument(
+        "--budget",
+        type=float,
+        default=90.0,
+        help="skip sizes predicted to take longer (s, all runs)",
+    )
     ap.add_argument("--length-points", type=int, default=1681)
     ap.add_argument("--chunk", type=int, default=2048)
     ap.add_argument("--devices", type=int, default=os.cpu_count() or 1)

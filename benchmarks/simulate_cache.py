@@ -46,8 +46,11 @@ def one(method: str, system: str, cache: str) -> dict:
     w = time.perf_counter()
     out = subprocess.run(
         [sys.executable, "-c", CHILD, method, system, cache, str(KOBE)],
-        env=env, capture_output=True, text=True, check=True,
-    )  # fmt: skip
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     r = json.loads(out.stdout.strip().splitlines()[-1])
     r["process"] = time.perf_counter() - w
     return r

@@ -47,10 +47,12 @@ def main() -> None:
     S, D = tj.Structure.content("c2"), tj.Design()
     psd = tj.stochastic.KanaiTajimi(0.01, 5 * np.pi, 0.6)
     print(f"devices {jax.device_count()}, cpus {os.cpu_count()}", flush=True)
-    variants = {"old": dict(method="iteration", shard=False),
-                "iteration+shard": dict(method="iteration", shard=True),
-                "newton": dict(method="newton", shard=False),
-                "new": dict(method="newton", shard=True)}  # fmt: skip
+    variants = {
+        "old": dict(method="iteration", shard=False),
+        "iteration+shard": dict(method="iteration", shard=True),
+        "newton": dict(method="newton", shard=False),
+        "new": dict(method="newton", shard=True),
+    }
     per_point = {}
     for n in args.sizes:
         x = ("T_h", np.linspace(0.5, 3.0, n))
@@ -63,16 +65,20 @@ def main() -> None:
             wall = time.perf_counter() - t0
             res[name] = (wall, ds)
             per_point[name] = wall / n**2
-            print(f"{n}x{n} {name}: {wall:8.2f} s  ({wall / n**2 * 1e6:7.1f} us/point)"
-                  f"  failed {int(ds['failed'].sum())}  load {os.getloadavg()[0]:.2f}",
-                  flush=True)  # fmt: skip
+            print(
+                f"{n}x{n} {name}: {wall:8.2f} s  ({wall / n**2 * 1e6:7.1f} us/point)"
+                f"  failed {int(ds['failed'].sum())}  load {os.getloadavg()[0]:.2f}",
+                flush=True,
+            )
         a = res["old"][1]["a_c_rms"].values
         for name in variants:
             b = res[name][1]["a_c_rms"].values
             ok = np.isfinite(a) & np.isfinite(b)
-            print(f"{n}x{n} {name}: speed-up {res['old'][0] / res[name][0]:.2f}x, "
-                  f"max rel diff of RMS a_c {np.max(np.abs(b[ok] / a[ok] - 1)):.1e}",
-                  flush=True)  # fmt: skip
+            print(
+                f"{n}x{n} {name}: speed-up {res['old'][0] / res[name][0]:.2f}x, "
+                f"max rel diff of RMS a_c {np.max(np.abs(b[ok] / a[ok] - 1)):.1e}",
+                flush=True,
+            )
     for name, t in per_point.items():
         print(
             f"1001x1001 {name} (extrapolated from {args.sizes[-1]}^2): "

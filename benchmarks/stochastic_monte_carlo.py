@@ -38,7 +38,7 @@ STRONG = [  # (label, design changes, S0)
         "hardening, large z: beta = -0.5, u_y = 0.05, S0 = 0.05",
         {"u_y": 0.05},
         0.05,
-    ),  # fmt: skip
+    ),
     ("softening beta = 0.5, u_y = 0.05", {"beta": 0.5, "u_y": 0.05}, 0.01),
     ("softening beta = 0.5, S0 = 0.05", {"beta": 0.5}, 0.05),
 ]
@@ -48,8 +48,11 @@ def one(s, d, psd, n_records):
     el = stochastic_response(s, d, psd, "hmdi")
     t0 = time.perf_counter()
     mc = monte_carlo(s, d, psd, "hmdi", n_records=n_records)
-    row = {"wall_s": time.perf_counter() - t0, "failed": mc["failed"],
-           "converged": bool(el.converged)}  # fmt: skip
+    row = {
+        "wall_s": time.perf_counter() - t0,
+        "failed": mc["failed"],
+        "converged": bool(el.converged),
+    }
     for k in KEYS:
         e, m = float(el.rms[k]), mc[k]
         row[k] = {"el": e, "mc": m["rms"], "se": m["se"], "err": e / m["rms"] - 1}
@@ -63,8 +66,12 @@ def main():
     a = ap.parse_args()
     s = tj.Structure.content("c2")
     base = tj.Design()
-    out = {"records": a.records, "psd": "KanaiTajimi(0.01, 5 pi, 0.6)",
-           "grid": [], "strong": []}  # fmt: skip
+    out = {
+        "records": a.records,
+        "psd": "KanaiTajimi(0.01, 5 pi, 0.6)",
+        "grid": [],
+        "strong": [],
+    }
     for T_h in T_H:
         for eta_I in ETA_I:
             row = one(s, base.replace(T_h=T_h, eta_I=eta_I), PSD, a.records)

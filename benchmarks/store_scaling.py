@@ -93,8 +93,16 @@ def worker_map(a) -> dict:
 
     def one(out):
         t0 = time.perf_counter()
-        ds = tj.performance_map(tj.Structure(), tj.Design(), rec, x, y, out=out,
-                                chunk_size=a.chunk_size, progress=False)  # fmt: skip
+        ds = tj.performance_map(
+            tj.Structure(),
+            tj.Design(),
+            rec,
+            x,
+            y,
+            out=out,
+            chunk_size=a.chunk_size,
+            progress=False,
+        )
         return ds, time.perf_counter() - t0
 
     memory = {}
@@ -108,13 +116,21 @@ def worker_map(a) -> dict:
         memory["store_adds_s"] = wall - memory["wall_s"]
         memory["store_adds_share"] = memory["store_adds_s"] / wall
 
-    return {"n_points": a.n * a.n, "wall_s": wall, "store_s": spent["s"],
-            "without_store": memory,
-            "store_calls": spent["calls"],
-            "store_by_method_s": spent["by_method_s"], "store_share": spent["s"] / wall,
-            "max_rss_mb": maxrss_mb(), "cpu_s": cpu_s(), "devices": len(jax.local_devices()),
-            "process": jax.process_index(), "processes": jax.process_count(),
-            "min_a_c_max_g": float(ds["min_a_c_max_g"])}  # fmt: skip
+    return {
+        "n_points": a.n * a.n,
+        "wall_s": wall,
+        "store_s": spent["s"],
+        "without_store": memory,
+        "store_calls": spent["calls"],
+        "store_by_method_s": spent["by_method_s"],
+        "store_share": spent["s"] / wall,
+        "max_rss_mb": maxrss_mb(),
+        "cpu_s": cpu_s(),
+        "devices": len(jax.local_devices()),
+        "process": jax.process_index(),
+        "processes": jax.process_count(),
+        "min_a_c_max_g": float(ds["min_a_c_max_g"]),
+    }
 
 
 def worker_layout(a) -> dict:
@@ -126,12 +142,16 @@ def worker_layout(a) -> dict:
     from tunnel_jax.runner import ZarrStore
 
     n, cs = a.n * a.n, 1024
-    layout = {k: ((), np.float64) for k in ("a_c_max_g", "u2_norm", "stroke_max",
-                                            "u_h_max", "a_c_max", "u2_max")}  # fmt: skip
+    layout = {
+        k: ((), np.float64)
+        for k in ("a_c_max_g", "u2_norm", "stroke_max", "u_h_max", "a_c_max", "u2_max")
+    }
     layout["failed"] = ((), np.bool_)
     rng = np.random.default_rng(0)
-    chunk = {k: (rng.random(cs) if dt == np.float64 else rng.random(cs) < 0.01)
-             for k, (_, dt) in layout.items()}  # fmt: skip
+    chunk = {
+        k: (rng.random(cs) if dt == np.float64 else rng.random(cs) < 0.01)
+        for k, (_, dt) in layout.items()
+    }
     root = Path(a.out)
     store = ZarrStore(root / "layout.zarr", {"bench": n})
     t0 = time.perf_counter()
@@ -163,15 +183,22 @@ def worker_layout(a) -> dict:
             np.savez(f, fingerprint=np.array(json.dumps({"bench": n})), **buffers)
         os.replace(tmp, side)
     t_side = (time.perf_counter() - t0) / saves
-    return {"n_points": n, "chunk_size": cs, "n_chunks": n_chunks,
-            "zarr_prepare_s": t_prep, "zarr_write_all_s": t_write,
-            "zarr_write_per_chunk_ms": 1e3 * t_write / n_chunks,
-            "zarr_read_mask_s": t_mask, "zarr_gather_s": t_gather,
-            "zarr_bytes": size, "max_rss_mb_after_store": rss_store,
-            "sidecar_save_s": t_side,
-            "sidecar_bytes": side.stat().st_size,
-            "sidecar_all_chunks_s_extrapolated": t_side * n_chunks,
-            "sidecar_saves_timed": saves}  # fmt: skip
+    return {
+        "n_points": n,
+        "chunk_size": cs,
+        "n_chunks": n_chunks,
+        "zarr_prepare_s": t_prep,
+        "zarr_write_all_s": t_write,
+        "zarr_write_per_chunk_ms": 1e3 * t_write / n_chunks,
+        "zarr_read_mask_s": t_mask,
+        "zarr_gather_s": t_gather,
+        "zarr_bytes": size,
+        "max_rss_mb_after_store": rss_store,
+        "sidecar_save_s": t_side,
+        "sidecar_bytes": side.stat().st_size,
+        "sidecar_all_chunks_s_extrapolated": t_side * n_chunks,
+        "sidecar_saves_timed": saves,
+    }
 
 
 # ---------------------------------------------------------------- orchestrator
@@ -180,8 +207,11 @@ def env(devices: int | None) -> dict:
         **os.environ,
         "PYTHONPATH": f"{REPO}{os.pathsep}{os.environ.get('PYTHONPATH', '')}",
     }
-    flags = [t for t in e.get("XLA_FLAGS", "").split()
-             if "xla_force_host_platform_device_count" not in t]  # fmt: skip
+    flags = [
+        t
+        for t in e.get("XLA_FLAGS", "").split()
+        if "xla_force_host_platform_device_count" not in t
+    ]
     if devices is not None:
         flags.append(f"--xla_force_host_platform_device_count={devices}")
     e["XLA_FLAGS"] = " ".join(flags)
@@ -189,8 +219,18 @@ def env(devices: int | None) -> dict:
 
 
 def cmd(mode, out, a, *extra, n=None) -> list[str]:
-    c = [sys.executable, str(Path(__file__).resolve()), "--worker", mode, "--out",
-         str(out), "--n", str(n or a.n), "--record", str(a.record)]  # fmt: skip
+    c = [
+        sys.executable,
+        str(Path(__file__).resolve()),
+        "--worker",
+        mode,
+        "--out",
+        str(out),
+        "--n",
+        str(n or a.n),
+        "--record",
+        str(a.record),
+    ]
     if a.chunk_size:
         c += ["--chunk-size", str(a.chunk_size)]
     return c + list(extra)
@@ -219,13 +259,29 @@ def run_two(a, tmp, n):
     t0 = time.perf_counter()
     procs = []
     for i in range(2):
-        c = cmd("map", out, a, "--coordinator", f"127.0.0.1:{port}",
-                "--num-processes", "2", "--process-id", str(i), n=n)  # fmt: skip
+        c = cmd(
+            "map",
+            out,
+            a,
+            "--coordinator",
+            f"127.0.0.1:{port}",
+            "--num-processes",
+            "2",
+            "--process-id",
+            str(i),
+            n=n,
+        )
         if shutil.which("taskset"):
             c = ["taskset", "-c", str(i % (os.cpu_count() or 1))] + c
-        procs.append(subprocess.Popen(c, env=env(a.devices_per_process),
-                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                      text=True))  # fmt: skip
+        procs.append(
+            subprocess.Popen(
+                c,
+                env=env(a.devices_per_process),
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
+        )
     res = []
     for p in procs:
         o, e = p.communicate()
@@ -241,9 +297,13 @@ def main() -> None:
     p.add_argument("--ratio-n", type=int, help="points per axis of part 3")
     p.add_argument("--layout-n", type=int, default=1001, help="part 2's grid")
     p.add_argument("--chunk-size", type=int)
-    p.add_argument("--no-memory", dest="memory_too", action="store_false",
-                   help="part 1 without the same map in memory (no store) run "
-                        "before and after it for comparison")  # fmt: skip
+    p.add_argument(
+        "--no-memory",
+        dest="memory_too",
+        action="store_false",
+        help="part 1 without the same map in memory (no store) run "
+        "before and after it for comparison",
+    )
     p.add_argument("--devices-per-process", type=int, default=1)
     p.add_argument("--record", default=str(KOBE))
     p.add_argument("--parts", default="1,2,3")
@@ -259,8 +319,11 @@ def main() -> None:
         print(json.dumps(f(a)))
         return
     parts = {int(s) for s in a.parts.split(",")}
-    results = {"cpus": os.cpu_count(), "record": Path(a.record).name,
-               "load_average_at_start": os.getloadavg()}  # fmt: skip
+    results = {
+        "cpus": os.cpu_count(),
+        "record": Path(a.record).name,
+        "load_average_at_start": os.getloadavg(),
+    }
     tmp = Path(tempfile.mkdtemp(prefix="store_scaling_"))
     try:
         if 1 in parts:
@@ -274,21 +337,28 @@ def main() -> None:
             print(f"part 2: the store alone on a {a.layout_n}^2 layout ...", flush=True)
             lay = tmp / "layout"
             lay.mkdir()
-            results["part2_store_alone"] = run(cmd("layout", lay, a, n=a.layout_n),
-                                               devices=1)  # fmt: skip
+            results["part2_store_alone"] = run(
+                cmd("layout", lay, a, n=a.layout_n), devices=1
+            )
             print(json.dumps(results["part2_store_alone"]), flush=True)
         if 3 in parts:
             n = a.ratio_n or a.n
-            print(f"part 3: {n}x{n} map, 1 process of 1 core vs 2 of 1 core ...",
-                  flush=True)  # fmt: skip
-            one = run(cmd("map", tmp / "one1.zarr", a, "--no-memory", n=n), devices=1,
-                      pin="0")  # fmt: skip
+            print(
+                f"part 3: {n}x{n} map, 1 process of 1 core vs 2 of 1 core ...",
+                flush=True,
+            )
+            one = run(
+                cmd("map", tmp / "one1.zarr", a, "--no-memory", n=n), devices=1, pin="0"
+            )
             two = run_two(a, tmp, n)
-            results["part3"] = {"n_points": n * n, "one_process_one_core": one,
-                                "two_processes_one_core_each": two,
-                                "ratio_outside": one["outside_s"] / two["outside_s"],
-                                "ratio_map_wall": one["wall_s"]
-                                / max(r["wall_s"] for r in two["processes"])}  # fmt: skip
+            results["part3"] = {
+                "n_points": n * n,
+                "one_process_one_core": one,
+                "two_processes_one_core_each": two,
+                "ratio_outside": one["outside_s"] / two["outside_s"],
+                "ratio_map_wall": one["wall_s"]
+                / max(r["wall_s"] for r in two["processes"]),
+            }
             print(json.dumps(results["part3"]), flush=True)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -71,8 +71,12 @@ def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--n", type=int, default=21, help="grid points per axis")
     p.add_argument("--repeats", type=int, default=2, help="timed runs (best of)")
-    p.add_argument("--old", type=int, default=4,
-                   help="records for the one-map-per-record path (0: skip)")  # fmt: skip
+    p.add_argument(
+        "--old",
+        type=int,
+        default=4,
+        help="records for the one-map-per-record path (0: skip)",
+    )
     p.add_argument("--json", help="write the numbers to this file")
     a = p.parse_args(argv)
 
@@ -97,8 +101,9 @@ def main(argv=None) -> dict:
     ds = tj.performance_map_suite(s, d, suite, x, y, **kw)
     t_cold = time.perf_counter() - t0
     misses = tj.runner.cache_info()["misses"]
-    t_suite, ds = best(lambda: tj.performance_map_suite(s, d, suite, x, y, **kw),
-                       a.repeats)  # fmt: skip
+    t_suite, ds = best(
+        lambda: tj.performance_map_suite(s, d, suite, x, y, **kw), a.repeats
+    )
     n_suite = steps_of(ds, suite, "T_h", "eta_I")
 
     rows = {
@@ -110,29 +115,39 @@ def main(argv=None) -> dict:
             "steps_per_s": n_suite / t_suite,
             "compiles": misses,
             "failed_points": int(ds["failed"].sum()),
-        },  # fmt: skip
+        },
     }
     if a.old:
         t0 = time.perf_counter()
         for r in suite[: a.old]:
             tj.performance_map(s, d, r, x, y, **kw)
         t_old = (time.perf_counter() - t0) / a.old * len(suite)
-        rows["one_map_per_record"] = {"wall_s_extrapolated": t_old,
-                                      "from_records": a.old}  # fmt: skip
+        rows["one_map_per_record"] = {
+            "wall_s_extrapolated": t_old,
+            "from_records": a.old,
+        }
     ratio = rows["suite"]["steps_per_s"] / rows["single"]["steps_per_s"]
     rows["ratio_suite_over_single"] = ratio
     print(f"grid {a.n} x {a.n}, jax devices {len(__import__('jax').devices())}")
     print(f"{'study':38s} {'wall s':>9s} {'steps':>10s} {'steps/s':>10s}")
-    print(f"{'single record (Kobe), after compile':38s} {t_single:9.2f} {n1:10.3g} "
-          f"{n1 / t_single:10.3g}")  # fmt: skip
-    print(f"{'44-record suite, after compile':38s} {t_suite:9.2f} {n_suite:10.3g} "
-          f"{n_suite / t_suite:10.3g}")  # fmt: skip
+    print(
+        f"{'single record (Kobe), after compile':38s} {t_single:9.2f} {n1:10.3g} "
+        f"{n1 / t_single:10.3g}"
+    )
+    print(
+        f"{'44-record suite, after compile':38s} {t_suite:9.2f} {n_suite:10.3g} "
+        f"{n_suite / t_suite:10.3g}"
+    )
     print(f"{'44-record suite, first call (compiles)':38s} {t_cold:9.2f}")
     if a.old:
-        print(f"{'one map per record (extrapolated)':38s} {t_old:9.2f}   "
-              f"(from {a.old} records, each compiling)")  # fmt: skip
-    print(f"suite / single steps/s: {ratio:.2f} (goal >= 0.7); compiles of the suite: "
-          f"{misses}; failed points: {rows['suite']['failed_points']}")  # fmt: skip
+        print(
+            f"{'one map per record (extrapolated)':38s} {t_old:9.2f}   "
+            f"(from {a.old} records, each compiling)"
+        )
+    print(
+        f"suite / single steps/s: {ratio:.2f} (goal >= 0.7); compiles of the suite: "
+        f"{misses}; failed points: {rows['suite']['failed_points']}"
+    )
     if a.json:
         Path(a.json).write_text(json.dumps(rows, indent=1))
     return rows

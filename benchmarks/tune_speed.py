@@ -60,14 +60,22 @@ _CHILD = textwrap.dedent(
 
 
 def run_child(src: Path, starts: int, limit: str, devices: int) -> dict:
-    env = dict(os.environ, PYTHONPATH=str(src), TUNNEL_JAX_CACHE_DIR="off",
-               JAX_PLATFORMS="cpu")  # fmt: skip
+    env = dict(
+        os.environ, PYTHONPATH=str(src), TUNNEL_JAX_CACHE_DIR="off", JAX_PLATFORMS="cpu"
+    )
     if devices > 1:
-        env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "") + " --xla_force_host_platform_"
-                            f"device_count={devices}").strip()  # fmt: skip
+        env["XLA_FLAGS"] = (
+            env.get("XLA_FLAGS", "") + " --xla_force_host_platform_"
+            f"device_count={devices}"
+        ).strip()
     t = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-c", _CHILD, str(KOBE), str(starts), limit],
-                          env=env, capture_output=True, text=True, cwd=src)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-c", _CHILD, str(KOBE), str(starts), limit],
+        env=env,
+        capture_output=True,
+        text=True,
+        cwd=src,
+    )
     if proc.returncode:
         raise RuntimeError(proc.stderr[-3000:])
     out = json.loads(proc.stdout.strip().splitlines()[-1])
@@ -86,15 +94,25 @@ def grid_best(n: int, limit: float) -> dict:
     s = tj.Structure.content("c2")
     d = tj.Design(beta=-0.5, u_y=0.2, eta_h=0.1)
     t = time.perf_counter()
-    ds = tj.performance_map(s, d, rec, ("T_h", np.linspace(0.5, 3.0, n)),
-                            ("eta_I", np.linspace(0.0, 0.5, n)), progress=False)  # fmt: skip
+    ds = tj.performance_map(
+        s,
+        d,
+        rec,
+        ("T_h", np.linspace(0.5, 3.0, n)),
+        ("eta_I", np.linspace(0.0, 0.5, n)),
+        progress=False,
+    )
     wall = time.perf_counter() - t
     a, u = ds["a_c_max_g"].values, ds["u2_norm"].values
     ok = np.isfinite(a) & (u <= limit)
     i, j = np.unravel_index(np.argmin(np.where(ok, a, np.inf)), a.shape)
-    return {"a_c_max_g": float(a[i, j]), "u2_norm": float(u[i, j]),
-            "T_h": float(ds["T_h"][i]), "eta_I": float(ds["eta_I"][j]),
-            "wall_s": wall}  # fmt: skip
+    return {
+        "a_c_max_g": float(a[i, j]),
+        "u2_norm": float(u[i, j]),
+        "T_h": float(ds["T_h"][i]),
+        "eta_I": float(ds["eta_I"][j]),
+        "wall_s": wall,
+    }
 
 
 def main(argv=None):
@@ -116,27 +134,37 @@ def main(argv=None):
     )
     args = p.parse_args(argv)
     here = HERE.parent
-    print(f"load average {os.getloadavg()[0]:.2f}; {args.devices} host devices; "
-          f"full Kobe (4096 samples), {args.starts} starts")  # fmt: skip
+    print(
+        f"load average {os.getloadavg()[0]:.2f}; {args.devices} host devices; "
+        f"full Kobe (4096 samples), {args.starts} starts"
+    )
     rows = [("tunnel-jax (this tree)", here)]
     if args.baseline_src is not None:
         rows.append((f"baseline {args.baseline_src}", args.baseline_src))
-    print(f"{'version':40s} {'import s':>9s} {'1st call s':>11s} {'2nd call s':>11s}"
-          f" {'a_c/g':>8s}")  # fmt: skip
+    print(
+        f"{'version':40s} {'import s':>9s} {'1st call s':>11s} {'2nd call s':>11s}"
+        f" {'a_c/g':>8s}"
+    )
     for name, src in rows:
         r = run_child(src, args.starts, "none", args.devices)
-        print(f"{name:40s} {r['import_s']:9.2f} {r['first_s']:11.2f} "
-              f"{r['second_s']:11.2f} {r['a_c_max_g']:8.5f}")  # fmt: skip
+        print(
+            f"{name:40s} {r['import_s']:9.2f} {r['first_s']:11.2f} "
+            f"{r['second_s']:11.2f} {r['a_c_max_g']:8.5f}"
+        )
     r = run_child(here, args.starts, str(args.limit), args.devices)
-    print(f"\nconstrained (u2/(2 l_x) <= {args.limit:g}): a_c/g {r['a_c_max_g']:.5f}, "
-          f"u2/(2 l_x) {r['u2_norm']:.5f} at {r['values']}, feasible "
-          f"{r['feasible']}, converged {r['converged']}; 2nd call {r['second_s']:.2f} s")  # fmt: skip
+    print(
+        f"\nconstrained (u2/(2 l_x) <= {args.limit:g}): a_c/g {r['a_c_max_g']:.5f}, "
+        f"u2/(2 l_x) {r['u2_norm']:.5f} at {r['values']}, feasible "
+        f"{r['feasible']}, converged {r['converged']}; 2nd call {r['second_s']:.2f} s"
+    )
     g = grid_best(args.grid, args.limit)
     rel = r["a_c_max_g"] / g["a_c_max_g"] - 1
-    print(f"best feasible cell of a {args.grid} x {args.grid} map: a_c/g "
-          f"{g['a_c_max_g']:.5f} (u2/(2 l_x) {g['u2_norm']:.5f}) at T_h {g['T_h']:.4f},"
-          f" eta_I {g['eta_I']:.4f} (map {g['wall_s']:.1f} s); tuned - best cell = "
-          f"{100 * rel:+.3f} %")  # fmt: skip
+    print(
+        f"best feasible cell of a {args.grid} x {args.grid} map: a_c/g "
+        f"{g['a_c_max_g']:.5f} (u2/(2 l_x) {g['u2_norm']:.5f}) at T_h {g['T_h']:.4f},"
+        f" eta_I {g['eta_I']:.4f} (map {g['wall_s']:.1f} s); tuned - best cell = "
+        f"{100 * rel:+.3f} %"
+    )
 
 
 if __name__ == "__main__":

@@ -81,8 +81,13 @@ def run_variant(code: str, flags: str, timeout: float = 120.0) -> tuple[int, str
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
     env["XLA_FLAGS"] = flags
     env["JAX_PLATFORMS"] = "cpu"
-    proc = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], env=env,
-                          capture_output=True, text=True, timeout=timeout)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(code)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
     check = next((ln for ln in proc.stderr.splitlines() if "Check failed" in ln), "")
     return proc.returncode, check
 

@@ -45,10 +45,18 @@ def main():
         ds = tj.ida(*args, **kw, out=out, progress=progress)
     else:
         rec = tj.synthetic_record().window(3.0)
-        ds = tj.performance_map(tj.Structure(), tj.Design(), rec, *AXES,
-                                chunk_size=4, out=out, progress=progress)  # fmt: skip
-    print(json.dumps({"resumed_from": seen[0], "calls": len(seen),
-                      "digest": digest(ds)}))  # fmt: skip
+        ds = tj.performance_map(
+            tj.Structure(),
+            tj.Design(),
+            rec,
+            *AXES,
+            chunk_size=4,
+            out=out,
+            progress=progress,
+        )
+    print(
+        json.dumps({"resumed_from": seen[0], "calls": len(seen), "digest": digest(ds)})
+    )
 
 
 def digest(ds) -> str | None:
@@ -74,8 +82,10 @@ def ida_case():
 
     rec = tj.synthetic_record(seed=0)
     a = np.asarray(rec.accel)
-    records = [tj.Record(a[:300], rec.dt, name="short"),
-               tj.Record(0.7 * a[150:550], rec.dt, name="long")]  # fmt: skip
+    records = [
+        tj.Record(a[:300], rec.dt, name="short"),
+        tj.Record(0.7 * a[150:550], rec.dt, name="long"),
+    ]
     args = (tj.Structure.content("c2"), tj.Design(), records, [0.05, 0.1, 0.2])
     kw = dict(designs=[("T_h", [1.5, 2.5]), ("eta_I", [0.1, 0.3])], chunk_size=4)
     return args, kw

@@ -409,8 +409,10 @@ def main(argv=None) -> int:
             copy = make_copy(Path(tmp) / s.name)
             apply(s, copy / "tunnel_jax")
             status, caught, dt = run_suite(copy, a.timeout, stop_first=not a.all)
-            print(f"{s.name:28s} {status:9s} {dt:6.1f} s  {', '.join(caught)[:200]}",
-                  flush=True)  # fmt: skip
+            print(
+                f"{s.name:28s} {status:9s} {dt:6.1f} s  {', '.join(caught)[:200]}",
+                flush=True,
+            )
             rows.append((s.name, s.what, status, caught, dt))
             shutil.rmtree(copy.parent)
     total = time.perf_counter() - t_start

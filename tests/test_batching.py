@@ -60,8 +60,9 @@ def test_the_padding_of_a_record_never_enters_its_peaks():
     cut = tj.peaks(S, D, Record(np.asarray(R1.accel)[:k], R1.dt))
     full = tj.peaks(S, D, Record(junk, R1.dt))
     for f in FIELDS:
-        np.testing.assert_allclose(float(getattr(padded, f)), float(getattr(cut, f)),
-                                   rtol=1e-12)  # fmt: skip
+        np.testing.assert_allclose(
+            float(getattr(padded, f)), float(getattr(cut, f)), rtol=1e-12
+        )
     assert float(full.a_c_max) > 2 * float(cut.a_c_max)  # the junk would show
 
 
@@ -75,14 +76,19 @@ def test_stacked_records_of_a_padded_record_keep_their_interpolation():
 
 @pytest.mark.parametrize(
     "make, match",
-    [(lambda: Record.stack([]), "at least one"),
-     (lambda: Record.stack([R1, "x"]), r"records\[1\]"),
-     (lambda: Record.stack([Record.stack([R1, R2])]), "single"),
-     (lambda: Record(np.zeros(10), 0.01, n_valid=11), "n_valid"),
-     (lambda: Record(np.zeros(10), 0.01, n_valid=1), "n_valid"),
-     (lambda: Record(np.zeros((2, 10)), np.array([0.01, 0.01, 0.01])), "dt has shape"),
-     (lambda: Record(np.array([0.0, np.nan, 1.0]), 0.01), "finite")],
-)  # fmt: skip
+    [
+        (lambda: Record.stack([]), "at least one"),
+        (lambda: Record.stack([R1, "x"]), r"records\[1\]"),
+        (lambda: Record.stack([Record.stack([R1, R2])]), "single"),
+        (lambda: Record(np.zeros(10), 0.01, n_valid=11), "n_valid"),
+        (lambda: Record(np.zeros(10), 0.01, n_valid=1), "n_valid"),
+        (
+            lambda: Record(np.zeros((2, 10)), np.array([0.01, 0.01, 0.01])),
+            "dt has shape",
+        ),
+        (lambda: Record(np.array([0.0, np.nan, 1.0]), 0.01), "finite"),
+    ],
+)
 def test_bad_stacks_and_padded_records_are_refused(make, match):
     with pytest.raises(tj.ParameterError, match=match):
         make()

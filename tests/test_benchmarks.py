@@ -46,8 +46,9 @@ def test_transcription_equals_model_matrices(content, case):
             mine[k], ref, rtol=1e-12, atol=1e-12 * abs(ref).max()
         )
     q0 = rl.equilibrium(mt.reference_params(s, d, d.T_h, d.eta_I))
-    np.testing.assert_allclose(q0, [float(v) for v in model.equilibrium()[:5]],
-                               rtol=1e-12, atol=1e-18)  # fmt: skip
+    np.testing.assert_allclose(
+        q0, [float(v) for v in model.equilibrium()[:5]], rtol=1e-12, atol=1e-18
+    )
 
 
 def test_transcription_broadcasts_over_a_grid():
@@ -106,8 +107,7 @@ def test_tunnel_jax_map_float64(tiny, chunk):
 def test_tunnel_jax_map_sharded_path(tiny):
     s, d, rec, T, E, ref = tiny
     n = len(jax.devices())
-    tjmap = mt.TunnelJaxMap(s, d, rec, dtype="float64", chunk=1, devices=n,
-                            shard=True)  # fmt: skip
+    tjmap = mt.TunnelJaxMap(s, d, rec, dtype="float64", chunk=1, devices=n, shard=True)
     assert tjmap.compile(T, E) > 0
     a, u, _ = tjmap(T, E)
     _check(np.stack([a, u], 1), ref)
@@ -131,8 +131,11 @@ def test_tunnel_jax_map_float32(tiny):
 
 def test_numba_loop(tiny, numba):
     s, d, rec, T, E, ref = tiny
-    out = rl.numba_peaks(rl.numba_prepare(mt.reference_params(s, d, T, E)),
-                         np.asarray(rec.accel), float(rec.dt))  # fmt: skip
+    out = rl.numba_peaks(
+        rl.numba_prepare(mt.reference_params(s, d, T, E)),
+        np.asarray(rec.accel),
+        float(rec.dt),
+    )
     _check(np.stack([out[:, 0] / float(s.g), out[:, 1] / (2 * float(s.l_x))], 1), ref)
 
 
@@ -141,8 +144,9 @@ def test_scipy_loop(tiny, scipy):
     vals = []
     for i in range(len(T)):
         p = mt.reference_params(s, d, T[i], E[i])
-        a, u, nfev = rl.scipy_peaks(p, np.asarray(rec.accel), float(rec.dt),
-                                    method="RK45", rtol=1e-3, atol=1e-6)  # fmt: skip
+        a, u, nfev = rl.scipy_peaks(
+            p, np.asarray(rec.accel), float(rec.dt), method="RK45", rtol=1e-3, atol=1e-6
+        )
         assert nfev > 0
         vals.append((a / float(s.g), u / (2 * float(s.l_x))))
     _check(np.array(vals), ref)
@@ -173,8 +177,9 @@ def test_fsal_rk4_is_the_classical_rk4():
         saveat=diffrax.SaveAt(ts=jnp.array([0.5]), dense=True),
         stepsize_controller=diffrax.ConstantStepSize(),
     )
-    ref = diffrax.diffeqsolve(term, tj.RK4(), 0.0, 0.5, 0.01, y,
-                              saveat=diffrax.SaveAt(ts=jnp.array([0.5])))  # fmt: skip
+    ref = diffrax.diffeqsolve(
+        term, tj.RK4(), 0.0, 0.5, 0.01, y, saveat=diffrax.SaveAt(ts=jnp.array([0.5]))
+    )
     for a, b in zip(sol.ys, ref.ys, strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-13)
     mid = sol.evaluate(0.255)
@@ -193,18 +198,35 @@ def test_store_scaling_runs_and_its_store_returns_the_map(tmp_path):
     require_file(KOBE)
     out = tmp_path / "res.json"
     p = subprocess.run(
-        [sys.executable, str(BENCH / "store_scaling.py"), "--n", "5", "--layout-n",
-         "40", "--parts", "1,2", "--json", str(out)],
-        capture_output=True, text=True, timeout=600,
-    )  # fmt: skip
+        [
+            sys.executable,
+            str(BENCH / "store_scaling.py"),
+            "--n",
+            "5",
+            "--layout-n",
+            "40",
+            "--parts",
+            "1,2",
+            "--json",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert p.returncode == 0, p.stderr[-2000:]
     res = json.loads(out.read_text())
     one = res["part1_one_process_all_cores"]
     assert one["n_points"] == 25 and one["store_calls"] > 0
     assert set(one["without_store"]) >= {"wall_s", "store_adds_s", "store_adds_share"}
-    ds = tj.performance_map(tj.Structure(), tj.Design(), tj.Record(np.loadtxt(KOBE) * 0.01,
-                            0.01, name="kobe"), ("T_h", np.linspace(0.5, 3.0, 5)),
-                            ("eta_I", np.linspace(0.0, 0.5, 5)), progress=False)  # fmt: skip
+    ds = tj.performance_map(
+        tj.Structure(),
+        tj.Design(),
+        tj.Record(np.loadtxt(KOBE) * 0.01, 0.01, name="kobe"),
+        ("T_h", np.linspace(0.5, 3.0, 5)),
+        ("eta_I", np.linspace(0.0, 0.5, 5)),
+        progress=False,
+    )
     assert one["min_a_c_max_g"] == float(ds["min_a_c_max_g"])
     assert res["part2_store_alone"]["n_chunks"] == 2
 
@@ -218,10 +240,22 @@ def test_suite_throughput_runs(tmp_path, fema_p695):
 
     out = tmp_path / "suite.json"
     p = subprocess.run(
-        [sys.executable, str(BENCH / "suite_throughput.py"), "--n", "2", "--repeats",
-         "1", "--old", "0", "--json", str(out)],
-        capture_output=True, text=True, timeout=900,
-    )  # fmt: skip
+        [
+            sys.executable,
+            str(BENCH / "suite_throughput.py"),
+            "--n",
+            "2",
+            "--repeats",
+            "1",
+            "--old",
+            "0",
+            "--json",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert p.returncode == 0, p.stderr[-2000:]
     res = json.loads(out.read_text())
     assert res["suite"]["compiles"] == 3 and res["suite"]["failed_points"] == 0

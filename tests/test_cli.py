@@ -16,13 +16,32 @@ def test_simulate_json_matches_library(capsys, tmp_path):
     # the first 8 s of Kobe as a one-column cm/s^2 file
     path = tmp_path / "kobe8.txt"
     np.savetxt(path, np.loadtxt(KOBE)[:801])
-    argv = ["simulate", "--record", str(path), "--dt", "0.01", "--units", "cm/s2",
-            "--set", "T_h=1.5", "--set", "beta=0.5", "--json", "--out",
-            str(tmp_path / "th.csv")]  # fmt: skip
+    argv = [
+        "simulate",
+        "--record",
+        str(path),
+        "--dt",
+        "0.01",
+        "--units",
+        "cm/s2",
+        "--set",
+        "T_h=1.5",
+        "--set",
+        "beta=0.5",
+        "--json",
+        "--out",
+        str(tmp_path / "th.csv"),
+    ]
     assert main(argv) == 0
     got = json.loads(capsys.readouterr().out)
-    assert set(got) == {"a_c_max", "a_c_max_g", "u2_max", "u2_norm", "stroke_max",
-                        "u_h_max"}  # fmt: skip
+    assert set(got) == {
+        "a_c_max",
+        "a_c_max_g",
+        "u2_max",
+        "u2_norm",
+        "stroke_max",
+        "u_h_max",
+    }
     rec = tj.read_one_column(path, 0.01, "cm/s2")
     d = tj.Design(T_h=1.5, beta=0.5)
     ref = tj.simulate(tj.Structure.content("c2"), d, rec).peaks
@@ -36,16 +55,25 @@ def test_simulate_reference_is_the_adaptive_solve(capsys, tmp_path):
     require_file(KOBE)
     path = tmp_path / "kobe4.txt"
     np.savetxt(path, np.loadtxt(KOBE)[:401])
-    argv = ["simulate", "--record", str(path), "--dt", "0.01", "--units", "cm/s2",
-            "--json"]  # fmt: skip
+    argv = [
+        "simulate",
+        "--record",
+        str(path),
+        "--dt",
+        "0.01",
+        "--units",
+        "cm/s2",
+        "--json",
+    ]
     rec = tj.read_one_column(path, 0.01, "cm/s2")
     got = {}
     for flag, method in (([], "fixed"), (["--reference"], "adaptive")):
         assert main(argv + flag) == 0
         got[method] = json.loads(capsys.readouterr().out)
         ref = tj.simulate(tj.Structure.content("c2"), tj.Design(), rec, method=method)
-        assert got[method]["a_c_max"] == pytest.approx(float(ref.peaks.a_c_max),
-                                                      rel=1e-9)  # fmt: skip
+        assert got[method]["a_c_max"] == pytest.approx(
+            float(ref.peaks.a_c_max), rel=1e-9
+        )
     # two methods, one answer to 1e-4, but not the same program
     assert got["fixed"]["a_c_max"] == pytest.approx(
         got["adaptive"]["a_c_max"], rel=1e-4
@@ -77,8 +105,16 @@ def test_bad_input_exit_code(argv, message, capsys):
 
 
 def test_demo_console_script(tmp_path):
-    cmd = [sys.executable, "-m", "tunnel_jax.cli", "demo", "--out-dir", str(tmp_path),
-           "--resolution", "5"]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "tunnel_jax.cli",
+        "demo",
+        "--out-dir",
+        str(tmp_path),
+        "--resolution",
+        "5",
+    ]
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     assert "isolated" in out.stdout and "hmdi" in out.stdout and "a_c/g" in out.stdout
@@ -108,8 +144,18 @@ def test_validate_json(capsys, tmp_path):
     require_file(KOBE)
     path = tmp_path / "kobe6.txt"
     np.savetxt(path, np.loadtxt(KOBE)[:601])
-    argv = ["validate", "--record", str(path), "--dt", "0.01", "--units", "cm/s2",
-            "--json", "--plots-dir", str(tmp_path)]  # fmt: skip
+    argv = [
+        "validate",
+        "--record",
+        str(path),
+        "--dt",
+        "0.01",
+        "--units",
+        "cm/s2",
+        "--json",
+        "--plots-dir",
+        str(tmp_path),
+    ]
     assert main(argv) == 0
     rows = json.loads(capsys.readouterr().out)
     # The cases carry the user's record name, not "Kobe".
@@ -127,9 +173,25 @@ def test_map_command_writes_netcdf_and_png(capsys, tmp_path):
     path = tmp_path / "kobe5.txt"
     np.savetxt(path, np.loadtxt(KOBE)[:501])
     out, png = tmp_path / "map.nc", tmp_path / "map.png"
-    argv = ["map", "--record", str(path), "--dt", "0.01", "--units", "cm/s2",
-            "--x", "T_h=1.0:2.0:3", "--y", "eta_I=0:0.4:2", "--no-progress", "--json",
-            "--out", str(out), "--plot", str(png)]  # fmt: skip
+    argv = [
+        "map",
+        "--record",
+        str(path),
+        "--dt",
+        "0.01",
+        "--units",
+        "cm/s2",
+        "--x",
+        "T_h=1.0:2.0:3",
+        "--y",
+        "eta_I=0:0.4:2",
+        "--no-progress",
+        "--json",
+        "--out",
+        str(out),
+        "--plot",
+        str(png),
+    ]
     assert main(argv) == 0
     summary = json.loads(capsys.readouterr().out)
     ds = xr.open_dataset(out)
@@ -164,8 +226,16 @@ def test_map_frf_bad_input(argv, message, capsys):
 
 
 def test_frf_json(capsys):
-    argv = ["frf", "--omega", "2.5:3.5:2", "--system", "isolated", "--content", "c1",
-            "--json"]  # fmt: skip
+    argv = [
+        "frf",
+        "--omega",
+        "2.5:3.5:2",
+        "--system",
+        "isolated",
+        "--content",
+        "c1",
+        "--json",
+    ]
     assert main(argv) == 0
     got = json.loads(capsys.readouterr().out)
     assert got["isolated_resonance"] == pytest.approx(3.11, abs=0.02)
@@ -174,13 +244,30 @@ def test_frf_json(capsys):
 
 def test_frf_transient_measure(capsys):
     """`--measure transient --duration` is frequency_response(measure=...)."""
-    argv = ["frf", "--omega", "2.5:3.5:2", "--system", "isolated", "--content", "c1",
-            "--measure", "transient", "--duration", "4", "--json"]  # fmt: skip
+    argv = [
+        "frf",
+        "--omega",
+        "2.5:3.5:2",
+        "--system",
+        "isolated",
+        "--content",
+        "c1",
+        "--measure",
+        "transient",
+        "--duration",
+        "4",
+        "--json",
+    ]
     assert main(argv) == 0
     got = json.loads(capsys.readouterr().out)["systems"]["isolated"]["a_c_max_g"]
-    ds = tj.frequency_response(tj.Structure.content("c1"), tj.Design(), [2.5, 3.5],
-                               systems=("isolated",), measure="transient",
-                               duration=4.0)  # fmt: skip
+    ds = tj.frequency_response(
+        tj.Structure.content("c1"),
+        tj.Design(),
+        [2.5, 3.5],
+        systems=("isolated",),
+        measure="transient",
+        duration=4.0,
+    )
     assert got == pytest.approx(np.asarray(ds["a_c_max_g"][0]).tolist(), rel=1e-12)
     assert main(argv[:-3] + ["--json"]) == 2  # transient needs a duration
     assert "needs the length of the run" in capsys.readouterr().err
@@ -190,8 +277,22 @@ def test_tune_json(capsys, tmp_path):
     require_file(KOBE)
     path = tmp_path / "kobe8.txt"
     np.savetxt(path, np.loadtxt(KOBE)[:801])
-    argv = ["tune", "--record", str(path), "--dt", "0.01", "--units", "cm/s2",
-            "--vary", "T_h", "--bounds", "T_h=1.0:2.5", "--starts", "2", "--json"]  # fmt: skip
+    argv = [
+        "tune",
+        "--record",
+        str(path),
+        "--dt",
+        "0.01",
+        "--units",
+        "cm/s2",
+        "--vary",
+        "T_h",
+        "--bounds",
+        "T_h=1.0:2.5",
+        "--starts",
+        "2",
+        "--json",
+    ]
     assert main(argv) == 0
     got = json.loads(capsys.readouterr().out)
     assert {"design", "a_c_max_g", "u2_norm", "converged"} <= set(got)
@@ -231,15 +332,26 @@ def test_spectrum_text_json_and_plot(syn3, tmp_path, capsys):
     assert main(["spectrum", *_rec_args(syn3), "--periods", "0.1:2:4", "--json"]) == 0
     got = json.loads(capsys.readouterr().out)
     assert got["record"] == "syn3.txt" and len(got["spectrum"]) == 4
-    sp = tj.response_spectrum(tj.read_one_column(syn3, 0.01, "cm/s2"),
-                              np.linspace(0.1, 2, 4))  # fmt: skip
+    sp = tj.response_spectrum(
+        tj.read_one_column(syn3, 0.01, "cm/s2"), np.linspace(0.1, 2, 4)
+    )
     assert got["spectrum"][2]["PSa_g"] == pytest.approx(float(sp.PSa_g[2]))
 
 
 def test_map_plot_prints_its_path(syn3, tmp_path, capsys):
     png, nc = tmp_path / "m.png", tmp_path / "m.nc"
-    argv = ["map", *_rec_args(syn3), "--x", "T_h=1:2:2", "--y", "eta_I=0:0.2:2",
-            "--plot", str(png), "--out", str(nc)]  # fmt: skip
+    argv = [
+        "map",
+        *_rec_args(syn3),
+        "--x",
+        "T_h=1:2:2",
+        "--y",
+        "eta_I=0:0.2:2",
+        "--plot",
+        str(png),
+        "--out",
+        str(nc),
+    ]
     assert main(argv) == 0
     out = capsys.readouterr().out
     assert f"wrote map plot {png}" in out and f"wrote map (netCDF) {nc}" in out
@@ -254,8 +366,18 @@ def test_map_suite(syn3, tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(_maps, "_need_fema", lambda: None)
     monkeypatch.setattr(suites, "load_suite", lambda name: recs)
     png = tmp_path / "suite.png"
-    argv = ["map", "--suite", "fema-p695-far-field", "--x", "T_h=1:2:2", "--y",
-            "eta_I=0:0.2:2", "--plot", str(png), "--json"]  # fmt: skip
+    argv = [
+        "map",
+        "--suite",
+        "fema-p695-far-field",
+        "--x",
+        "T_h=1:2:2",
+        "--y",
+        "eta_I=0:0.2:2",
+        "--plot",
+        str(png),
+        "--json",
+    ]
     assert main(argv) == 0
     cap = capsys.readouterr()
     summary = json.loads(cap.out)
@@ -266,8 +388,17 @@ def test_map_suite(syn3, tmp_path, capsys, monkeypatch):
 
 def test_frf_plot_prints_its_path(tmp_path, capsys):
     png = tmp_path / "frf.png"
-    argv = ["frf", "--omega", "2.5:3.5:2", "--system", "isolated", "--content", "c1",
-            "--plot", str(png)]  # fmt: skip
+    argv = [
+        "frf",
+        "--omega",
+        "2.5:3.5:2",
+        "--system",
+        "isolated",
+        "--content",
+        "c1",
+        "--plot",
+        str(png),
+    ]
     assert main(argv) == 0
     assert f"wrote frequency-response plot {png}" in capsys.readouterr().out
     assert png.stat().st_size > 10_000
@@ -358,8 +489,18 @@ def test_solver_failure_exit_code_3(capsys, monkeypatch):
 
 
 def test_tune_limit_u2_infeasible_exit_code_3(syn3, capsys):
-    argv = ["tune", *_rec_args(syn3), "--vary", "T_h", "--bounds", "T_h=1.0:2.5",
-            "--starts", "2", "--limit-u2", "1e-5"]  # fmt: skip
+    argv = [
+        "tune",
+        *_rec_args(syn3),
+        "--vary",
+        "T_h",
+        "--bounds",
+        "T_h=1.0:2.5",
+        "--starts",
+        "2",
+        "--limit-u2",
+        "1e-5",
+    ]
     assert main(argv) == 3
     cap = capsys.readouterr()
     assert "feasible: False" in cap.out
@@ -369,8 +510,20 @@ def test_tune_limit_u2_infeasible_exit_code_3(syn3, capsys):
 def test_tune_pareto(syn3, tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(sys.stderr, "isatty", lambda: True)  # stage lines on
     prefix = tmp_path / "front"
-    argv = ["tune", *_rec_args(syn3), "--vary", "T_h", "--bounds", "T_h=1.0:2.5",
-            "--starts", "1", "--pareto", str(prefix), "--pareto-points", "2"]  # fmt: skip
+    argv = [
+        "tune",
+        *_rec_args(syn3),
+        "--vary",
+        "T_h",
+        "--bounds",
+        "T_h=1.0:2.5",
+        "--starts",
+        "1",
+        "--pareto",
+        str(prefix),
+        "--pareto-points",
+        "2",
+    ]
     assert main(argv) == 0
     cap = capsys.readouterr()
     assert f"wrote Pareto front (JSON) {prefix}.json" in cap.out
@@ -395,16 +548,27 @@ def _fake_validation(monkeypatch, ok=True):
         seen["cases"] = [c.name for c in cases]
         for c in cases:
             progress(c.name)
-        return [{"case": c.name, "quantity": "a_c peak", "tunnel_jax": 1.0,
-                 "opensees": 1.0 if ok else 1.1, "rel_diff": 0.0 if ok else 0.1, "limit": 0.01,
-                 "ok": ok} for c in cases]  # fmt: skip
+        return [
+            {
+                "case": c.name,
+                "quantity": "a_c peak",
+                "tunnel_jax": 1.0,
+                "opensees": 1.0 if ok else 1.1,
+                "rel_diff": 0.0 if ok else 0.1,
+                "limit": 0.01,
+                "ok": ok,
+            }
+            for c in cases
+        ]
 
     monkeypatch.setattr(_paper, "_need_opensees", lambda: None)
     monkeypatch.setattr(vo, "validation_table", table)
     return seen
 
 
-def test_validate_labels_cases_with_the_record_name(syn3, tmp_path, capsys, monkeypatch):  # fmt: skip
+def test_validate_labels_cases_with_the_record_name(
+    syn3, tmp_path, capsys, monkeypatch
+):
     seen = _fake_validation(monkeypatch)
     monkeypatch.chdir(tmp_path)
     assert main(["validate", *_rec_args(syn3)]) == 0
@@ -427,8 +591,16 @@ def test_validate_disagreement_exit_code_4(syn3, capsys, monkeypatch):
 def test_map_suite_labels_every_record(tmp_path, capsys, fema_p695):
     """`map --suite`: a row per record (RSN, component, dt, substeps) in JSON at
     full precision and in the text to 4 significant digits; no failed point."""
-    argv = ["map", "--suite", "fema-p695-far-field", "--x", "T_h=1:2:2", "--y",
-            "eta_I=0.1:0.2:2", "--json"]  # fmt: skip
+    argv = [
+        "map",
+        "--suite",
+        "fema-p695-far-field",
+        "--x",
+        "T_h=1:2:2",
+        "--y",
+        "eta_I=0.1:0.2:2",
+        "--json",
+    ]
     assert main(argv) == 0
     got = json.loads(capsys.readouterr().out)
     rows = got["records"]
@@ -437,9 +609,13 @@ def test_map_suite_labels_every_record(tmp_path, capsys, fema_p695):
     assert rows[20]["dt"] == 0.02 and rows[20]["substeps"] == 2
     assert rows[0]["substeps"] == 1
     ds = tj.performance_map_suite(
-        tj.Structure.content("c2"), tj.Design(), tj.fema_p695_far_field()[20:21],
-        ("T_h", [1.0, 2.0]), ("eta_I", [0.1, 0.2]), progress=False,
-    )  # fmt: skip
+        tj.Structure.content("c2"),
+        tj.Design(),
+        tj.fema_p695_far_field()[20:21],
+        ("T_h", [1.0, 2.0]),
+        ("eta_I", [0.1, 0.2]),
+        progress=False,
+    )
     assert rows[20]["min_a_c_max_g"] == float(ds["min_a_c_max_g"][0])  # full precision
     assert main(argv[:-1]) == 0
     text = capsys.readouterr().out
@@ -454,9 +630,24 @@ def test_windowed_tune_reports_the_full_records(tmp_path, capsys):
     require_file(KOBE)
     path = tmp_path / "kobe.txt"
     np.savetxt(path, np.loadtxt(KOBE)[:1501])  # 15 s; its peak comes after 4 s
-    argv = ["tune", "--record", str(path), "--dt", "0.01", "--units", "cm/s2",
-            "--vary", "T_h", "--bounds", "T_h=1.0:2.5", "--starts", "2",
-            "--window", "4", "--json"]  # fmt: skip
+    argv = [
+        "tune",
+        "--record",
+        str(path),
+        "--dt",
+        "0.01",
+        "--units",
+        "cm/s2",
+        "--vary",
+        "T_h",
+        "--bounds",
+        "T_h=1.0:2.5",
+        "--starts",
+        "2",
+        "--window",
+        "4",
+        "--json",
+    ]
     assert main(argv) == 0
     cap = capsys.readouterr()
     got = json.loads(cap.out)
@@ -476,8 +667,17 @@ def test_windowed_tune_reports_the_full_records(tmp_path, capsys):
 
 
 def test_windowed_map_reruns_its_minimum_on_the_full_record(syn3, capsys):
-    argv = ["map", *_rec_args(syn3), "--x", "T_h=1:2:3", "--y", "eta_I=0:0.2:2",
-            "--window", "1.5", "--json"]  # fmt: skip
+    argv = [
+        "map",
+        *_rec_args(syn3),
+        "--x",
+        "T_h=1:2:3",
+        "--y",
+        "eta_I=0:0.2:2",
+        "--window",
+        "1.5",
+        "--json",
+    ]
     assert main(argv) == 0
     got = json.loads(capsys.readouterr().out)
     full = got["full_records"]
@@ -516,14 +716,23 @@ def test_help_version_and_argument_errors_import_no_jax():
     """`--version`, `--help` (of every command) and argument errors answer before
     JAX, numpy or matplotlib is imported: checked on `sys.modules` in a new process
     (benchmarks/cli_startup.py times them against `import jax, diffrax`)."""
-    p = subprocess.run([sys.executable, "-c", _NO_JAX_SCRIPT], cwd=ROOT,
-                       capture_output=True, text=True, timeout=120)  # fmt: skip
+    p = subprocess.run(
+        [sys.executable, "-c", _NO_JAX_SCRIPT],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert p.returncode == 0, p.stderr[-2000:]
     got = json.loads(p.stdout)
     codes = got["codes"]
     assert len(codes) >= 6 + 14 and codes.pop("--version") == 0
-    for argv in ("map --x", "tune --starts 0", "simulate --system nope",
-                 "simulate --set T_h=abc"):  # fmt: skip
+    for argv in (
+        "map --x",
+        "tune --starts 0",
+        "simulate --system nope",
+        "simulate --set T_h=abc",
+    ):
         assert codes.pop(argv) == 2, argv
     assert set(codes.values()) == {0}, codes  # every --help
     top = {m.split(".")[0] for m in got["modules"]}
@@ -533,12 +742,19 @@ def test_help_version_and_argument_errors_import_no_jax():
 def test_console_help_under_importtime_imports_no_jax():
     """`python -X importtime -m tunnel_jax.cli --help`: the list of every module the
     command imported has no JAX (nor diffrax, equinox, matplotlib, xarray)."""
-    p = subprocess.run([sys.executable, "-X", "importtime", "-m", "tunnel_jax.cli",
-                        "--help"], cwd=ROOT, capture_output=True, text=True,
-                       timeout=120)  # fmt: skip
+    p = subprocess.run(
+        [sys.executable, "-X", "importtime", "-m", "tunnel_jax.cli", "--help"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert p.returncode == 0 and "usage: tunnel-jax" in p.stdout
-    names = {line.rsplit("|", 1)[-1].strip() for line in p.stderr.splitlines()
-             if line.startswith("import time:")}  # fmt: skip
+    names = {
+        line.rsplit("|", 1)[-1].strip()
+        for line in p.stderr.splitlines()
+        if line.startswith("import time:")
+    }
     assert "tunnel_jax.cli" in names and "argparse" in names  # the list is read
     assert not {n.split(".")[0] for n in names} & set(HEAVY)
 
@@ -549,11 +765,18 @@ def test_import_tunnel_jax_is_lazy_and_keeps_every_name():
     griffe are the same names as the lazy table."""
     import ast
 
-    code = ("import sys, tunnel_jax as tj; assert 'jax' not in sys.modules; "
-            "tj.peaks; assert 'jax' in sys.modules; import tunnel_jax.solve as s; "
-            "assert tj.peaks is s.peaks; print(len(tj.__all__))")  # fmt: skip
-    p = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
-                       text=True, timeout=120)  # fmt: skip
+    code = (
+        "import sys, tunnel_jax as tj; assert 'jax' not in sys.modules; "
+        "tj.peaks; assert 'jax' in sys.modules; import tunnel_jax.solve as s; "
+        "assert tj.peaks is s.peaks; print(len(tj.__all__))"
+    )
+    p = subprocess.run(
+        [sys.executable, "-c", code],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert p.returncode == 0, p.stderr[-2000:]
     assert int(p.stdout) == len(tj.__all__) >= 97
     for name in tj.__all__:

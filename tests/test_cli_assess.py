@@ -28,9 +28,22 @@ def records_dir(tmp_path_factory):
 
 
 def test_target_spectrum_ec8_json(capsys):
-    rc = main(["target-spectrum", "--code", "ec8", "--spectrum-type", "1",
-               "--ground", "B", "--ag", "0.25", "--periods", "0.1,0.5,2.0",
-               "--json"])  # fmt: skip
+    rc = main(
+        [
+            "target-spectrum",
+            "--code",
+            "ec8",
+            "--spectrum-type",
+            "1",
+            "--ground",
+            "B",
+            "--ag",
+            "0.25",
+            "--periods",
+            "0.1,0.5,2.0",
+            "--json",
+        ]
+    )
     assert rc == 0
     out = _json(capsys)
     assert out["T"] == [0.1, 0.5, 2.0]
@@ -40,9 +53,24 @@ def test_target_spectrum_ec8_json(capsys):
 
 def test_target_spectrum_asce7_json_and_plot(capsys, tmp_path):
     png = tmp_path / "t.png"
-    rc = main(["target-spectrum", "--code", "asce7", "--sds", "1.0", "--sd1", "0.6",
-               "--tl", "8", "--periods", "0.1,0.5,2.0", "--json", "--plot",
-               str(png)])  # fmt: skip
+    rc = main(
+        [
+            "target-spectrum",
+            "--code",
+            "asce7",
+            "--sds",
+            "1.0",
+            "--sd1",
+            "0.6",
+            "--tl",
+            "8",
+            "--periods",
+            "0.1,0.5,2.0",
+            "--json",
+            "--plot",
+            str(png),
+        ]
+    )
     assert rc == 0
     np.testing.assert_allclose(_json(capsys)["Sa_g"], [0.9, 1.0, 0.3], rtol=1e-12)
     assert png.stat().st_size > 0
@@ -63,9 +91,28 @@ def test_target_spectrum_bad_input(capsys, argv, match):
 
 def test_scale_a_records_dir(capsys, tmp_path, records_dir):
     nc, png = tmp_path / "suite.nc", tmp_path / "suite.png"
-    rc = main(["scale", "--records-dir", str(records_dir), "--code", "ec8",
-               "--ground", "C", "--ag", "0.1", "--period-range", "0.4:4.0",
-               "--records", "3", "--json", "--out", str(nc), "--plot", str(png)])  # fmt: skip
+    rc = main(
+        [
+            "scale",
+            "--records-dir",
+            str(records_dir),
+            "--code",
+            "ec8",
+            "--ground",
+            "C",
+            "--ag",
+            "0.1",
+            "--period-range",
+            "0.4:4.0",
+            "--records",
+            "3",
+            "--json",
+            "--out",
+            str(nc),
+            "--plot",
+            str(png),
+        ]
+    )
     assert rc == 0
     out = _json(capsys)
     assert len(out["records"]) == 3 and out["period_range"] == [0.4, 4.0]
@@ -87,9 +134,25 @@ def test_scale_a_records_dir(capsys, tmp_path, records_dir):
 
 
 def test_scale_text_lists_every_clause(capsys, records_dir):
-    rc = main(["scale", "--records-dir", str(records_dir), "--code", "ec8",
-               "--ground", "C", "--agR", "0.1", "--importance", "1.2",
-               "--period-range", "0.4:4.0", "--records", "2"])  # fmt: skip
+    rc = main(
+        [
+            "scale",
+            "--records-dir",
+            str(records_dir),
+            "--code",
+            "ec8",
+            "--ground",
+            "C",
+            "--agR",
+            "0.1",
+            "--importance",
+            "1.2",
+            "--period-range",
+            "0.4:4.0",
+            "--records",
+            "2",
+        ]
+    )
     assert rc == 0
     cap = capsys.readouterr()
     assert "a_gR = 0.1 g, gamma_I = 1.2, a_g = 0.12 g" in cap.out
@@ -104,9 +167,26 @@ def test_scale_text_lists_every_clause(capsys, records_dir):
 @pytest.fixture(scope="module")
 def ida_file(records_dir, tmp_path_factory):
     nc = tmp_path_factory.mktemp("ida") / "ida.nc"
-    rc = main(["ida", "--records-dir", str(records_dir), "--window", "3",
-               "--im", "sa", "--period", "2.0", "--levels", "0.05:0.45:5",
-               "--set", "psi=1", "--out", str(nc), "--json"])  # fmt: skip
+    rc = main(
+        [
+            "ida",
+            "--records-dir",
+            str(records_dir),
+            "--window",
+            "3",
+            "--im",
+            "sa",
+            "--period",
+            "2.0",
+            "--levels",
+            "0.05:0.45:5",
+            "--set",
+            "psi=1",
+            "--out",
+            str(nc),
+            "--json",
+        ]
+    )
     assert rc == 0
     return nc
 
@@ -130,9 +210,21 @@ def test_fragility_json_with_hazard(capsys, ida_file, tmp_path):
         "# Sa(2 s) g, annual rate\n0.01,0.1\n0.1,0.01\n0.5,0.0005\n1.0,1e-4\n"
     )
     png = tmp_path / "frag.png"
-    rc = main(["fragility", str(ida_file), "--limit", f"a_c_max_g={thr}",
-               "--hazard", str(hz), "--n-boot", "50", "--json", "--plot",
-               str(png)])  # fmt: skip
+    rc = main(
+        [
+            "fragility",
+            str(ida_file),
+            "--limit",
+            f"a_c_max_g={thr}",
+            "--hazard",
+            str(hz),
+            "--n-boot",
+            "50",
+            "--json",
+            "--plot",
+            str(png),
+        ]
+    )
     assert rc == 0
     out = _json(capsys)
     (ls,) = out["limit_states"]
@@ -149,8 +241,9 @@ def test_fragility_bad_input(capsys, ida_file, tmp_path):
     assert "'nope' is unknown" in capsys.readouterr().err
     hz = tmp_path / "bad.csv"
     hz.write_text("0.1 0.01\n0.2 0.02\n")
-    rc = main(["fragility", str(ida_file), "--limit", "a_c_max_g=0.1", "--hazard",
-               str(hz)])  # fmt: skip
+    rc = main(
+        ["fragility", str(ida_file), "--limit", "a_c_max_g=0.1", "--hazard", str(hz)]
+    )
     assert rc == 2
     assert "non-monotone" in capsys.readouterr().err
 
@@ -158,8 +251,17 @@ def test_fragility_bad_input(capsys, ida_file, tmp_path):
 def test_fragility_reports_both_fits_and_refuses_a_limit_out_of_range(capsys, ida_file):
     ds = tj.runner.read_netcdf(ida_file)
     thr = float(np.median(ds["a_c_max_g"].values[:, 2]))
-    rc = main(["fragility", str(ida_file), "--limit", f"a_c_max_g={thr}",
-               "--n-boot", "30", "--json"])  # fmt: skip
+    rc = main(
+        [
+            "fragility",
+            str(ida_file),
+            "--limit",
+            f"a_c_max_g={thr}",
+            "--n-boot",
+            "30",
+            "--json",
+        ]
+    )
     assert rc == 0
     (ls,) = _json(capsys)["limit_states"]
     assert ls["method"] == "capacities"
@@ -173,11 +275,23 @@ def test_fragility_reports_both_fits_and_refuses_a_limit_out_of_range(capsys, id
             assert ls["censored"][i] and ls["capacity"][i] == im[-1]
         elif j > 0:
             hand = im[j - 1] + (thr - v[i, j - 1]) / (v[i, j] - v[i, j - 1]) * (
-                im[j] - im[j - 1])  # fmt: skip
+                im[j] - im[j - 1]
+            )
             assert ls["capacity"][i] == pytest.approx(hand, rel=1e-12)
     # text: the other fit is printed beside
-    assert main(["fragility", str(ida_file), "--limit", f"a_c_max_g={thr}",
-                 "--n-boot", "30"]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "fragility",
+                str(ida_file),
+                "--limit",
+                f"a_c_max_g={thr}",
+                "--n-boot",
+                "30",
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "(capacities)" in out and "stripes: median" in out
     # a threshold in the wrong unit: refused with the range, exit 2, one line
@@ -205,16 +319,44 @@ def test_ida_bad_input(capsys, records_dir, argv, match):
 @pytest.fixture(scope="module")
 def scaled_file(records_dir, tmp_path_factory):
     nc = tmp_path_factory.mktemp("scaled") / "suite.nc"
-    rc = main(["scale", "--records-dir", str(records_dir), "--code", "ec8",
-               "--ground", "C", "--ag", "0.1", "--period-range", "0.4:4.0",
-               "--records", "3", "--out", str(nc)])  # fmt: skip
+    rc = main(
+        [
+            "scale",
+            "--records-dir",
+            str(records_dir),
+            "--code",
+            "ec8",
+            "--ground",
+            "C",
+            "--ag",
+            "0.1",
+            "--period-range",
+            "0.4:4.0",
+            "--records",
+            "3",
+            "--out",
+            str(nc),
+        ]
+    )
     assert rc == 0
     return nc
 
 
 def test_map_on_a_scaled_suite_uses_the_code_rule(capsys, records_dir, scaled_file):
-    rc = main(["map", "--scaled", str(scaled_file), "--records-dir", str(records_dir),
-               "--x", "T_h=1.0:2.0:2", "--y", "eta_I=0.1:0.3:2", "--json"])  # fmt: skip
+    rc = main(
+        [
+            "map",
+            "--scaled",
+            str(scaled_file),
+            "--records-dir",
+            str(records_dir),
+            "--x",
+            "T_h=1.0:2.0:2",
+            "--y",
+            "eta_I=0.1:0.3:2",
+            "--json",
+        ]
+    )
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
     # 3 records < 7: EN 1998-1 4.3.3.4.3 takes the most unfavourable
@@ -225,20 +367,56 @@ def test_map_on_a_scaled_suite_uses_the_code_rule(capsys, records_dir, scaled_fi
 
 
 def test_tune_on_a_scaled_suite_uses_the_code_rule(capsys, records_dir, scaled_file):
-    rc = main(["tune", "--scaled", str(scaled_file), "--records-dir",
-               str(records_dir), "--window", "1.5", "--starts", "1", "--json"])  # fmt: skip
+    rc = main(
+        [
+            "tune",
+            "--scaled",
+            str(scaled_file),
+            "--records-dir",
+            str(records_dir),
+            "--window",
+            "1.5",
+            "--starts",
+            "1",
+            "--json",
+        ]
+    )
     assert rc in (0, 3)
     out = json.loads(capsys.readouterr().out)
     assert out["objective"] == "worst"
     assert "most unfavourable" in out["combination_rule"]
-    assert main(["tune", "--scaled", str(scaled_file), "--records-dir",
-                 str(records_dir), "--objective", "mean"]) == 2  # fmt: skip
+    assert (
+        main(
+            [
+                "tune",
+                "--scaled",
+                str(scaled_file),
+                "--records-dir",
+                str(records_dir),
+                "--objective",
+                "mean",
+            ]
+        )
+        == 2
+    )
 
 
 def test_fragility_compares_designs_on_one_plot(capsys, ida_file, tmp_path):
     png = tmp_path / "compare.png"
-    rc = main(["fragility", str(ida_file), str(ida_file), "--limit",
-               "a_c_max_g=0.05", "--n-boot", "20", "--json", "--plot", str(png)])  # fmt: skip
+    rc = main(
+        [
+            "fragility",
+            str(ida_file),
+            str(ida_file),
+            "--limit",
+            "a_c_max_g=0.05",
+            "--n-boot",
+            "20",
+            "--json",
+            "--plot",
+            str(png),
+        ]
+    )
     assert rc == 0
     out = _json(capsys)
     assert len(out["designs"]) == 2 and out["designs"][0]["system"] == "hmdi"
@@ -256,38 +434,92 @@ def wrong_files(tmp_path_factory):
 @pytest.mark.parametrize(
     "argv, file, what, expected",
     [
-        (["fragility", "{f}", "--limit", "a_c_max_g=0.3"], "img.png", "a PNG image",
-         "not an IDA"),
-        (["fragility", "{f}", "--limit", "a_c_max_g=0.3"], "notes.txt", "a text file",
-         "not an IDA"),
-        (["fragility", "{f}", "--limit", "a_c_max_g=0.3"], "SCALED",
-         "a scaled suite", "not an IDA"),
-        (["map", "--scaled", "{f}", "--records-dir", "{r}", "--x", "T_h=1:2:2",
-          "--y", "eta_I=0.1:0.2:2"], "img.png", "a PNG image", "not a scaled suite"),
-        (["map", "--scaled", "{f}", "--records-dir", "{r}", "--x", "T_h=1:2:2",
-          "--y", "eta_I=0.1:0.2:2"], "IDA", "a tunnel-jax ida file",
-         "not a scaled suite"),
-        (["tune", "--scaled", "{f}", "--records-dir", "{r}"], "notes.txt",
-         "a text file", "not a scaled suite"),
-        (["fragility", "IDA", "--limit", "a_c_max_g=0.3", "--hazard", "{f}"],
-         "img.png", "a PNG image", "not a two-column text table"),
+        (
+            ["fragility", "{f}", "--limit", "a_c_max_g=0.3"],
+            "img.png",
+            "a PNG image",
+            "not an IDA",
+        ),
+        (
+            ["fragility", "{f}", "--limit", "a_c_max_g=0.3"],
+            "notes.txt",
+            "a text file",
+            "not an IDA",
+        ),
+        (
+            ["fragility", "{f}", "--limit", "a_c_max_g=0.3"],
+            "SCALED",
+            "a scaled suite",
+            "not an IDA",
+        ),
+        (
+            [
+                "map",
+                "--scaled",
+                "{f}",
+                "--records-dir",
+                "{r}",
+                "--x",
+                "T_h=1:2:2",
+                "--y",
+                "eta_I=0.1:0.2:2",
+            ],
+            "img.png",
+            "a PNG image",
+            "not a scaled suite",
+        ),
+        (
+            [
+                "map",
+                "--scaled",
+                "{f}",
+                "--records-dir",
+                "{r}",
+                "--x",
+                "T_h=1:2:2",
+                "--y",
+                "eta_I=0.1:0.2:2",
+            ],
+            "IDA",
+            "a tunnel-jax ida file",
+            "not a scaled suite",
+        ),
+        (
+            ["tune", "--scaled", "{f}", "--records-dir", "{r}"],
+            "notes.txt",
+            "a text file",
+            "not a scaled suite",
+        ),
+        (
+            ["fragility", "IDA", "--limit", "a_c_max_g=0.3", "--hazard", "{f}"],
+            "img.png",
+            "a PNG image",
+            "not a two-column text table",
+        ),
     ],
-)  # fmt: skip
+)
 def test_every_wrong_file_is_one_line_and_exit_2(
-    capsys, wrong_files, records_dir, scaled_file, ida_file, argv, file, what,
+    capsys,
+    wrong_files,
+    records_dir,
+    scaled_file,
+    ida_file,
+    argv,
+    file,
+    what,
     expected,
-):  # fmt: skip
+):
     f = {"SCALED": scaled_file, "IDA": ida_file}.get(file, wrong_files / file)
-    argv = [a.format(f=f, r=records_dir) if a != "IDA" else str(ida_file)
-            for a in argv]  # fmt: skip
+    argv = [a.format(f=f, r=records_dir) if a != "IDA" else str(ida_file) for a in argv]
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1, err
     assert str(f) in err and what in err and expected in err
 
 
-@pytest.mark.parametrize("name, partial", [("ida.zarr", "ida.zarr"),
-                                           ("ida.nc", "ida.nc.partial.zarr")])  # fmt: skip
+@pytest.mark.parametrize(
+    "name, partial", [("ida.zarr", "ida.zarr"), ("ida.nc", "ida.nc.partial.zarr")]
+)
 def test_ctrl_c_is_one_line_exit_130_and_keeps_the_store(
     capsys, monkeypatch, records_dir, tmp_path, name, partial
 ):
@@ -299,8 +531,17 @@ def test_ctrl_c_is_one_line_exit_130_and_keeps_the_store(
         raise KeyboardInterrupt
 
     monkeypatch.setattr(tj, "ida", interrupted)
-    rc = main(["ida", "--records-dir", str(records_dir), "--levels", "0.1,0.2",
-               "--out", str(out)])  # fmt: skip
+    rc = main(
+        [
+            "ida",
+            "--records-dir",
+            str(records_dir),
+            "--levels",
+            "0.1,0.2",
+            "--out",
+            str(out),
+        ]
+    )
     assert rc == 130
     err = capsys.readouterr().err.strip()
     assert err.splitlines() == [err]
@@ -312,8 +553,20 @@ def test_ida_scaled_takes_the_records_from_the_scaled_file(capsys, scaled_file):
     # no --suite, no --records-dir: the source is read from the suite file
     suite = tj.ground.ScaledSuite.load(scaled_file)
     assert "records_dir" in suite.source
-    rc = main(["ida", "--scaled", str(scaled_file), "--window", "1", "--im", "pga",
-               "--levels", "0.1,0.2", "--json"])  # fmt: skip
+    rc = main(
+        [
+            "ida",
+            "--scaled",
+            str(scaled_file),
+            "--window",
+            "1",
+            "--im",
+            "pga",
+            "--levels",
+            "0.1,0.2",
+            "--json",
+        ]
+    )
     assert rc == 0
     assert _json(capsys)["records"] == len(suite.records) == 3
 
@@ -331,8 +584,14 @@ def test_records_dir_with_at2_and_v2a(capsys, shared_records, tmp_path):
     def names(**kw):
         import argparse
 
-        a = argparse.Namespace(suite=None, records_dir=str(tmp_path), dt=None,
-                               units=None, window=None, component=None)  # fmt: skip
+        a = argparse.Namespace(
+            suite=None,
+            records_dir=str(tmp_path),
+            dt=None,
+            units=None,
+            window=None,
+            component=None,
+        )
         for k, v in kw.items():
             setattr(a, k, v)
         return [r.name for r in load_records(a)]
@@ -340,13 +599,42 @@ def test_records_dir_with_at2_and_v2a(capsys, shared_records, tmp_path):
     # without --component: both horizontals of the V2A (not "Up"), and the AT2
     assert names() == [f"{v2a} [N00E]", f"{v2a} [N90W]", at2]
     assert names(component="N90W") == [f"{v2a} [N90W]", at2]
-    rc = main(["ida", "--records-dir", str(tmp_path), "--component", "N00E",
-               "--window", "20", "--im", "pga", "--levels", "0.1,0.2", "--json"])  # fmt: skip
+    rc = main(
+        [
+            "ida",
+            "--records-dir",
+            str(tmp_path),
+            "--component",
+            "N00E",
+            "--window",
+            "20",
+            "--im",
+            "pga",
+            "--levels",
+            "0.1,0.2",
+            "--json",
+        ]
+    )
     assert rc == 0 and _json(capsys)["records"] == 2
-    assert main(["ida", "--records-dir", str(tmp_path), "--component", "E",
-                 "--window", "1", "--levels", "0.1,0.2"]) == 2  # fmt: skip
+    assert (
+        main(
+            [
+                "ida",
+                "--records-dir",
+                str(tmp_path),
+                "--component",
+                "E",
+                "--window",
+                "1",
+                "--levels",
+                "0.1,0.2",
+            ]
+        )
+        == 2
+    )
     assert "component 'E' not found; available: N00E, N90W, Up" in (
-        capsys.readouterr().err)  # fmt: skip
+        capsys.readouterr().err
+    )
 
 
 def test_hazard_curve_command(capsys, tmp_path):
@@ -356,6 +644,20 @@ def test_hazard_curve_command(capsys, tmp_path):
     curve = tj.assess.read_hazard_curve(out)
     assert curve.im.size == 60
     np.testing.assert_allclose(curve.rate, 5.7e-5 * curve.im**-3.0, rtol=1e-9)
-    assert main(["hazard-curve", "--k0", "1e-4", "--k", "2", "--im", "0.2,0.1",
-                 "--out", str(out)]) == 2  # fmt: skip
+    assert (
+        main(
+            [
+                "hazard-curve",
+                "--k0",
+                "1e-4",
+                "--k",
+                "2",
+                "--im",
+                "0.2,0.1",
+                "--out",
+                str(out),
+            ]
+        )
+        == 2
+    )
     assert "increasing" in capsys.readouterr().err

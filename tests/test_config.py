@@ -25,16 +25,28 @@ MOF = "xla_cpu_use_multi_output_fusion"
 def run_child(code: str, tmp_path: Path, timeout: float = 300, **env: str) -> dict:
     """Run `code` in a fresh Python (this checkout first on the path) and return
     the JSON it prints last; fails the test if the child does not exit 0."""
-    base = {k: v for k, v in os.environ.items()
-            if not k.startswith(("XLA_", "TUNNEL_JAX_", "JAX_", "XDG_"))}  # fmt: skip
-    base.update(PYTHONPATH=str(ROOT), JAX_PLATFORMS="cpu", HOME=str(tmp_path),
-                TUNNEL_JAX_CACHE_DIR=str(tmp_path / "jaxcache"),
-                TUNNEL_JAX_HOST_DEVICES="off")  # fmt: skip
+    base = {
+        k: v
+        for k, v in os.environ.items()
+        if not k.startswith(("XLA_", "TUNNEL_JAX_", "JAX_", "XDG_"))
+    }
+    base.update(
+        PYTHONPATH=str(ROOT),
+        JAX_PLATFORMS="cpu",
+        HOME=str(tmp_path),
+        TUNNEL_JAX_CACHE_DIR=str(tmp_path / "jaxcache"),
+        TUNNEL_JAX_HOST_DEVICES="off",
+    )
     base.update(env)
     base = {k: v for k, v in base.items() if v is not None}
-    proc = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], env=base,
-                          cwd=tmp_path, capture_output=True, text=True,
-                          timeout=timeout)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(code)],
+        env=base,
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
     assert proc.returncode == 0, (
         f"child exited with {proc.returncode}\n{proc.stderr[-3000:]}"
     )
@@ -72,8 +84,11 @@ def test_merge_never_repeats_an_option():
     flags, added = _config._merge(
         f"--xla_backend_extra_options={MOF} --xla_dump_to=/x", _config.xla_cpu_flags()
     )
-    assert flags.split() == [f"--xla_backend_extra_options={MOF}", "--xla_dump_to=/x",
-                             "--xla_cpu_prefer_vector_width=512"]  # fmt: skip
+    assert flags.split() == [
+        f"--xla_backend_extra_options={MOF}",
+        "--xla_dump_to=/x",
+        "--xla_cpu_prefer_vector_width=512",
+    ]
     assert added == ["--xla_cpu_prefer_vector_width=512"]
 
 
@@ -81,8 +96,12 @@ def test_merge_never_repeats_an_option():
 def test_opt_out_env_var(tmp_path, value):
     got = run_child(FLAGS, tmp_path, TUNNEL_JAX_XLA_DEFAULTS=value)
     assert got["flags"] is None
-    got = run_child(FLAGS, tmp_path, TUNNEL_JAX_XLA_DEFAULTS=value,
-                    XLA_FLAGS="--xla_cpu_prefer_vector_width=256")  # fmt: skip
+    got = run_child(
+        FLAGS,
+        tmp_path,
+        TUNNEL_JAX_XLA_DEFAULTS=value,
+        XLA_FLAGS="--xla_cpu_prefer_vector_width=256",
+    )
     assert got["flags"] == "--xla_cpu_prefer_vector_width=256"
 
 
@@ -131,16 +150,21 @@ print(json.dumps({"dir": jax.config.jax_compilation_cache_dir,
 def test_cache_dir_env_var(tmp_path):
     where = tmp_path / "elsewhere"
     # with the user's threshold of 0 s, even this tiny compile is written
-    got = run_child(CACHE, tmp_path, TUNNEL_JAX_CACHE_DIR=str(where),
-                    JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0")  # fmt: skip
+    got = run_child(
+        CACHE,
+        tmp_path,
+        TUNNEL_JAX_CACHE_DIR=str(where),
+        JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
+    )
     assert got["dir"] == str(where)
     assert got["min_s"] == 0.0
     assert any(where.iterdir()), "nothing was written to the cache"
 
 
 def test_cache_default_location_and_threshold(tmp_path):
-    got = run_child(CACHE, tmp_path, TUNNEL_JAX_CACHE_DIR=None,
-                    XDG_CACHE_HOME=str(tmp_path / "xdg"))  # fmt: skip
+    got = run_child(
+        CACHE, tmp_path, TUNNEL_JAX_CACHE_DIR=None, XDG_CACHE_HOME=str(tmp_path / "xdg")
+    )
     assert got["dir"] == str(tmp_path / "xdg" / "tunnel-jax" / "jax")
     assert got["min_s"] <= 0.5  # our 1-4 s compiles are cached
     got = run_child(CACHE, tmp_path, TUNNEL_JAX_CACHE_DIR=None)  # no XDG: ~/.cache
@@ -149,8 +173,12 @@ def test_cache_default_location_and_threshold(tmp_path):
 
 @pytest.mark.parametrize("value", ["off", "0"])
 def test_cache_off(tmp_path, value):
-    got = run_child(CACHE, tmp_path, TUNNEL_JAX_CACHE_DIR=value,
-                    XDG_CACHE_HOME=str(tmp_path / "xdg"))  # fmt: skip
+    got = run_child(
+        CACHE,
+        tmp_path,
+        TUNNEL_JAX_CACHE_DIR=value,
+        XDG_CACHE_HOME=str(tmp_path / "xdg"),
+    )
     assert got["dir"] is None
     assert not (tmp_path / "xdg").exists()
 
@@ -357,8 +385,11 @@ def test_plotting_leaves_the_users_matplotlib_backend(tmp_path):
 
     out = subprocess.run(
         [sys.executable, "-c", MPL, str(tmp_path / "pareto.png")],
-        capture_output=True, text=True, timeout=300, check=False,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     assert json.loads(out.stdout.splitlines()[-1]) == {"backend": "svg"}
     assert (tmp_path / "pareto.png").stat().st_size > 0

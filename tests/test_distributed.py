@@ -47,10 +47,18 @@ def env(devices: int | None = 1) -> dict:
 
 def start_all(cmd_of, n=2, **kw):
     """Start `n` processes, `cmd_of(i)` each; own process groups to kill them."""
-    return [subprocess.Popen(cmd_of(i), env=env(), stdout=subprocess.PIPE,
-                             stderr=subprocess.PIPE, text=True,
-                             start_new_session=True, **kw)
-            for i in range(n)]  # fmt: skip
+    return [
+        subprocess.Popen(
+            cmd_of(i),
+            env=env(),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            start_new_session=True,
+            **kw,
+        )
+        for i in range(n)
+    ]
 
 
 def finish(procs, timeout=120):
@@ -95,20 +103,48 @@ def test_two_processes_match_one_process(tmp_path):
     a = np.asarray(rec.accel)
     csv = tmp_path / "rec.csv"
     np.savetxt(csv, np.c_[np.arange(a.size) * float(rec.dt), a], delimiter=",")
-    cmd = [sys.executable, "-m", "tunnel_jax.cli", "map", "--record", str(csv),
-           "--x", "T_h=0.5:3.0:6", "--y", "eta_I=0:0.5:5", "--chunk-size", "4",
-           "--json"]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "tunnel_jax.cli",
+        "map",
+        "--record",
+        str(csv),
+        "--x",
+        "T_h=0.5:3.0:6",
+        "--y",
+        "eta_I=0:0.5:5",
+        "--chunk-size",
+        "4",
+        "--json",
+    ]
     # One device per process in both runs: a device computes the same chunk shape,
     # so the numbers can agree bit for bit.
-    single = subprocess.run([*cmd, "--out", str(tmp_path / "one.zarr")],
-                            env=env(devices=1), capture_output=True, text=True,
-                            timeout=120)  # fmt: skip
+    single = subprocess.run(
+        [*cmd, "--out", str(tmp_path / "one.zarr")],
+        env=env(devices=1),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert single.returncode == 0, single.stderr[-3000:]
     port = free_port()
     two = tmp_path / "two.zarr"
-    outs = finish(start_all(lambda i: [*cmd, "--out", str(two), "--coordinator",
-                                       f"127.0.0.1:{port}", "--num-processes", "2",
-                                       "--process-id", str(i)]))  # fmt: skip
+    outs = finish(
+        start_all(
+            lambda i: [
+                *cmd,
+                "--out",
+                str(two),
+                "--coordinator",
+                f"127.0.0.1:{port}",
+                "--num-processes",
+                "2",
+                "--process-id",
+                str(i),
+            ]
+        )
+    )
     assert json.loads(outs[0]) == json.loads(single.stdout)
     assert json.loads(outs[1]) == json.loads(single.stdout)
     one, both = open_map(tmp_path / "one.zarr"), open_map(two)
@@ -127,8 +163,17 @@ def test_killed_process_resumes(tmp_path):
 
     def run(slow):
         port = free_port()
-        return start_all(lambda i: [sys.executable, str(DRIVER), str(out),
-                                    f"127.0.0.1:{port}", "2", str(i), slow])  # fmt: skip
+        return start_all(
+            lambda i: [
+                sys.executable,
+                str(DRIVER),
+                str(out),
+                f"127.0.0.1:{port}",
+                "2",
+                str(i),
+                slow,
+            ]
+        )
 
     procs = run("0.5")  # slow chunks, so that the kill lands mid-run
     try:
@@ -151,9 +196,14 @@ def test_killed_process_resumes(tmp_path):
     assert all(r["resumed_from"] >= before for r in resumed), (before, resumed)
     from _distributed_driver import AXES
 
-    ref = tj.performance_map(tj.Structure(), tj.Design(),
-                             tj.synthetic_record().window(3.0), *AXES,
-                             chunk_size=4, progress=False)  # fmt: skip
+    ref = tj.performance_map(
+        tj.Structure(),
+        tj.Design(),
+        tj.synthetic_record().window(3.0),
+        *AXES,
+        chunk_size=4,
+        progress=False,
+    )
     got = open_map(out)
     for k in ref.data_vars:
         np.testing.assert_array_equal(got[k].values, ref[k].values, err_msg=k)

@@ -97,8 +97,10 @@ def test_refine_omegas_brackets_the_peaks():
 
 def test_frequency_response_marks_points_and_uses_math_labels():
     om = np.linspace(0.5, 8, 40)
-    curves = {"isolated": (om, 1 / (1 + (om - 3) ** 2), 0.1 / (1 + (om - 3) ** 2)),
-              "hmdi": (om, 0.5 / (1 + (om - 2) ** 2), 0.05 / (1 + (om - 2) ** 2))}  # fmt: skip
+    curves = {
+        "isolated": (om, 1 / (1 + (om - 3) ** 2), 0.1 / (1 + (om - 3) ** 2)),
+        "hmdi": (om, 0.5 / (1 + (om - 2) ** 2), 0.05 / (1 + (om - 2) ** 2)),
+    }
     fig = plot.frequency_response(curves, resonance=3.1, points={"A": 3.1})
     for ax in fig.axes[:2]:
         assert any(t.get_text() == "A" for t in ax.texts)

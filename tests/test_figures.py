@@ -56,8 +56,9 @@ def drawn(monkeypatch):
 def drawn_only(monkeypatch):
     """As `drawn`, without rendering a PNG (data tests)."""
     figs = []
-    monkeypatch.setattr(Figure, "savefig", lambda self, f, *a, **k: figs.append(
-        (Path(f).name, self)))  # fmt: skip
+    monkeypatch.setattr(
+        Figure, "savefig", lambda self, f, *a, **k: figs.append((Path(f).name, self))
+    )
     return figs
 
 
@@ -80,8 +81,9 @@ def _fake_map(structure, design, record, x, y, **kw):
     import xarray as xr
 
     xv, yv = np.asarray(x[1], float), np.asarray(y[1], float)
-    X, Y = np.meshgrid((xv - xv.mean()) / np.ptp(xv), (yv - yv.mean()) / np.ptp(yv),
-                       indexing="ij")  # fmt: skip
+    X, Y = np.meshgrid(
+        (xv - xv.mean()) / np.ptp(xv), (yv - yv.mean()) / np.ptp(yv), indexing="ij"
+    )
     ds = xr.Dataset(
         {
             "a_c_max_g": ((x[0], y[0]), 0.2 + (X - 0.2) ** 2 + 0.5 * (Y + 0.1) ** 2),
@@ -155,9 +157,11 @@ def test_fig2_loops_are_the_closed_form(tmp_path, drawn):
         "(b) softening, beta = +0.75",
         "(c) gamma = 0.25",
     ]
-    cases = [[(-0.75, g) for g in (0.1, 0.25, 0.5)],
-             [(0.75, g) for g in (0.1, 0.25, 0.5)],
-             [(b, 0.25) for b in (-0.75, -0.25, 0.25, 0.75)]]  # fmt: skip
+    cases = [
+        [(-0.75, g) for g in (0.1, 0.25, 0.5)],
+        [(0.75, g) for g in (0.1, 0.25, 0.5)],
+        [(b, 0.25) for b in (-0.75, -0.25, 0.25, 0.75)],
+    ]
     ts = np.linspace(0.0, 6 * np.pi, 300)  # the recipe's times at resolution 2
     keep = ts >= 4 * np.pi
     for ax, panel in zip(axes, cases, strict=True):
@@ -284,12 +288,21 @@ def test_refined_curve_shows_no_corner_at_print_size(zeta):
     fine = np.linspace(0.5, 8.0, 40_001)
     top = _resonance(fine, zeta=zeta).max()
     X, Y = _on_screen(w, _resonance(w, zeta=zeta), top)
-    assert _distance_to_polyline(*_on_screen(fine, _resonance(fine, zeta=zeta), top),
-                                 X, Y).max() < 1.5  # fmt: skip
+    assert (
+        _distance_to_polyline(
+            *_on_screen(fine, _resonance(fine, zeta=zeta), top), X, Y
+        ).max()
+        < 1.5
+    )
     seg = np.stack([np.diff(X), np.diff(Y)], axis=1)
-    turn = np.degrees(np.abs(np.arctan2(
-        seg[:-1, 0] * seg[1:, 1] - seg[:-1, 1] * seg[1:, 0],
-        np.sum(seg[:-1] * seg[1:], axis=1))))  # fmt: skip
+    turn = np.degrees(
+        np.abs(
+            np.arctan2(
+                seg[:-1, 0] * seg[1:, 1] - seg[:-1, 1] * seg[1:, 0],
+                np.sum(seg[:-1] * seg[1:], axis=1),
+            )
+        )
+    )
     assert turn[Y[1:-1] < 0.5 * PANEL_PX[1]].max() < 10.0
     assert Y.max() / PANEL_PX[1] > 0.99
 
@@ -324,10 +337,12 @@ def test_frf_passes_share_one_compiled_size(monkeypatch):
         peak = 2.4 if float(design.eta_I) > 0 else 2.8
         a = 0.981 * _resonance(w, peak, 0.05)
         return xr.Dataset(
-            {"a_c_max": (("system", "Omega"), a[None]),
-             "u2_max": (("system", "Omega"), 0.1 * a[None])},
+            {
+                "a_c_max": (("system", "Omega"), a[None]),
+                "u2_max": (("system", "Omega"), 0.1 * a[None]),
+            },
             coords={"system": ["hmdi"], "Omega": w},
-        ).assign(isolated_resonance=3.111)  # fmt: skip
+        ).assign(isolated_resonance=3.111)
 
     monkeypatch.setattr(_frequency, "frequency_response", fake)
     s, d = tj.Structure.content("c1"), tj.Design(T_is=2.0, eta_I=0.3, beta=-0.5)
@@ -341,19 +356,33 @@ def test_frf_passes_share_one_compiled_size(monkeypatch):
 @pytest.mark.parametrize(
     "name, panels",
     [
-        ("fig8", [("fig8a.png", 2.0, (1.5, 2.0, 2.5), -0.5),
-                  ("fig8.png", 3.0, (2.5, 3.0, 3.5), -0.5)]),
-        ("fig9", [("fig9a.png", 2.0, (1.0, 1.5, 2.0), 0.5),
-                  ("fig9.png", 3.0, (2.0, 2.5, 3.0), 0.5)]),
+        (
+            "fig8",
+            [
+                ("fig8a.png", 2.0, (1.5, 2.0, 2.5), -0.5),
+                ("fig8.png", 3.0, (2.5, 3.0, 3.5), -0.5),
+            ],
+        ),
+        (
+            "fig9",
+            [
+                ("fig9a.png", 2.0, (1.0, 1.5, 2.0), 0.5),
+                ("fig9.png", 3.0, (2.0, 2.5, 3.0), 0.5),
+            ],
+        ),
     ],
-)  # fmt: skip
+)
 def test_fig8_fig9_ask_for_the_columns_of_notes(name, panels, tmp_path, monkeypatch):
     """NOTES.md: the T_h columns of Figs. 8-9 and beta = -0.5 / +0.5 (Fig. 9's
     caption repeats -0.5, read +0.5)."""
     calls = []
-    monkeypatch.setattr(figures, "_frf_panels", lambda out, title, T_is, T_hs, beta,
-                        n, structure=None, point=None, **kw: calls.append(
-                            (out.name, T_is, tuple(T_hs), beta, n, title)))  # fmt: skip
+    monkeypatch.setattr(
+        figures,
+        "_frf_panels",
+        lambda out, title, T_is, T_hs, beta, n, structure=None, point=None, **kw: (
+            calls.append((out.name, T_is, tuple(T_hs), beta, n, title))
+        ),
+    )
     figures.make_figure(name, tmp_path, resolution=2)
     assert [c[:4] for c in calls] == panels
     assert all(c[4] == 2 for c in calls)
@@ -463,18 +492,32 @@ def test_fig12_maps_are_the_performance_maps(tmp_path, drawn, maps_made):
 # u_y = 0.2 m where it is no axis, eta_I = 0.2 for Figs. 15-16, the axis ranges),
 # drawn at 2 x 2 points (on a known surface) with a synthetic record.
 MAP_RECIPES = {
-    "fig13": ("kobe", [("T_h", 1.0, 4.0, "eta_I", 0.0, 0.5, 3.0, b) for b in (-0.5, 0.5)]),
-    "fig15": ("kobe", [("T_h", lo, hi, "beta", -0.75, 0.75, T, None)
-                       for T, lo, hi in ((2.0, 0.5, 3.0), (3.0, 1.0, 4.0))]),
-    "fig16": ("kobe", [("T_h", 0.5, 3.0, "u_y", 0.05, 0.5, 2.0, b) for b in (-0.5, 0.5)]),
-    "fig18": ("parkfield", [("T_h", 0.5, 3.0, "eta_I", 0.0, 0.5, 2.0, b)
-                            for b in (-0.5, 0.5)]),
-}  # fmt: skip
+    "fig13": (
+        "kobe",
+        [("T_h", 1.0, 4.0, "eta_I", 0.0, 0.5, 3.0, b) for b in (-0.5, 0.5)],
+    ),
+    "fig15": (
+        "kobe",
+        [
+            ("T_h", lo, hi, "beta", -0.75, 0.75, T, None)
+            for T, lo, hi in ((2.0, 0.5, 3.0), (3.0, 1.0, 4.0))
+        ],
+    ),
+    "fig16": (
+        "kobe",
+        [("T_h", 0.5, 3.0, "u_y", 0.05, 0.5, 2.0, b) for b in (-0.5, 0.5)],
+    ),
+    "fig18": (
+        "parkfield",
+        [("T_h", 0.5, 3.0, "eta_I", 0.0, 0.5, 2.0, b) for b in (-0.5, 0.5)],
+    ),
+}
 
 
 @pytest.mark.parametrize("name", sorted(MAP_RECIPES))
-def test_map_recipes_on_their_data(name, tmp_path, drawn_only, short_records,
-                                   fake_maps):  # fmt: skip
+def test_map_recipes_on_their_data(
+    name, tmp_path, drawn_only, short_records, fake_maps
+):
     record, expected = MAP_RECIPES[name]
     maps_made = fake_maps
     figures.make_figure(name, tmp_path, resolution=2)
@@ -498,8 +541,9 @@ def test_map_recipes_on_their_data(name, tmp_path, drawn_only, short_records,
     _check_map_panels(fig, [m[-1] for m in maps_made])
 
 
-def test_fig14_time_histories_at_the_map_minima(tmp_path, drawn_only, short_records,
-                                                fake_maps):  # fmt: skip
+def test_fig14_time_histories_at_the_map_minima(
+    tmp_path, drawn_only, short_records, fake_maps
+):
     maps_made = fake_maps
     figures.make_figure("fig14", tmp_path, resolution=3)
     assert short_records == ["kobe", "kobe"]
@@ -509,10 +553,12 @@ def test_fig14_time_histories_at_the_map_minima(tmp_path, drawn_only, short_reco
     axes = np.asarray(fig.axes).reshape(4, 3)
     titles = [row[0].get_title(loc="left") for row in axes]
     expected = []
-    for ds, label, names in zip([m[-1] for m in maps_made],
-                                (r"hardening, $\beta = -0.5$",
-                                 r"softening, $\beta = +0.5$"),
-                                (("A", "B"), ("C", "D")), strict=True):  # fmt: skip
+    for ds, label, names in zip(
+        [m[-1] for m in maps_made],
+        (r"hardening, $\beta = -0.5$", r"softening, $\beta = +0.5$"),
+        (("A", "B"), ("C", "D")),
+        strict=True,
+    ):
         for var, nm in zip(("a_c_max_g", "u2_norm"), names, strict=True):
             T_h, eta_I = (
                 float(ds[f"argmin_{var}_T_h"]),
@@ -540,8 +586,18 @@ def test_missing_record_says_where_to_get_it(tmp_path):
 
 
 def test_every_recipe_is_tested():
-    tested = {"fig2", "fig7", "fig8", "fig9", "fig10", "fig11", "fig12", "fig14",
-              "fig17", *MAP_RECIPES}  # fmt: skip
+    tested = {
+        "fig2",
+        "fig7",
+        "fig8",
+        "fig9",
+        "fig10",
+        "fig11",
+        "fig12",
+        "fig14",
+        "fig17",
+        *MAP_RECIPES,
+    }
     assert tested == set(figures.FIGURES)
 
 

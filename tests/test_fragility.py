@@ -203,22 +203,30 @@ def _dataset(values, levels, failed=None):
 
     failed = np.zeros(values.shape, bool) if failed is None else failed
     return xr.Dataset(
-        {"a_c_max_g": (("record", "level"), values),
-         "failed": (("record", "level"), failed)},
+        {
+            "a_c_max_g": (("record", "level"), values),
+            "failed": (("record", "level"), failed),
+        },
         coords={"level": levels, "record": np.arange(values.shape[0])},
         attrs={"system": "hmdi"},
-    )  # fmt: skip
+    )
 
 
 def test_ida_capacities_interpolate_between_levels():
     im = np.array([0.1, 0.2, 0.4])
-    v = np.array([
-        [0.1, 0.2, 0.5],     # crosses 0.3 between 0.2 and 0.4: 0.2 + 0.1/0.3*0.2
-        [0.5, 0.9, 1.2],     # above at the first level: through the origin, 0.06
-        [0.1, 0.2, 0.25],    # never: censored at 0.4
-        [0.1, 0.35, 0.2],    # first exceedance counts (not the last): 0.1+0.2/0.25*0.1
-        [0.1, np.nan, 0.1],  # failed at 0.2: that level
-    ])  # fmt: skip
+    v = np.array(
+        [
+            [0.1, 0.2, 0.5],  # crosses 0.3 between 0.2 and 0.4: 0.2 + 0.1/0.3*0.2
+            [0.5, 0.9, 1.2],  # above at the first level: through the origin, 0.06
+            [0.1, 0.2, 0.25],  # never: censored at 0.4
+            [
+                0.1,
+                0.35,
+                0.2,
+            ],  # first exceedance counts (not the last): 0.1+0.2/0.25*0.1
+            [0.1, np.nan, 0.1],  # failed at 0.2: that level
+        ]
+    )
     cap, cen = ida_capacities(im, v, 0.3)
     np.testing.assert_allclose(
         cap,
@@ -258,8 +266,12 @@ def test_capacity_fit_is_the_censored_likelihood_maximum():
         z = (np.log(c) - p[0]) / p[1]
         return -np.sum(np.where(cen, norm.logsf(z), norm.logpdf(z) - math.log(p[1])))
 
-    ref = minimize(nll, [math.log(0.5), 0.3], method="Nelder-Mead",
-                   options=dict(xatol=1e-12, fatol=1e-14, maxiter=20000))  # fmt: skip
+    ref = minimize(
+        nll,
+        [math.log(0.5), 0.3],
+        method="Nelder-Mead",
+        options=dict(xatol=1e-12, fatol=1e-14, maxiter=20000),
+    )
     assert fit.theta == pytest.approx(math.exp(ref.x[0]), rel=1e-7)
     assert fit.beta == pytest.approx(ref.x[1], rel=1e-7)
     # without censoring: the mean and the population standard deviation of ln c
@@ -297,8 +309,9 @@ def test_fragilities_default_to_capacities_with_stripes_beside():
     assert d["median"] == r.capacities.theta and d["stripes"]["median"] > 0
     assert d["n_censored"] == int((cap > 1.2).sum())
     assert not d["warnings"]
-    (s,) = fragilities(_dataset(values, levels), ["a_c_max_g=0.3"], n_boot=50,
-                       method="stripes")  # fmt: skip
+    (s,) = fragilities(
+        _dataset(values, levels), ["a_c_max_g=0.3"], n_boot=50, method="stripes"
+    )
     assert s.fragility == s.stripes
 
 
@@ -316,8 +329,13 @@ def test_transition_within_one_step_warns():
     assert r.capacities.theta == pytest.approx(math.exp(np.log(cap).mean()), rel=1e-9)
 
 
-@pytest.mark.parametrize("thr, what", [(30.0, "no point of the IDA reaches it"),
-                                       (1e-4, "every point of the IDA exceeds it")])  # fmt: skip
+@pytest.mark.parametrize(
+    "thr, what",
+    [
+        (30.0, "no point of the IDA reaches it"),
+        (1e-4, "every point of the IDA exceeds it"),
+    ],
+)
 def test_limit_outside_the_data_is_refused_with_the_range(thr, what):
     levels = np.geomspace(0.1, 1.2, 5)
     _, values = _synthetic_ida(0.6, 0.4, 10, levels, seed=1)
@@ -339,7 +357,8 @@ def test_power_law_hazard_file_and_closed_form_risk(tmp_path):
     back = read_hazard_curve(curve.save(tmp_path / "curve.csv"))
     np.testing.assert_allclose(back.rate, curve.rate, rtol=1e-9)
     rate = mean_annual_frequency(Fragility(theta, beta), back)
-    assert rate == pytest.approx(k0 * theta**-k * math.exp(k * k * beta * beta / 2),
-                                 rel=1e-4)  # fmt: skip
+    assert rate == pytest.approx(
+        k0 * theta**-k * math.exp(k * k * beta * beta / 2), rel=1e-4
+    )
     with pytest.raises(ParameterError, match=r"k = -1 is out of range"):
         power_law_hazard(k0, -1)

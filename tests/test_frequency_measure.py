@@ -11,16 +11,27 @@ from tunnel_jax import Design, Harmonic, Structure, frequency_response, simulate
 
 
 S1 = Structure.content("c1")
-HARD = Design(T_is=2.0, T_h=1.5, eta_h=0.2, eta_I=0.3, beta=-0.5, u_y=0.3,
-              zeta_is=0.1, zeta_h=0.0, psi=0.0, gamma=0.25)  # fmt: skip
+HARD = Design(
+    T_is=2.0,
+    T_h=1.5,
+    eta_h=0.2,
+    eta_I=0.3,
+    beta=-0.5,
+    u_y=0.3,
+    zeta_is=0.1,
+    zeta_h=0.0,
+    psi=0.0,
+    gamma=0.25,
+)
 
 
 def test_transient_maxima_match_an_adaptive_solve_from_rest():
     """The kernel's maxima over [0, D] against diffrax's error-controlled Tsit5
     (rtol 1e-8), sampled at the same instants, on the hysteretic HMDI."""
     w = np.array([2.0, 3.1, 5.0])
-    ds = frequency_response(S1, HARD, w, systems=("hmdi",), measure="transient",
-                            duration=12.0)  # fmt: skip
+    ds = frequency_response(
+        S1, HARD, w, systems=("hmdi",), measure="transient", duration=12.0
+    )
     assert ds.attrs["measure"] == "transient" and not ds["unsettled"].any()
     for k, om in enumerate(w):
         period = 2 * np.pi / om
@@ -44,14 +55,16 @@ def test_a_long_transient_run_reaches_the_steady_state_peak():
     exact = np.abs(
         np.asarray(tj.transfer(tj.Model(S1, d, "isolated"), w, 0.981)["a_c"])
     )
-    long = frequency_response(S1, d, w, systems=("isolated",), measure="transient",
-                              duration=80.0)  # fmt: skip
+    long = frequency_response(
+        S1, d, w, systems=("isolated",), measure="transient", duration=80.0
+    )
     got = np.asarray(long["a_c_max"][0])
     assert np.all(got >= exact * (1 - 1e-3))
     # at resonance, with 10 % damping, the beating overshoot is small
     assert got[1] == pytest.approx(exact[1], rel=0.02)
-    short = frequency_response(S1, d, w[1:2], systems=("isolated",),
-                               measure="transient", duration=2.0)  # fmt: skip
+    short = frequency_response(
+        S1, d, w[1:2], systems=("isolated",), measure="transient", duration=2.0
+    )
     # two periods from rest at resonance: the amplitude grows as 1 - e^(-zeta w t)
     assert float(short["a_c_max"][0, 0]) < 0.8 * exact[1]
 

@@ -24,8 +24,10 @@ def kobe10(kobe):
 
 @pytest.fixture(scope="module")
 def reference(kobe10):
-    return {s: tj.simulate(S, D, kobe10, s, method="adaptive")
-            for s in ("fixed", "isolated", "hmdi")}  # fmt: skip
+    return {
+        s: tj.simulate(S, D, kobe10, s, method="adaptive")
+        for s in ("fixed", "isolated", "hmdi")
+    }
 
 
 @pytest.mark.parametrize("system", ["fixed", "isolated", "hmdi"])
@@ -64,8 +66,9 @@ def test_the_history_peaks_are_the_running_peaks(kobe10):
     th = tj.simulate(S, D, kobe10)
     pk = tj.peaks(S, D, kobe10)
     for k in ("a_c_max", "u2_max", "stroke_max", "u_h_max"):
-        np.testing.assert_allclose(float(getattr(th.peaks, k)), float(getattr(pk, k)),
-                                   rtol=1e-13)  # fmt: skip
+        np.testing.assert_allclose(
+            float(getattr(th.peaks, k)), float(getattr(pk, k)), rtol=1e-13
+        )
     # the first sample is the static equilibrium at rest
     y0 = Model(S, D, "hmdi").equilibrium()
     for name, v in zip(Model(S, D, "hmdi").state_names, y0, strict=True):
@@ -76,8 +79,9 @@ def test_t_end_keeps_the_first_samples(kobe10):
     th = tj.simulate(S, D, kobe10, t_end=2.0)
     assert th.t.shape == (201,) and float(th.t[-1]) == pytest.approx(2.0)
     full = tj.simulate(S, D, kobe10)
-    np.testing.assert_allclose(np.asarray(th["u2"]), np.asarray(full["u2"][:201]),
-                               rtol=1e-12, atol=1e-15)  # fmt: skip
+    np.testing.assert_allclose(
+        np.asarray(th["u2"]), np.asarray(full["u2"][:201]), rtol=1e-12, atol=1e-15
+    )
 
 
 def test_the_fixed_program_has_no_host_callback(kobe10):
@@ -90,11 +94,13 @@ def test_the_fixed_program_has_no_host_callback(kobe10):
 
 @pytest.mark.parametrize(
     "kwargs, match",
-    [(dict(method="fixed", ts=jnp.linspace(0.0, 1.0, 11)), "samples"),
-     (dict(method="fixed", rtol=1e-6), "adaptive"),
-     (dict(method="exact"), "method"),
-     (dict(t_end=0.001), "at least 2")],
-)  # fmt: skip
+    [
+        (dict(method="fixed", ts=jnp.linspace(0.0, 1.0, 11)), "samples"),
+        (dict(method="fixed", rtol=1e-6), "adaptive"),
+        (dict(method="exact"), "method"),
+        (dict(t_end=0.001), "at least 2"),
+    ],
+)
 def test_bad_method_arguments(kobe10, kwargs, match):
     with pytest.raises(tj.ParameterError, match=match):
         tj.simulate(S, D, kobe10, **kwargs)

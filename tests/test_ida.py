@@ -36,9 +36,10 @@ def test_linear_peaks_scale_exactly_with_the_factor(linear):
     for k in ("a_c_max_g", "a_c_max", "u2_norm", "u2_max", "stroke_max"):
         per_unit = ds[k] / ds["factor"]
         np.testing.assert_allclose(
-            per_unit.values, per_unit.values[:, :1] * np.ones((1, len(LEVELS))),
+            per_unit.values,
+            per_unit.values[:, :1] * np.ones((1, len(LEVELS))),
             rtol=1e-10,
-        )  # fmt: skip
+        )
 
 
 def test_factors_bring_every_record_to_the_level(linear):
@@ -85,9 +86,15 @@ def test_ida_honours_an_explicit_substeps():
 
 def test_design_grid_and_pga(linear):
     recs = _records()[:2]
-    ds = tj.ida(S, tj.Design(), recs, [0.1, 0.3], im="pga",
-                designs=[("T_h", [1.5, 2.5]), ("eta_I", [0.1, 0.3])],
-                progress=False)  # fmt: skip
+    ds = tj.ida(
+        S,
+        tj.Design(),
+        recs,
+        [0.1, 0.3],
+        im="pga",
+        designs=[("T_h", [1.5, 2.5]), ("eta_I", [0.1, 0.3])],
+        progress=False,
+    )
     assert ds["a_c_max_g"].dims == ("record", "level", "T_h", "eta_I")
     assert ds["a_c_max_g"].shape == (2, 2, 2, 2)
     pga = [float(np.max(np.abs(r.accel))) / tj.G_RECORD for r in recs]
@@ -95,9 +102,10 @@ def test_design_grid_and_pga(linear):
     d = tj.Design(T_h=2.5, eta_I=0.1)
     pk = tj.peaks(S, d, recs[1], scale=float(ds["factor"][1, 1]))
     np.testing.assert_allclose(
-        float(ds["a_c_max_g"].sel(T_h=2.5, eta_I=0.1)[1, 1]), float(pk.a_c_max_g),
+        float(ds["a_c_max_g"].sel(T_h=2.5, eta_I=0.1)[1, 1]),
+        float(pk.a_c_max_g),
         rtol=1e-12,
-    )  # fmt: skip
+    )
 
 
 @pytest.mark.parametrize(
@@ -122,15 +130,23 @@ def test_bad_input(kwargs, match):
 def test_scaled_map_is_one_call_over_records_and_grid():
     recs = _records()
     f = [1.5, 0.5, 2.0]
-    ds = tj.scaled_map(S, tj.Design(), recs, f, ("T_h", [1.5, 2.5]),
-                       ("eta_I", [0.1, 0.3]), progress=False)  # fmt: skip
+    ds = tj.scaled_map(
+        S,
+        tj.Design(),
+        recs,
+        f,
+        ("T_h", [1.5, 2.5]),
+        ("eta_I", [0.1, 0.3]),
+        progress=False,
+    )
     assert ds["a_c_max_g"].dims == ("record", "T_h", "eta_I")
     np.testing.assert_allclose(ds["factor"].values, f)
     pk = tj.peaks(S, tj.Design(T_h=1.5, eta_I=0.3), recs[2], scale=2.0)
     np.testing.assert_allclose(
-        float(ds["a_c_max_g"].sel(T_h=1.5, eta_I=0.3)[2]), float(pk.a_c_max_g),
+        float(ds["a_c_max_g"].sel(T_h=1.5, eta_I=0.3)[2]),
+        float(pk.a_c_max_g),
         rtol=1e-12,
-    )  # fmt: skip
+    )
     np.testing.assert_allclose(
         ds["a_c_max_g_mean_over_records"].values, ds["a_c_max_g"].mean("record")
     )

@@ -71,9 +71,7 @@ def test_interrupted_ida_resumes_from_the_chunk_mask(base, tmp_path, request):
     with xr.open_zarr(out, consolidated=False) as on_disk:
         same(on_disk.load(), base)
         assert on_disk.attrs["tunnel_jax_store"] == "complete"
-        assert list(on_disk["record_sha256"].values) == [
-            r.sha256() for r in ARGS[2]
-        ]  # fmt: skip
+        assert list(on_disk["record_sha256"].values) == [r.sha256() for r in ARGS[2]]
     calls.clear()
     again = tj.ida(*ARGS, **KW, out=out, progress=False)
     assert calls == []  # read back, not recomputed
@@ -99,8 +97,16 @@ def test_rerun_with_other_arguments_is_refused(tmp_path, complete, request):
     with pytest.raises(tj.ParameterError, match=r"differ in: record_sha256\)"):
         tj.ida(s, d, other, LEVELS, **KW, out=out, progress=False)
     with pytest.raises(tj.ParameterError, match=r"differ in: design.eta_I, designs\)"):
-        tj.ida(s, d, recs, LEVELS, designs=[("T_h", [1.5, 2.5])], chunk_size=4,
-               out=out, progress=False)  # fmt: skip
+        tj.ida(
+            s,
+            d,
+            recs,
+            LEVELS,
+            designs=[("T_h", [1.5, 2.5])],
+            chunk_size=4,
+            out=out,
+            progress=False,
+        )
     with pytest.raises(tj.ParameterError, match=r"differ in: im, im_period\)"):
         tj.ida(s, d, recs, LEVELS, **KW, im="pga", out=out, progress=False)
     assert calls == []
@@ -127,9 +133,20 @@ def test_two_processes_match_one_process(base, tmp_path):
     for bit."""
     out = tmp_path / "two.zarr"
     port = free_port()
-    outs = finish(start_all(lambda i: [sys.executable, str(DRIVER), str(out),
-                                       f"127.0.0.1:{port}", "2", str(i), "0",
-                                       "ida"]))  # fmt: skip
+    outs = finish(
+        start_all(
+            lambda i: [
+                sys.executable,
+                str(DRIVER),
+                str(out),
+                f"127.0.0.1:{port}",
+                "2",
+                str(i),
+                "0",
+                "ida",
+            ]
+        )
+    )
     res = [json.loads(o.strip().splitlines()[-1]) for o in outs]
     assert [r["digest"] for r in res] == [digest(base)] * 2, res
     with xr.open_zarr(out, consolidated=False) as ds:
@@ -148,11 +165,28 @@ def test_cli_ida_to_a_zarr_store(tmp_path):
         t = np.arange(x.size) * float(rec.dt)
         np.savetxt(d / name, np.c_[t, x], delimiter=",")
     out = tmp_path / "ida.zarr"
-    cmd = [sys.executable, "-m", "tunnel_jax.cli", "ida", "--records-dir", str(d),
-           "--units", "m/s2", "--levels", "0.05,0.1,0.2", "--chunk-size", "2",
-           "--json"]  # fmt: skip
-    run = subprocess.run([*cmd, "--out", str(out)], env=env(), capture_output=True,
-                         text=True, timeout=120)  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "tunnel_jax.cli",
+        "ida",
+        "--records-dir",
+        str(d),
+        "--units",
+        "m/s2",
+        "--levels",
+        "0.05,0.1,0.2",
+        "--chunk-size",
+        "2",
+        "--json",
+    ]
+    run = subprocess.run(
+        [*cmd, "--out", str(out)],
+        env=env(),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert run.returncode == 0, run.stderr[-3000:]
     summary = json.loads(run.stdout)
     assert summary["records"] == 2 and summary["n_failed"] == 0
@@ -160,15 +194,38 @@ def test_cli_ida_to_a_zarr_store(tmp_path):
     with xr.open_zarr(out, consolidated=False) as ds:
         assert ds["a_c_max_g"].shape == (2, 3)
         assert ds.attrs["study"] == "ida"
-    frag = subprocess.run([sys.executable, "-m", "tunnel_jax.cli", "fragility",
-                           str(out), "--limit", "a_c_max_g=0.1", "--json"],
-                          env=env(), capture_output=True, text=True,
-                          timeout=120)  # fmt: skip
+    frag = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "tunnel_jax.cli",
+            "fragility",
+            str(out),
+            "--limit",
+            "a_c_max_g=0.1",
+            "--json",
+        ],
+        env=env(),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert frag.returncode == 0, frag.stderr[-3000:]
     assert json.loads(frag.stdout)["file"] == str(out)
-    refused = subprocess.run([*cmd, "--coordinator", "127.0.0.1:1",
-                              "--num-processes", "2", "--process-id", "0"],
-                             env=env(), capture_output=True, text=True,
-                             timeout=120)  # fmt: skip
+    refused = subprocess.run(
+        [
+            *cmd,
+            "--coordinator",
+            "127.0.0.1:1",
+            "--num-processes",
+            "2",
+            "--process-id",
+            "0",
+        ],
+        env=env(),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert refused.returncode == 2
     assert "--num-processes 2" in refused.stderr and "give --out" in refused.stderr

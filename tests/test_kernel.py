@@ -37,8 +37,9 @@ def test_running_max_is_peaks(rec):
     run = _run(rec, tj.RunningMax(KEYS))
     pk = tj.peaks(S2, D, rec)
     assert not bool(run.failed)
-    for k, name in zip(KEYS, ("a_c_max", "u2_max", "stroke_max", "u_h_max"),
-                       strict=True):  # fmt: skip
+    for k, name in zip(
+        KEYS, ("a_c_max", "u2_max", "stroke_max", "u_h_max"), strict=True
+    ):
         assert float(run.result[k]) == float(getattr(pk, name))
 
 
@@ -58,8 +59,9 @@ def test_peak_time_matches_the_adaptive_history(rec, history):
 def test_windowed_max_matches_the_samples_in_the_window(rec, history):
     """A window [i0, i1] of samples keeps the maximum over exactly those samples."""
     i0, i1 = 150, 320
-    run = _run(rec, (tj.Windowed(tj.RunningMax(("a_c",)), i0, i1),
-                     tj.RunningMax(("a_c",))))  # fmt: skip
+    run = _run(
+        rec, (tj.Windowed(tj.RunningMax(("a_c",)), i0, i1), tj.RunningMax(("a_c",)))
+    )
     window, whole = run.result
     trace = np.abs(np.asarray(history["a_c"]))
     assert float(window["a_c"]) == pytest.approx(trace[i0 : i1 + 1].max(), rel=2e-3)
@@ -83,8 +85,9 @@ def test_continued_run_equals_one_run(rec):
     n = forcing.n_intervals
     whole = tj.integrate(model, forcing, None)
     half = tj.integrate(model, forcing, None, n_steps=n // 2)
-    rest = tj.integrate(model, forcing, None, y0=half.y, first=n // 2,
-                        n_steps=n - n // 2)  # fmt: skip
+    rest = tj.integrate(
+        model, forcing, None, y0=half.y, first=n // 2, n_steps=n - n // 2
+    )
     for a, b in zip(whole.y, rest.y, strict=True):
         assert float(a) == pytest.approx(float(b), rel=1e-12, abs=1e-15)
 
@@ -107,16 +110,19 @@ def test_scale_is_batchable(rec):
     scales = jnp.array([0.5, 1.0, 1.5])
     batched = jax.vmap(lambda s: tj.peaks(S2, D, rec, scale=s).a_c_max)(scales)
     for s, v in zip(scales, batched, strict=True):
-        assert float(v) == pytest.approx(float(tj.peaks(S2, D, rec, scale=s).a_c_max),
-                                         rel=1e-12)  # fmt: skip
+        assert float(v) == pytest.approx(
+            float(tj.peaks(S2, D, rec, scale=s).a_c_max), rel=1e-12
+        )
 
 
 def test_reverse_and_forward_mode_agree_through_the_kernel(rec):
     def f(T_h):
         d = D.replace(T_h=T_h)
-        run = tj.integrate(tj.Model(S2, d, "hmdi"),
-                           tj.SampledForcing.from_record(rec),
-                           tj.SmoothMax(("a_c",), 64.0))  # fmt: skip
+        run = tj.integrate(
+            tj.Model(S2, d, "hmdi"),
+            tj.SampledForcing.from_record(rec),
+            tj.SmoothMax(("a_c",), 64.0),
+        )
         return run.result["a_c"]
 
     rev = jax.grad(f)(1.6)
@@ -143,6 +149,7 @@ def test_harmonic_forcing_samples_a_sine():
 def test_a_blow_up_is_flagged(rec):
     bad = D.replace(beta=-200.0, u_y=0.01)
     model = tj.Model(S2, bad, "hmdi")
-    run = tj.integrate(model, tj.SampledForcing.from_record(rec, 5.0),
-                       tj.RunningMax(KEYS))  # fmt: skip
+    run = tj.integrate(
+        model, tj.SampledForcing.from_record(rec, 5.0), tj.RunningMax(KEYS)
+    )
     assert bool(run.failed)

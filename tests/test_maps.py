@@ -70,8 +70,9 @@ def test_map_cells_equal_single_peaks(base_map, rec):
         for k in PEAK_VARS:
             assert rel(base_map[k].values[i, j], getattr(pk, k)) < 1e-9, (k, i, j)
     i, j = 1, 2
-    ref = tj.simulate(S2, D.replace(T_h=X[1][i], eta_I=Y[1][j]), rec,
-                      method="adaptive").peaks  # fmt: skip
+    ref = tj.simulate(
+        S2, D.replace(T_h=X[1][i], eta_I=Y[1][j]), rec, method="adaptive"
+    ).peaks
     for k in ("a_c_max", "u2_max", "stroke_max", "u_h_max"):
         assert rel(base_map[k].values[i, j], getattr(ref, k)) < 1e-3, k
 
@@ -98,8 +99,9 @@ def test_reference_levels_and_minima(base_map, rec):
 
 def test_chunked_equals_unchunked(base_map, rec):
     calls = []
-    chunked = performance_map(S2, D, rec, X, Y, chunk_size=5,
-                              progress=lambda done, total: calls.append(done))  # fmt: skip
+    chunked = performance_map(
+        S2, D, rec, X, Y, chunk_size=5, progress=lambda done, total: calls.append(done)
+    )
     assert calls == [0, 5, 10, 12]
     for k in PEAK_VARS:
         np.testing.assert_allclose(chunked[k], base_map[k], rtol=1e-12, atol=0)
@@ -125,8 +127,9 @@ def test_resume_after_interruption(base_map, rec, tmp_path, request):
     assert computed == [5, 5] and partial.exists() and not out.exists()
     # Different arguments do not resume someone else's map.
     with pytest.raises(tj.ParameterError, match=r"differ in: y\)"):
-        performance_map(S2, D, rec, X, ("eta_I", Y[1] + 0.01), chunk_size=5,
-                        out=out, progress=False)  # fmt: skip
+        performance_map(
+            S2, D, rec, X, ("eta_I", Y[1] + 0.01), chunk_size=5, out=out, progress=False
+        )
     computed.clear()
     resumed = performance_map(S2, D, rec, X, Y, chunk_size=5, out=out, progress=False)
     assert computed == [5, 5]  # the 7 missing points, not the first chunk again
@@ -143,8 +146,9 @@ def test_resume_after_interruption(base_map, rec, tmp_path, request):
     assert computed == []
     np.testing.assert_array_equal(again["a_c_max_g"], resumed["a_c_max_g"])
     with pytest.raises(tj.ParameterError, match="different arguments.*record_sha256"):
-        performance_map(S2, D, rec.scaled(0.5), X, Y, chunk_size=5, out=out,
-                        progress=False)  # fmt: skip
+        performance_map(
+            S2, D, rec.scaled(0.5), X, Y, chunk_size=5, out=out, progress=False
+        )
 
 
 def test_failed_points_are_nan_and_flagged(rec):
@@ -169,8 +173,9 @@ def test_suite_dims_and_envelopes(rec, tmp_path):
     ds = performance_map_suite(S2, D, recs, X, Y, out=out, progress=True)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["suite.nc"]
     on_disk = read_netcdf(out)
-    np.testing.assert_array_equal(on_disk["u2_norm_max_over_records"],
-                                  ds["u2_norm_max_over_records"])  # fmt: skip
+    np.testing.assert_array_equal(
+        on_disk["u2_norm_max_over_records"], ds["u2_norm_max_over_records"]
+    )
     assert list(on_disk["record"].values) == [r.name for r in recs]
     assert ds["a_c_max_g"].dims == ("record", "T_h", "eta_I")
     assert list(ds["record"].values) == [r.name for r in recs]
@@ -195,8 +200,9 @@ def test_references_vary_along_axes_that_enter_them(rec):
     """Isolated-system map over (T_is, K): the isolated reference varies over both
     axes (and equals the map), the fixed tunnel only over the soil's K."""
     x, y = ("T_is", np.array([1.8, 2.6])), ("K", np.array([1.2e8, 1.66667e8]))
-    ds = performance_map(S2, D, rec, x, y, system="isolated", substeps=2,
-                         progress=False)  # fmt: skip
+    ds = performance_map(
+        S2, D, rec, x, y, system="isolated", substeps=2, progress=False
+    )
     assert ds["ref_isolated_a_c_max_g"].dims == ("T_is", "K")
     assert ds["ref_fixed_a_c_max_g"].dims == ("K",)
     assert np.all(np.isnan(ds["u_h_max"])) and "not applicable" in ds["u_h_max"].note
@@ -256,12 +262,19 @@ def test_sharded_equals_unsharded(kobe):
     """Two host devices in a subprocess (the flag must precede JAX's start)."""
     root = Path(__file__).resolve().parents[1]
     kobe_file = root.parent / "shared" / "records" / KOBE_FILE
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2",
-               JAX_PLATFORMS="cpu")  # fmt: skip
+    env = dict(
+        os.environ,
+        XLA_FLAGS="--xla_force_host_platform_device_count=2",
+        JAX_PLATFORMS="cpu",
+    )
     proc = subprocess.run(
         [sys.executable, "-c", _SHARD_SCRIPT, str(kobe_file)],
-        env=env, cwd=root, capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
+        env=env,
+        cwd=root,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     res = json.loads(proc.stdout.strip().splitlines()[-1])
     assert res["devices"] == 2 and res["spread"] == 2

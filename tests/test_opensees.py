@@ -60,8 +60,10 @@ def histories(kobe_window, openseespy):
 def test_assembled_matrices_equal_eq16(structure, design, system, openseespy):
     """T^T M T of the OpenSees nodal masses (and C, K) is Eq. 16 / Eq. 27."""
     got = vo.assembled_matrices(structure, design, system)
-    ref = {k: np.asarray(v) for k, v in tj.Model(structure, design, system)
-           .matrices().items()}  # fmt: skip
+    ref = {
+        k: np.asarray(v)
+        for k, v in tj.Model(structure, design, system).matrices().items()
+    }
     c = tj.calibrate(structure, design)
     # The Bouc-Wen link enters K with its initial tangent k_h (psi + (1 - psi) A).
     extra = (1 - float(design.psi)) * float(design.A) * float(c.k_h)
@@ -73,8 +75,9 @@ def test_assembled_matrices_equal_eq16(structure, design, system, openseespy):
         )
     periods = vo.natural_periods(structure, design, system)
     lam = np.linalg.eigvals(np.linalg.solve(ref["M"], K)).real
-    np.testing.assert_allclose(periods, np.sort(2 * np.pi / np.sqrt(lam))[::-1],
-                               rtol=1e-9)  # fmt: skip
+    np.testing.assert_allclose(
+        periods, np.sort(2 * np.pi / np.sqrt(lam))[::-1], rtol=1e-9
+    )
 
 
 @pytest.mark.parametrize(("beta", "psi"), [(-0.5, 0.0), (0.5, 0.0), (-0.5, 0.3)])
@@ -113,8 +116,10 @@ def test_gravity_does_not_change_the_dynamics(kobe, openseespy):
     # u_c and u_h carry the static offsets -phi1 y_c and phi1 l_y* of the
     # equilibrium, as in tunnel-jax
     phi1 = float(tj.Model(C2, HMDI[-0.5], "hmdi").equilibrium()[2])
-    for key, offset in (("u_c", -phi1 * float(C2.y_c)),
-                        ("u_h", phi1 * float(C2.l_y_star))):  # fmt: skip
+    for key, offset in (
+        ("u_c", -phi1 * float(C2.y_c)),
+        ("u_h", phi1 * float(C2.l_y_star)),
+    ):
         np.testing.assert_allclose(with_g[key] - without[key], offset, rtol=1e-6)
 
 
@@ -124,8 +129,11 @@ def test_compare_kobe_window(name, histories, kobe_window):
     s, d, system = CASES[name]
     rows = vo.compare(s, d, kobe_window, system, name, histories=histories(name))
     assert [r["quantity"] for r in rows] == [
-        "a_c_peak", "u2_peak", "a_c_rms_diff", "u2_rms_diff"
-    ]  # fmt: skip
+        "a_c_peak",
+        "u2_peak",
+        "a_c_rms_diff",
+        "u2_rms_diff",
+    ]
     for r in rows:
         assert r["rel_diff"] <= r["limit"], r
         assert r["ok"]
@@ -150,10 +158,15 @@ def test_step_convergence(histories, kobe_window):
 
 def test_overlay_plot(tmp_path, histories, kobe_window):
     path = vo.overlay_plot(
-        C1, TMD, kobe_window, tmp_path / "fig6.png",
-        histories={k: histories(f"tmd-{v}") for k, v in
-                   (("isolated", "uncontrolled"), ("hmdi", "controlled"))},
-    )  # fmt: skip
+        C1,
+        TMD,
+        kobe_window,
+        tmp_path / "fig6.png",
+        histories={
+            k: histories(f"tmd-{v}")
+            for k, v in (("isolated", "uncontrolled"), ("hmdi", "controlled"))
+        },
+    )
     assert path.exists()
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert path.stat().st_size > 10_000
@@ -176,8 +189,17 @@ def test_standard_cases():
 def test_bouc_wen_parameter_mapping():
     d = tj.Design(psi=0.1, beta=-0.5, gamma=0.25, n=2.0, u_y=0.2, A=1.0)
     bw = vo.bouc_wen_parameters(d, 1234.0)
-    assert list(bw) == ["alpha", "ko", "n", "gamma", "beta", "Ao", "deltaA",
-                        "deltaNu", "deltaEta"]  # fmt: skip
+    assert list(bw) == [
+        "alpha",
+        "ko",
+        "n",
+        "gamma",
+        "beta",
+        "Ao",
+        "deltaA",
+        "deltaNu",
+        "deltaEta",
+    ]
     assert bw["alpha"] == pytest.approx(0.1) and bw["ko"] == 1234.0
     assert bw["gamma"] == pytest.approx(-0.5 / 0.04)
     assert bw["beta"] == pytest.approx(0.25 / 0.04)

@@ -70,8 +70,7 @@ def test_outputs_follow_the_kinematics(system, content):
             delta = y[3] + y[2] * s.l_y_star - y[4]
             ddelta = qd[3] + qd[2] * s.l_y_star - qd[4]
             z = y[-1]
-            F = (d.psi * c.k_h * delta + (1 - d.psi) * c.k_h * d.u_y * z
-                 + c.c_h * ddelta)  # fmt: skip
+            F = d.psi * c.k_h * delta + (1 - d.psi) * c.k_h * d.u_y * z + c.c_h * ddelta
             np.testing.assert_allclose(out["Delta_h"], delta, rtol=1e-12)
             np.testing.assert_allclose(out["F_h"], F, rtol=1e-12)
             np.testing.assert_allclose(out["a_h"], qdd[4] + ag, rtol=1e-12)

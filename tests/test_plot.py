@@ -42,8 +42,10 @@ def test_performance_map_draws_references_and_minimum(tmp_path):
 
 def test_frequency_response_and_spectrum(tmp_path):
     om = np.linspace(0.5, 8, 20)
-    curves = {"isolated": (om, 1 / (1 + (om - 3) ** 2), 0.1 / (1 + (om - 3) ** 2)),
-              "hmdi": (om, 0.5 / (1 + (om - 3) ** 2), None)}  # fmt: skip
+    curves = {
+        "isolated": (om, 1 / (1 + (om - 3) ** 2), 0.1 / (1 + (om - 3) ** 2)),
+        "hmdi": (om, 0.5 / (1 + (om - 3) ** 2), None),
+    }
     fig = plot.frequency_response(curves, tmp_path / "f.png", resonance=3.1)
     assert len(fig.axes[0].lines) == 3  # two curves and the resonance line
     rec = tj.synthetic_record(duration=5.0)

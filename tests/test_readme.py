@@ -151,13 +151,26 @@ def test_assessment_block_runs_as_written(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     commands = _assessment_commands()
     assert [c[0] for c in commands] == [
-        "target-spectrum", "target-spectrum", "scale", "map", "tune", "ida",
-        "hazard-curve", "fragility",
-    ]  # fmt: skip
+        "target-spectrum",
+        "target-spectrum",
+        "scale",
+        "map",
+        "tune",
+        "ida",
+        "hazard-curve",
+        "fragility",
+    ]
     for argv in commands:
         rc = main(argv)
         captured = capsys.readouterr()
         assert rc == 0, f"tunnel-jax {' '.join(argv)}: exit {rc}\n{captured.err}"
-    for name in ("target.png", "suite.nc", "suite.png", "ida.nc", "ida.png",
-                 "curve.csv", "frag.png"):  # fmt: skip
+    for name in (
+        "target.png",
+        "suite.nc",
+        "suite.png",
+        "ida.nc",
+        "ida.png",
+        "curve.csv",
+        "frag.png",
+    ):
         assert (tmp_path / name).stat().st_size > 0, name

@@ -45,8 +45,9 @@ def test_single_takes_one_record_only():
 
 def test_tune_takes_the_type_or_its_name():
     recs = [tj.synthetic_record(duration=3.0, seed=s, name=f"s{s}") for s in (1, 2)]
-    kw = dict(vary=("T_h",), bounds={"T_h": (1.0, 2.5)}, starts=2, smooth=32.0,
-              max_steps=15)  # fmt: skip
+    kw = dict(
+        vary=("T_h",), bounds={"T_h": (1.0, 2.5)}, starts=2, smooth=32.0, max_steps=15
+    )
     by_name = tj.tune(tj.Structure(), tj.Design(), recs, "worst", **kw)
     by_type = tj.tune(tj.Structure(), tj.Design(), recs, Worst(), **kw)
     assert by_type.objective == by_name.objective == "worst"

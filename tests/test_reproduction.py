@@ -27,17 +27,23 @@ def _claim(cid):
 def kobe_maps():
     require_file(KOBE)
     records = {"kobe": find_record("kobe", KOBE.parent)}
-    return {"maps": map_facts(PAPER, 21, records, stage=lambda s: None,
-                              only=("12", "13"))}  # fmt: skip
+    return {
+        "maps": map_facts(PAPER, 21, records, stage=lambda s: None, only=("12", "13"))
+    }
 
 
 # ------------------------------------------------------------------- judging
 def _col(T_h, hmd, hmdi, iso=(0.5, 0.5)):
     """A synthetic column: flat curves with the given (a, u) values."""
     om = [1.0, 2.0, 3.0]
-    return {"omegas": om, "res": 2.0,
-            **{s: {"a": [v[0]] * 3, "u": [v[1]] * 3}
-               for s, v in (("isolated", iso), ("hmd", hmd), ("hmdi", hmdi))}}  # fmt: skip
+    return {
+        "omegas": om,
+        "res": 2.0,
+        **{
+            s: {"a": [v[0]] * 3, "u": [v[1]] * 3}
+            for s, v in (("isolated", iso), ("hmd", hmd), ("hmdi", hmdi))
+        },
+    }
 
 
 def test_a_best_column_claim_follows_the_numbers():
@@ -45,9 +51,15 @@ def test_a_best_column_claim_follows_the_numbers():
     lowest HMDI curve, not when the HMDI at 3.0 s is, partly when each wins one."""
 
     def fig(c25, c30):
-        return {"frc": {"8b": {"2.5": _col(2.5, (0.3, 0.3), c25),
-                               "3.0": _col(3.0, (0.3, 0.3), c30),
-                               "3.5": _col(3.5, (0.3, 0.3), (0.25, 0.25))}}}  # fmt: skip
+        return {
+            "frc": {
+                "8b": {
+                    "2.5": _col(2.5, (0.3, 0.3), c25),
+                    "3.0": _col(3.0, (0.3, 0.3), c30),
+                    "3.5": _col(3.5, (0.3, 0.3), (0.25, 0.25)),
+                }
+            }
+        }
 
     assert _claim("8b.1").judge(fig((0.1, 0.1), (0.2, 0.2)))[1] == "reproduced"
     assert _claim("8b.1").judge(fig((0.2, 0.2), (0.1, 0.1)))[1] == "not"
@@ -59,9 +71,15 @@ def test_8a4_compares_the_three_systems_within_the_1_5_s_column():
     and isolation alone there, whatever the other columns do (that is 8a.6)."""
 
     def fig(hmdi15, hmdi20):
-        return {"frc": {"8a": {"1.5": _col(1.5, (0.3, 0.3), hmdi15),
-                               "2.0": _col(2.0, (0.3, 0.3), hmdi20),
-                               "2.5": _col(2.5, (0.3, 0.3), (0.25, 0.25))}}}  # fmt: skip
+        return {
+            "frc": {
+                "8a": {
+                    "1.5": _col(1.5, (0.3, 0.3), hmdi15),
+                    "2.0": _col(2.0, (0.3, 0.3), hmdi20),
+                    "2.5": _col(2.5, (0.3, 0.3), (0.25, 0.25)),
+                }
+            }
+        }
 
     # lowest in its column though the 2.0 s column is lower still
     assert _claim("8a.4").judge(fig((0.2, 0.2), (0.1, 0.1)))[1] == "reproduced"
@@ -92,8 +110,10 @@ def test_the_8b_versions_and_9a3_follow_the_numbers():
 
 
 def _points(a=0.0, b=0.0, T_h_B=1.5):
-    return {"A": {"omega": 3.1, "T_h": 1.5, "phase_u_h_u2": a},
-            "B": {"omega": 3.0, "T_h": T_h_B, "phase_u_h_u2": b}}  # fmt: skip
+    return {
+        "A": {"omega": 3.1, "T_h": 1.5, "phase_u_h_u2": a},
+        "B": {"omega": 3.0, "T_h": T_h_B, "phase_u_h_u2": b},
+    }
 
 
 def test_the_fig10_claims_read_point_B_from_the_facts():
@@ -131,11 +151,19 @@ def test_the_steady_state_phase_is_taken_from_a_run_that_starts_at_rest():
     omega = 3.1
     T = 2 * np.pi / omega
     ts = np.linspace(0.0, 104 * T, 802)  # point_phases' length: one compile
-    th = simulate(Structure.content("c1"), d, Harmonic(omega, 0.981), "hmdi",
-                  t_end=float(ts[-1]), ts=ts)  # fmt: skip
+    th = simulate(
+        Structure.content("c1"),
+        d,
+        Harmonic(omega, 0.981),
+        "hmdi",
+        t_end=float(ts[-1]),
+        ts=ts,
+    )
     last = ts >= 100 * T - 1e-9
-    basis = np.stack([np.cos(omega * ts[last]), np.sin(omega * ts[last]),
-                      np.ones(last.sum())], axis=1)  # fmt: skip
+    basis = np.stack(
+        [np.cos(omega * ts[last]), np.sin(omega * ts[last]), np.ones(last.sum())],
+        axis=1,
+    )
 
     def phase(x):
         c, s_, _ = np.linalg.lstsq(basis, np.asarray(x)[last], rcond=None)[0]
@@ -232,8 +260,13 @@ def test_longer_isolation_lowers_the_best_a_c_and_raises_u2(kobe_maps):
 
 
 def test_judge_all_gives_one_row_per_claim(kobe_maps):
-    facts = {**kobe_maps, "frc": {}, "soil": soil_facts(40), "T_is": {"T_is": []},
-             "bouc_wen": bouc_wen_facts()}  # fmt: skip
+    facts = {
+        **kobe_maps,
+        "frc": {},
+        "soil": soil_facts(40),
+        "T_is": {"T_is": []},
+        "bouc_wen": bouc_wen_facts(),
+    }
     with pytest.raises(KeyError):  # the frequency-response facts are missing
         judge_all(facts)
 
@@ -269,8 +302,9 @@ def test_the_linear_tuning_is_the_small_amplitude_limit_of_the_curves():
     for T_h, a_lin, u_lin in zip(T_hs, lin["a"], lin["u"], strict=True):
         d = Design(T_is=2.0, T_h=T_h, beta=-0.5, **FRC_DESIGN)
         ds = frequency_response(s, d, [float(ds_res(s, d))], systems=("hmdi",), a=a)
-        assert float(ds["a_c_max"][0, 0]) / a == pytest.approx(a_lin * 9.81 / 0.981,
-                                                                 rel=2e-3)  # fmt: skip
+        assert float(ds["a_c_max"][0, 0]) / a == pytest.approx(
+            a_lin * 9.81 / 0.981, rel=2e-3
+        )
         assert float(ds["u2_max"][0, 0]) / a == pytest.approx(u_lin / 0.981, rel=2e-3)
 
 
@@ -286,9 +320,17 @@ def _mapf(a, u, iso_a=1.0, iso_u=1.0, fixed_a=2.0, x=None, y=None):
     a, u = np.asarray(a, float), np.asarray(u, float)
     x = np.linspace(0.5, 3.0, a.shape[1]) if x is None else x
     y = np.linspace(0.0, 0.5, a.shape[0]) if y is None else y
-    return {"x_name": "T_h", "y_name": "eta_I", "x": list(x), "y": list(y),
-            "a": a.tolist(), "u": u.tolist(), "iso_a": iso_a, "iso_u": iso_u,
-            "fixed_a": fixed_a}  # fmt: skip
+    return {
+        "x_name": "T_h",
+        "y_name": "eta_I",
+        "x": list(x),
+        "y": list(y),
+        "a": a.tolist(),
+        "u": u.tolist(),
+        "iso_a": iso_a,
+        "iso_u": iso_u,
+        "fixed_a": fixed_a,
+    }
 
 
 def _bowl(n=11, at=(5, 5), lo=0.5, hi=1.5):
@@ -305,8 +347,9 @@ def test_15_3_needs_two_basins_not_ripples_along_one_valley():
     f = {"maps": {"15a": {"all": _mapf(two, two, y=np.linspace(-0.75, 0.75, 11))}}}
     assert _claim("15.3").judge(f)[1] == "reproduced"
     valley = 0.5 + 0.1 * np.abs(j - 5) + 0.015 * (1 + np.cos(2 * np.pi * i / 10))
-    f = {"maps": {"15a": {"all": _mapf(valley, valley,
-                                       y=np.linspace(-0.75, 0.75, 11))}}}  # fmt: skip
+    f = {
+        "maps": {"15a": {"all": _mapf(valley, valley, y=np.linspace(-0.75, 0.75, 11))}}
+    }
     numbers, verdict, *_ = _claim("15.3").judge(f)
     assert verdict == "not" and "interior local minima within 10 %: 2" in numbers
 
@@ -332,8 +375,11 @@ def test_16_1_is_about_the_contour_not_only_the_0_percent_case():
     """16.1: no isolation-alone contour in the a_c maps (all of it above or all
     below), one in the u maps."""
     bowl = _bowl()
-    for a, verdict in ((bowl + 1.0, "reproduced"), (bowl - 0.6, "reproduced"),
-                       (bowl, "partly")):  # fmt: skip
+    for a, verdict in (
+        (bowl + 1.0, "reproduced"),
+        (bowl - 0.6, "reproduced"),
+        (bowl, "partly"),
+    ):
         f = {"maps": _hs("16", (a, bowl), (a, bowl))}
         assert _claim("16.1").judge(f)[1] == verdict
 
@@ -348,12 +394,18 @@ def test_the_hardening_softening_comparisons_use_the_tie_rule_on_map_means():
     assert _claim("12.7").judge({"maps": tie})[1] == "not"
     assert _claim("12.6").judge({"maps": far})[1] == "reproduced"
     assert _claim("12.7").judge({"maps": far})[1] == "reproduced"
-    every = {n: v for k in ("12", "13", "18") for n, v in
-             _hs(k, (b, b * 0.7), (b * 0.7, b)).items()}  # fmt: skip
+    every = {
+        n: v
+        for k in ("12", "13", "18")
+        for n, v in _hs(k, (b, b * 0.7), (b * 0.7, b)).items()
+    }
     assert _claim("C.6").judge({"maps": every})[1] == "reproduced"
     assert _claim("C.7").judge({"maps": every})[1] == "not"
-    similar = {n: v for k in ("12", "13", "18") for n, v in
-               _hs(k, (b, b), (b * 0.97, b * 1.03)).items()}  # fmt: skip
+    similar = {
+        n: v
+        for k in ("12", "13", "18")
+        for n, v in _hs(k, (b, b), (b * 0.97, b * 1.03)).items()
+    }
     assert _claim("C.6").judge({"maps": similar})[1] == "not"
     assert _claim("C.7").judge({"maps": similar})[1] == "reproduced"
 
@@ -403,8 +455,10 @@ def test_sanity_checks_are_counted_apart_from_the_findings():
     assert _claim("2.2").judge({"bouc_wen": f})[1] == "reproduced"
     narrow = {k: {**v, "loop_area": v["loop_area"][::-1]} for k, v in f.items()}
     assert _claim("2.2").judge({"bouc_wen": narrow})[1] == "not"
-    rows = [{"kind": "sanity", "verdict": "reproduced"},
-            {"kind": "finding", "verdict": "not"}]  # fmt: skip
+    rows = [
+        {"kind": "sanity", "verdict": "reproduced"},
+        {"kind": "finding", "verdict": "not"},
+    ]
     assert tally(rows) == {"reproduced": 0, "partly": 0, "not": 1, "not checked": 0}
 
 

@@ -103,12 +103,14 @@ def test_resumed_suite_equals_uninterrupted(rec, tmp_path):
     # 2 records x 9 points in chunks of 4: 5 chunks in one store; stop after the
     # 3rd chunk.
     with pytest.raises(_Interrupt):
-        performance_map_suite(S2, D, recs, X, Y, chunk_size=4, out=out,
-                              progress=_stop_after(3))  # fmt: skip
+        performance_map_suite(
+            S2, D, recs, X, Y, chunk_size=4, out=out, progress=_stop_after(3)
+        )
     assert not out.exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["suite.nc.partial.zarr"]
-    resumed = performance_map_suite(S2, D, recs, X, Y, chunk_size=4, out=out,
-                                    progress=False)  # fmt: skip
+    resumed = performance_map_suite(
+        S2, D, recs, X, Y, chunk_size=4, out=out, progress=False
+    )
     assert sorted(p.name for p in tmp_path.iterdir()) == ["suite.nc"]
     on_disk = read_netcdf(out)
     names = [k for k in full.data_vars if full[k].dtype.kind in "fb"]
@@ -142,16 +144,37 @@ def test_cli_map_resumes_after_sigkill(rec, tmp_path):
     np.savetxt(path, np.asarray(rec.accel) * 100.0)
     out = tmp_path / "map.nc"
     partial = tmp_path / "map.nc.partial.zarr"
-    argv = ["map", "--record", str(path), "--dt", "0.01", "--units", "cm/s2",
-            "--x", "T_h=1.0:2.2:3", "--y", "eta_I=0:0.4:3", "--set", "u_y=0.05",
-            "--chunk-size", "2", "--no-progress", "--out", str(out)]  # fmt: skip
+    argv = [
+        "map",
+        "--record",
+        str(path),
+        "--dt",
+        "0.01",
+        "--units",
+        "cm/s2",
+        "--x",
+        "T_h=1.0:2.2:3",
+        "--y",
+        "eta_I=0:0.4:3",
+        "--set",
+        "u_y=0.05",
+        "--chunk-size",
+        "2",
+        "--no-progress",
+        "--out",
+        str(out),
+    ]
     env = dict(os.environ, JAX_PLATFORMS="cpu", TUNNEL_JAX_CACHE_DIR="off")
     env["PYTHONPATH"] = os.pathsep.join(
         [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])]
     )
-    proc = subprocess.Popen([sys.executable, "-c", _SLOW_CLI, *argv], env=env,
-                            cwd=tmp_path, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE)  # fmt: skip
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _SLOW_CLI, *argv],
+        env=env,
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     try:
         t0 = time.monotonic()
         while not list(partial.glob("**/chunk_done/**/c*")):
@@ -168,21 +191,33 @@ def test_cli_map_resumes_after_sigkill(rec, tmp_path):
     assert partial.exists() and not out.exists()
     import zarr
 
-    done = np.asarray(zarr.open_group(str(partial / "points"), mode="r")
-                      ["chunk_done"][:])  # fmt: skip
+    done = np.asarray(
+        zarr.open_group(str(partial / "points"), mode="r")["chunk_done"][:]
+    )
     assert 0 < done.sum() < done.size  # really interrupted in the middle
     # Rerun the plain CLI: it resumes and finishes.
-    again = subprocess.run([sys.executable, "-m", "tunnel_jax.cli", *argv], env=env,
-                           cwd=tmp_path, capture_output=True, text=True,
-                           timeout=600)  # fmt: skip
+    again = subprocess.run(
+        [sys.executable, "-m", "tunnel_jax.cli", *argv],
+        env=env,
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert again.returncode == 0, again.stderr[-3000:]
     assert out.exists() and not partial.exists()
     got = read_netcdf(out)
     # ... and equals an uninterrupted run of the same map.
     r = tj.read_record(path, fmt="one-column", dt=0.01, units="cm/s2")
-    ref = performance_map(S2, D, r, ("T_h", np.linspace(1.0, 2.2, 3)),
-                          ("eta_I", np.linspace(0.0, 0.4, 3)), chunk_size=2,
-                          progress=False)  # fmt: skip
+    ref = performance_map(
+        S2,
+        D,
+        r,
+        ("T_h", np.linspace(1.0, 2.2, 3)),
+        ("eta_I", np.linspace(0.0, 0.4, 3)),
+        chunk_size=2,
+        progress=False,
+    )
     np.testing.assert_allclose(got["T_h"], ref["T_h"], rtol=1e-15)
     np.testing.assert_allclose(got["eta_I"], ref["eta_I"], rtol=1e-15)
     for k in (*PEAK_VARS, "ref_fixed_a_c_max_g", "ref_isolated_u2_norm"):

@@ -229,9 +229,11 @@ def _hand_mean_pga(suite, records):
     """Mean PGA (g) of the scaled records, from the samples (not the code's)."""
     by_name = {r.name: r for r in records}
     return np.mean(
-        [s.factor * np.abs(np.asarray(by_name[s.name].accel)).max() / 9.80665
-         for s in suite.records]
-    )  # fmt: skip
+        [
+            s.factor * np.abs(np.asarray(by_name[s.name].accel)).max() / 9.80665
+            for s in suite.records
+        ]
+    )
 
 
 def test_ec8_every_clause_checked_against_hand_values(fema, tmp_path):
@@ -240,8 +242,11 @@ def test_ec8_every_clause_checked_against_hand_values(fema, tmp_path):
     target = EC8Spectrum(a_gR=0.20, ground="B", spectrum_type=2)
     s = scale_records(fema, target, 7, T1=2.0)
     c = _by_clause(s)
-    assert list(c) == ["EN 1998-1 3.2.3.1.2(4)(a)", "EN 1998-1 3.2.3.1.2(4)(b)",
-                       "EN 1998-1 3.2.3.1.2(4)(c)"]  # fmt: skip
+    assert list(c) == [
+        "EN 1998-1 3.2.3.1.2(4)(a)",
+        "EN 1998-1 3.2.3.1.2(4)(b)",
+        "EN 1998-1 3.2.3.1.2(4)(c)",
+    ]
     assert c["EN 1998-1 3.2.3.1.2(4)(a)"]["achieved"] == 7
     assert all(x["ok"] for x in s.clauses) and s.clauses_ok
     b = c["EN 1998-1 3.2.3.1.2(4)(b)"]
@@ -323,20 +328,33 @@ def _suite(n: int, code: str, description: str = "a target"):
 
     m = 3
     return ScaledSuite(
-        records=tuple(ScaledRecord(f"r{i}", None, None, f"s{i}", 1.0) for i in range(n)),
-        period_range=(0.5, 4.0), periods=np.geomspace(0.5, 4.0, m),
-        target=np.ones(m), spectra=np.ones((n, m)), mean=np.ones(m),
-        mean_to_target_min=1.0, fraction=0.9, factor_limits=(0.5, 2.0), misfit=0.0,
-        record_misfit=0.0, zeta=0.05, description=description, code=code,
-    )  # fmt: skip
+        records=tuple(
+            ScaledRecord(f"r{i}", None, None, f"s{i}", 1.0) for i in range(n)
+        ),
+        period_range=(0.5, 4.0),
+        periods=np.geomspace(0.5, 4.0, m),
+        target=np.ones(m),
+        spectra=np.ones((n, m)),
+        mean=np.ones(m),
+        mean_to_target_min=1.0,
+        fraction=0.9,
+        factor_limits=(0.5, 2.0),
+        misfit=0.0,
+        record_misfit=0.0,
+        zeta=0.05,
+        description=description,
+        code=code,
+    )
 
 
 @pytest.mark.parametrize(
     "n, code, rule, words",
-    [(7, "EC8", "mean", "4.3.3.4.3: mean over the 7"),
-     (5, "EC8", "worst", "most unfavourable of the 5"),
-     (3, "ASCE7", "mean", "ASCE 7-22: mean over the 3")],
-)  # fmt: skip
+    [
+        (7, "EC8", "mean", "4.3.3.4.3: mean over the 7"),
+        (5, "EC8", "worst", "most unfavourable of the 5"),
+        (3, "ASCE7", "mean", "ASCE 7-22: mean over the 3"),
+    ],
+)
 def test_the_combination_rule_follows_the_suites_code(n, code, rule, words, tmp_path):
     """EN 1998-1 4.3.3.4.3: the mean for >= 7 records, the most unfavourable for
     fewer; ASCE 7-22: the mean. The code is saved with the suite; a file without it

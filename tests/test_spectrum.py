@@ -283,7 +283,7 @@ def test_vmap_equals_loop():
                 ).Sd[0]
             )
             for T in periods
-        ]  # fmt: skip
+        ]
     )
     np.testing.assert_allclose(np.asarray(sp.Sd), loop_hist, rtol=1e-12)
     np.testing.assert_allclose(np.asarray(sp.Sd), loop_spec, rtol=1e-12)
@@ -355,8 +355,9 @@ def test_kobe_spectrum_against_solve_ivp():
     dt = 0.01
     assert accel.shape == (4096,)
     periods = np.array([0.2, 1.0, 3.0])
-    sp = response_spectrum(Record(accel, dt, name=KOBE.name), periods, zeta=0.05,
-                           points_per_period=None)  # fmt: skip
+    sp = response_spectrum(
+        Record(accel, dt, name=KOBE.name), periods, zeta=0.05, points_per_period=None
+    )
     sd_ref = np.abs(_ivp_response(accel, dt, periods, 0.05, rtol=1e-10)).max(axis=1)
     np.testing.assert_allclose(np.asarray(sp.Sd), sd_ref, rtol=1e-4)
     np.testing.assert_allclose(

@@ -87,8 +87,9 @@ def test_kobe_short_periods_against_continuous_peak(kobe_12s):
     fixed = np.asarray(
         response_spectrum(kobe_12s, PERIODS, 0.05, dt=0.01, points_per_period=100).Sd
     )
-    samples = np.asarray(response_spectrum(kobe_12s, PERIODS, 0.05, dt=0.01,
-                                           points_per_period=None).Sd)  # fmt: skip
+    samples = np.asarray(
+        response_spectrum(kobe_12s, PERIODS, 0.05, dt=0.01, points_per_period=None).Sd
+    )
     # the default is the sub-stepped peak (100 points per period)
     default = np.asarray(response_spectrum(kobe_12s, PERIODS, 0.05, dt=0.01).Sd)
     np.testing.assert_array_equal(default, fixed)

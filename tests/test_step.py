@@ -31,8 +31,10 @@ def _rk4_radius_min() -> float:
     for th in np.linspace(np.pi / 2, np.pi, 721):
         e = np.exp(1j * th)
         r = np.linspace(1e-3, 3.5, 3501)
-        bad = np.flatnonzero(np.abs(1 + r * e + (r * e) ** 2 / 2 + (r * e) ** 3 / 6
-                                    + (r * e) ** 4 / 24) > 1)  # fmt: skip
+        bad = np.flatnonzero(
+            np.abs(1 + r * e + (r * e) ** 2 / 2 + (r * e) ** 3 / 6 + (r * e) ** 4 / 24)
+            > 1
+        )
         lo, hi = r[bad[0] - 1], r[bad[0]]
         for _ in range(50):
             mid = 0.5 * (lo + hi)
@@ -50,8 +52,10 @@ def test_rk4_radius_is_the_smallest_of_the_left_half_plane():
 
 def _first_order_max(structure, design, system) -> float:
     """max |eig| of the first-order matrix, by numpy's general eigen-solver."""
-    m = {k: np.asarray(v) for k, v in
-         linear_matrices(tj.Model(structure, design, system)).items()}  # fmt: skip
+    m = {
+        k: np.asarray(v)
+        for k, v in linear_matrices(tj.Model(structure, design, system)).items()
+    }
     n = m["M"].shape[0]
     Minv = np.linalg.inv(m["M"])
     A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ m["K"], -Minv @ m["C"]]])
@@ -68,11 +72,17 @@ def test_bound_equals_the_soil_mode_of_table_1(system):
 def test_bound_is_safe_over_random_configurations():
     rng = np.random.default_rng(3)
     for _ in range(40):
-        s = S.replace(K=float(S.K) * 10 ** rng.uniform(-1, 1.5),
-                      zeta_s=rng.uniform(0.02, 0.6))  # fmt: skip
-        d = D.replace(T_h=rng.uniform(0.05, 3.0), eta_I=rng.uniform(0, 2.0),
-                      zeta_h=rng.uniform(0, 0.5), T_is=rng.uniform(0.5, 4.0),
-                      zeta_is=rng.uniform(0.0, 0.5), psi=rng.uniform(0, 1))  # fmt: skip
+        s = S.replace(
+            K=float(S.K) * 10 ** rng.uniform(-1, 1.5), zeta_s=rng.uniform(0.02, 0.6)
+        )
+        d = D.replace(
+            T_h=rng.uniform(0.05, 3.0),
+            eta_I=rng.uniform(0, 2.0),
+            zeta_h=rng.uniform(0, 0.5),
+            T_is=rng.uniform(0.5, 4.0),
+            zeta_is=rng.uniform(0.0, 0.5),
+            psi=rng.uniform(0, 1),
+        )
         for system in ("fixed", "isolated", "hmdi"):
             exact = _first_order_max(s, d, system)
             bound = spectral_bound(s, d, system)
@@ -155,13 +165,25 @@ def test_an_unstable_count_is_refused_before_computing(kobe):
     with pytest.raises(tj.ParameterError) as e:
         tj.peaks(S, D, rec, substeps=1)
     msg = str(e.value)
-    for part in ("substeps = 1 is unstable", "'resampled 0.02 s'", "dt = 0.02 s",
-                 "200.7 rad/s", "substeps = 2"):  # fmt: skip
+    for part in (
+        "substeps = 1 is unstable",
+        "'resampled 0.02 s'",
+        "dt = 0.02 s",
+        "200.7 rad/s",
+        "substeps = 2",
+    ):
         assert part in msg, (part, msg)
     calls = []
     with pytest.raises(tj.ParameterError, match="unstable"):
-        tj.performance_map(S, D, rec, ("T_h", [1.0, 2.0]), ("eta_I", [0.1, 0.2]),
-                           substeps=1, progress=lambda d, n: calls.append(d))  # fmt: skip
+        tj.performance_map(
+            S,
+            D,
+            rec,
+            ("T_h", [1.0, 2.0]),
+            ("eta_I", [0.1, 0.2]),
+            substeps=1,
+            progress=lambda d, n: calls.append(d),
+        )
     assert calls == []  # refused in the plan, before the first chunk
     for bad in (0, -1, 1.5, True, "three"):
         with pytest.raises(tj.ParameterError, match="substeps"):
@@ -176,8 +198,9 @@ def test_traced_parameters_and_records(kobe):
     )
     # the record itself traced: the count is computed in the graph
     g = jax.jit(lambda r: tj.peaks(S, D, r).a_c_max_g)
-    np.testing.assert_allclose(float(g(rec)), float(tj.peaks(S, D, rec).a_c_max_g),
-                               rtol=1e-13)  # fmt: skip
+    np.testing.assert_allclose(
+        float(g(rec)), float(tj.peaks(S, D, rec).a_c_max_g), rtol=1e-13
+    )
     # grad through the stand-in's static count (reverse mode works)
     dg = jax.grad(lambda T: tj.peaks(S, D.replace(T_h=T), rec).a_c_max_g)(1.5)
     h = 1e-5
@@ -230,8 +253,14 @@ def test_traced_substeps_under_the_users_shard_map_do_not_deadlock():
 
     root = Path(__file__).resolve().parents[1]
     env = two_device_env()
-    proc = subprocess.run([sys.executable, "-c", _SHARDED_TRACED], env=env, cwd=root,
-                          capture_output=True, text=True, timeout=300)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-c", _SHARDED_TRACED],
+        env=env,
+        cwd=root,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     assert out["devices"] == 2 and out["finite"]

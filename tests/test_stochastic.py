@@ -84,8 +84,9 @@ def test_clough_penzien_and_white_noise():
     assert np.isinf(WN.variance())
     wq, wt = _gauss_panels(1e-4, 1e6)
     tail = 2 * 0.01 * 4 * 0.6**2 * (5 * np.pi) ** 2 / 1e6
-    np.testing.assert_allclose(2 * np.asarray(CP.psd(wq)) @ wt + tail, CP.variance(),
-                               rtol=1e-6)  # fmt: skip
+    np.testing.assert_allclose(
+        2 * np.asarray(CP.psd(wq)) @ wt + tail, CP.variance(), rtol=1e-6
+    )
 
 
 def test_pga_relation():
@@ -117,8 +118,9 @@ def test_lyapunov_against_scipy():
     fd = (f(1e-6) - f(-1e-6)) / 2e-6
     np.testing.assert_allclose(jvp, fd, rtol=1e-6, atol=1e-9)
     g = jax.grad(lambda t: jnp.sum(f(t) ** 2))(0.0)
-    np.testing.assert_allclose(g, np.sum(np.asarray(jvp) * 2 * np.asarray(f(0.0))),
-                               rtol=1e-10)  # fmt: skip
+    np.testing.assert_allclose(
+        g, np.sum(np.asarray(jvp) * 2 * np.asarray(f(0.0))), rtol=1e-10
+    )
 
 
 LINEAR = [
@@ -199,12 +201,12 @@ def test_implicit_gradients_against_central_differences(method):
     gs = jax.grad(
         lambda S0: stochastic_response(
             S, HYST, KanaiTajimi(S0, 5 * np.pi, 0.6), "hmdi"
-        ).rms["u2"]  # fmt: skip
+        ).rms["u2"]
     )(0.01)
-    f = lambda S0: stochastic_response(S, HYST, KanaiTajimi(S0, 5 * np.pi, 0.6),
-                                       "hmdi").rms["u2"]  # fmt: skip
-    np.testing.assert_allclose(gs, (f(0.01 + 1e-7) - f(0.01 - 1e-7)) / 2e-7,
-                               rtol=1e-5)  # fmt: skip
+    f = lambda S0: stochastic_response(
+        S, HYST, KanaiTajimi(S0, 5 * np.pi, 0.6), "hmdi"
+    ).rms["u2"]
+    np.testing.assert_allclose(gs, (f(0.01 + 1e-7) - f(0.01 - 1e-7)) / 2e-7, rtol=1e-5)
 
 
 def test_jit_vmap():
@@ -251,21 +253,23 @@ def test_monte_carlo_small():
 
 def test_stochastic_map_labels_references_minima():
     T_h, eta_I = np.linspace(1.0, 3.0, 4), np.array([0.0, 0.2, 0.4])
-    ds = tj.stochastic_map(S, HYST, KT, ("T_h", T_h), ("eta_I", eta_I),
-                           progress=False)  # fmt: skip
+    ds = tj.stochastic_map(S, HYST, KT, ("T_h", T_h), ("eta_I", eta_I), progress=False)
     assert ds["a_c_max_g"].dims == ("T_h", "eta_I")
     assert int(ds["failed"].sum()) == 0
     # each point is stochastic_response
     r = stochastic_response(S, HYST.replace(T_h=T_h[2], eta_I=eta_I[1]), KT, "hmdi")
     np.testing.assert_allclose(ds["a_c_rms"].values[2, 1], r.rms["a_c"], rtol=1e-9)
-    np.testing.assert_allclose(ds["a_c_max_g"].values[2, 1], r.peak["a_c"] / S.g,
-                               rtol=1e-9)  # fmt: skip
-    np.testing.assert_allclose(ds["u2_norm"].values[2, 1], r.peak["u2"] / (2 * S.l_x),
-                               rtol=1e-9)  # fmt: skip
+    np.testing.assert_allclose(
+        ds["a_c_max_g"].values[2, 1], r.peak["a_c"] / S.g, rtol=1e-9
+    )
+    np.testing.assert_allclose(
+        ds["u2_norm"].values[2, 1], r.peak["u2"] / (2 * S.l_x), rtol=1e-9
+    )
     # references: scalars (T_h, eta_I do not enter them)
     ref = stochastic_response(S, HYST, KT, "isolated")
-    np.testing.assert_allclose(ds["ref_isolated_a_c_rms_g"], ref.rms["a_c"] / S.g,
-                               rtol=1e-9)  # fmt: skip
+    np.testing.assert_allclose(
+        ds["ref_isolated_a_c_rms_g"], ref.rms["a_c"] / S.g, rtol=1e-9
+    )
     assert ds["ref_fixed_a_c_max_g"].ndim == 0
     # minima as performance_map's
     v = ds["a_c_max_g"].values
@@ -280,9 +284,15 @@ def test_stochastic_map_labels_references_minima():
 
 
 def test_stochastic_map_linear_system_axis_in_reference():
-    ds = tj.stochastic_map(S, HYST, KT, ("T_is", [1.5, 2.5]),
-                           ("zeta_is", [0.05, 0.1, 0.2]), system="isolated",
-                           progress=False)  # fmt: skip
+    ds = tj.stochastic_map(
+        S,
+        HYST,
+        KT,
+        ("T_is", [1.5, 2.5]),
+        ("zeta_is", [0.05, 0.1, 0.2]),
+        system="isolated",
+        progress=False,
+    )
     assert ds["ref_isolated_a_c_rms_g"].dims == ("T_is", "zeta_is")
     np.testing.assert_allclose(ds["ref_isolated_a_c_rms_g"], ds["a_c_rms_g"])
     assert np.isnan(ds["z_rms"]).all()
@@ -293,16 +303,41 @@ def test_cli_stochastic(capsys, tmp_path):
 
     from tunnel_jax.cli import main
 
-    rc = main(["stochastic", "--psd", "kanai-tajimi", "--S0", "0.01", "--omega-g",
-               "15.707963267948966", "--zeta-g", "0.6", "--json"])  # fmt: skip
+    rc = main(
+        [
+            "stochastic",
+            "--psd",
+            "kanai-tajimi",
+            "--S0",
+            "0.01",
+            "--omega-g",
+            "15.707963267948966",
+            "--zeta-g",
+            "0.6",
+            "--json",
+        ]
+    )
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
     ref = stochastic_response(S, HYST, KT, "hmdi")
     np.testing.assert_allclose(out["rms"]["a_c"], ref.rms["a_c"], rtol=1e-8)
     assert out["rms"]["u_h"] is None  # inf: psi = 0 drifts
-    rc = main(["stochastic", "--pga", "0.3", "--system", "isolated", "--x",
-               "T_is=1.5:3:3", "--y", "zeta_is=0.05:0.2:2", "--json",
-               "--out", str(tmp_path / "m.nc")])  # fmt: skip
+    rc = main(
+        [
+            "stochastic",
+            "--pga",
+            "0.3",
+            "--system",
+            "isolated",
+            "--x",
+            "T_is=1.5:3:3",
+            "--y",
+            "zeta_is=0.05:0.2:2",
+            "--json",
+            "--out",
+            str(tmp_path / "m.nc"),
+        ]
+    )
     assert rc == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["points"] == 6 and summary["failed"] == 0
@@ -318,8 +353,14 @@ def test_stochastic_tune():
     r = stochastic_tune(S, HYST, KT, grid_points=5)
     assert r.converged
     # no better point on a fine map around it
-    ds = tj.stochastic_map(S, HYST, KT, ("T_h", np.linspace(2.3, 2.9, 13)),
-                           ("eta_I", [0.0, 0.02, 0.05]), progress=False)  # fmt: skip
+    ds = tj.stochastic_map(
+        S,
+        HYST,
+        KT,
+        ("T_h", np.linspace(2.3, 2.9, 13)),
+        ("eta_I", [0.0, 0.02, 0.05]),
+        progress=False,
+    )
     assert r.a_c_g <= float(ds["min_a_c_rms_g"]) + 1e-9
     assert 2.4 < r.values["T_h"] < 2.8 and r.values["eta_I"] < 0.02
     # an active u2 limit (expected peak u2 / (2 l_x))

@@ -75,11 +75,14 @@ def _lambda1_quadrature(A, B, row, psd_S0):
     return 2 * (f @ wt + f[-1] * w[-1] / (p - 1))
 
 
-@pytest.mark.parametrize("system, design", [
-    ("isolated", tj.Design()),
-    ("hmdi", tj.Design()),  # the equivalent-linear system (psi = 0, drift mode)
-    ("hmdi", tj.Design(psi=0.5, T_h=1.5, eta_I=0.3)),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "system, design",
+    [
+        ("isolated", tj.Design()),
+        ("hmdi", tj.Design()),  # the equivalent-linear system (psi = 0, drift mode)
+        ("hmdi", tj.Design(psi=0.5, T_h=1.5, eta_I=0.3)),
+    ],
+)
 def test_lambda1_against_frequency_integral(system, design):
     model = Model(S, design, system)
     lin = None
@@ -97,19 +100,25 @@ def test_vanmarcke_quadrature_and_limits():
     V, Dv = Vanmarcke(), Davenport()
     for d in (1e-3, 0.05, 0.3, 0.7, 1.0):
         for N in (2.0, 30.0, 1e3, 1e6):
-            np.testing.assert_allclose(V(*_moments(d, N), 10.0), _simpson_peak(d, N),
-                                       rtol=1e-8, err_msg=f"{d}, {N}")  # fmt: skip
+            np.testing.assert_allclose(
+                V(*_moments(d, N), 10.0),
+                _simpson_peak(d, N),
+                rtol=1e-8,
+                err_msg=f"{d}, {N}",
+            )
     # delta -> 0: the envelope does not change over T: the Rayleigh mean
     for N in (2.0, 1e3, 1e6):
-        np.testing.assert_allclose(V(*_moments(1e-9, N), 10.0), np.sqrt(np.pi / 2),
-                                   rtol=1e-6)  # fmt: skip
+        np.testing.assert_allclose(
+            V(*_moments(1e-9, N), 10.0), np.sqrt(np.pi / 2), rtol=1e-6
+        )
     # narrow band: below Davenport (which ignores the clumping of crossings)
     for d in (0.05, 0.2, 0.5):
         for N in (10.0, 100.0, 1e4):
             assert float(V(*_moments(d, N), 10.0)) < float(Dv(*_moments(d, N), 10.0))
     # broad band, many crossings: Davenport's asymptote
-    np.testing.assert_allclose(V(*_moments(1.0, 1e6), 10.0),
-                               Dv(*_moments(1.0, 1e6), 10.0), rtol=2e-3)  # fmt: skip
+    np.testing.assert_allclose(
+        V(*_moments(1.0, 1e6), 10.0), Dv(*_moments(1.0, 1e6), 10.0), rtol=2e-3
+    )
     # the original form (exponent 1) clumps less than delta^1.2 for delta < 1
     assert float(Vanmarcke(exponent=1.0)(*_moments(0.3, 100.0), 10.0)) > float(
         V(*_moments(0.3, 100.0), 10.0)
@@ -136,8 +145,9 @@ def test_response_with_vanmarcke():
         assert 1.0 < float(r.peak_factor[k]) <= float(d.peak_factor[k]) + 1e-3
         np.testing.assert_allclose(r.peak[k], r.peak_factor[k] * r.rms[k], rtol=1e-14)
     # jit and grad through it
-    f = lambda T_h: stochastic_response(S, tj.Design(T_h=T_h), KT, "hmdi",
-                                        peak_factor=Vanmarcke()).peak["a_c"]  # fmt: skip
+    f = lambda T_h: stochastic_response(
+        S, tj.Design(T_h=T_h), KT, "hmdi", peak_factor=Vanmarcke()
+    ).peak["a_c"]
     g = jax.jit(jax.grad(f))(2.0)
     np.testing.assert_allclose(g, (f(2.0 + 1e-5) - f(2.0 - 1e-5)) / 2e-5, rtol=1e-5)
 
@@ -150,13 +160,17 @@ def test_expected_peaks_against_monte_carlo():
     design = tj.Design(T_is=2.5, zeta_is=0.05)
     keys = ("a_c", "u2")
     dt, n, start = 0.01, 2501, 1500
-    el = {pf.name: stochastic_response(S, design, KT, "isolated", duration=10.0,
-                                       peak_factor=pf)
-          for pf in (Davenport(), Vanmarcke())}  # fmt: skip
+    el = {
+        pf.name: stochastic_response(
+            S, design, KT, "isolated", duration=10.0, peak_factor=pf
+        )
+        for pf in (Davenport(), Vanmarcke())
+    }
 
     def one(i):
-        rec = stationary_record(jax.random.fold_in(jax.random.key(3), i), KT, n, dt,
-                                np.pi / dt)  # fmt: skip
+        rec = stationary_record(
+            jax.random.fold_in(jax.random.key(3), i), KT, n, dt, np.pi / dt
+        )
         model = Model(S, design, "isolated")
         acc = Windowed(RunningMax(keys), start, n)
         return integrate(model, SampledForcing(rec, dt), acc, substeps=2).result
@@ -177,21 +191,40 @@ def test_map_and_cli_with_vanmarcke(capsys):
     from tunnel_jax.cli import main
 
     T_h = np.array([1.5, 2.5])
-    ds = tj.stochastic_map(S, tj.Design(), KT, ("T_h", T_h), ("eta_I", [0.0, 0.2]),
-                           peak_factor=Vanmarcke(), progress=False)  # fmt: skip
+    ds = tj.stochastic_map(
+        S,
+        tj.Design(),
+        KT,
+        ("T_h", T_h),
+        ("eta_I", [0.0, 0.2]),
+        peak_factor=Vanmarcke(),
+        progress=False,
+    )
     assert ds.attrs["peak_factor"] == "vanmarcke"
-    r = stochastic_response(S, tj.Design(T_h=2.5, eta_I=0.2), KT, "hmdi",
-                            peak_factor=Vanmarcke())  # fmt: skip
-    np.testing.assert_allclose(ds["a_c_max_g"].values[1, 1], r.peak["a_c"] / S.g,
-                               rtol=1e-9)  # fmt: skip
+    r = stochastic_response(
+        S, tj.Design(T_h=2.5, eta_I=0.2), KT, "hmdi", peak_factor=Vanmarcke()
+    )
+    np.testing.assert_allclose(
+        ds["a_c_max_g"].values[1, 1], r.peak["a_c"] / S.g, rtol=1e-9
+    )
     iso = stochastic_response(S, tj.Design(), KT, "isolated", peak_factor=Vanmarcke())
-    np.testing.assert_allclose(ds["ref_isolated_a_c_max_g"], iso.peak["a_c"] / S.g,
-                               rtol=1e-9)  # fmt: skip
-    rc = main(["stochastic", "--S0", "0.01", "--omega-g", "15.707963267948966",
-               "--peak-factor", "vanmarcke", "--json"])  # fmt: skip
+    np.testing.assert_allclose(
+        ds["ref_isolated_a_c_max_g"], iso.peak["a_c"] / S.g, rtol=1e-9
+    )
+    rc = main(
+        [
+            "stochastic",
+            "--S0",
+            "0.01",
+            "--omega-g",
+            "15.707963267948966",
+            "--peak-factor",
+            "vanmarcke",
+            "--json",
+        ]
+    )
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
     assert out["peak_factor"] == "vanmarcke"
     ref = stochastic_response(S, tj.Design(), KT, "hmdi", peak_factor=Vanmarcke())
-    np.testing.assert_allclose(out["expected_peak"]["a_c"], ref.peak["a_c"],
-                               rtol=1e-8)  # fmt: skip
+    np.testing.assert_allclose(out["expected_peak"]["a_c"], ref.peak["a_c"], rtol=1e-8)

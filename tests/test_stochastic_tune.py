@@ -18,8 +18,7 @@ T_H, ZETA = np.linspace(1.5, 3.0, 31), np.linspace(0.0, 0.3, 31)
 
 @pytest.fixture(scope="module")
 def grid():
-    return tj.stochastic_map(S, D, KT, ("T_h", T_H), ("zeta_h", ZETA),
-                             progress=False)  # fmt: skip
+    return tj.stochastic_map(S, D, KT, ("T_h", T_H), ("zeta_h", ZETA), progress=False)
 
 
 def _grid_min(ds, limit=None):
@@ -50,8 +49,9 @@ def test_stochastic_tune_active_u2_limit_against_map(grid):
     j = np.argmin(np.abs(ZETA - free[2]))
     # a limit 3 % below the unconstrained optimum's expected peak u2
     limit = 0.97 * float(grid["u2_norm"].values[i, j])
-    r = stochastic_tune(S, D, KT, ("T_h", "zeta_h"), BOUNDS, limit_u2=limit,
-                        grid_points=5)  # fmt: skip
+    r = stochastic_tune(
+        S, D, KT, ("T_h", "zeta_h"), BOUNDS, limit_u2=limit, grid_points=5
+    )
     a_min, t, z = _grid_min(grid, limit)
     assert r.feasible and r.converged
     assert abs(r.u2_norm / limit - 1) < 2e-3  # the limit is active

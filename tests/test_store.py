@@ -62,12 +62,14 @@ def test_zarr_out_resumes_from_the_chunk_mask(rec, base, tmp_path, request):
     # (and the interruption came), so it was computed but is not marked done.
     assert calls == [4, 4] and mask.tolist() == [True, False, False]
     with pytest.raises(tj.ParameterError, match=r"differ in: y\)"):
-        tj.performance_map(S, D, rec, X, ("eta_I", Y[1] + 0.01), chunk_size=4,
-                           out=out, progress=False)  # fmt: skip
+        tj.performance_map(
+            S, D, rec, X, ("eta_I", Y[1] + 0.01), chunk_size=4, out=out, progress=False
+        )
     calls.clear()
     seen = []
-    ds = tj.performance_map(S, D, rec, X, Y, chunk_size=4, out=out,
-                            progress=lambda d, t: seen.append(d))  # fmt: skip
+    ds = tj.performance_map(
+        S, D, rec, X, Y, chunk_size=4, out=out, progress=lambda d, t: seen.append(d)
+    )
     assert calls == [4, 4] and seen == [4, 8, 12]  # the first chunk is not rerun
     same(ds, base)
     assert not (out / "points").exists()
@@ -93,12 +95,16 @@ def test_a_chunk_writes_only_its_own_region(tmp_path):
     layout = {"v": ((), np.float64), "w": ((2,), np.float32), "failed": ((), bool)}
     order = np.arange(10)[::-1]  # run order: the grid reversed
     assert store.prepare(10, 4, layout, order) == 4
-    res = {"v": np.arange(4.0), "w": np.ones((4, 2), np.float32),
-           "failed": np.arange(4) == 0}  # fmt: skip
+    res = {
+        "v": np.arange(4.0),
+        "w": np.ones((4, 2), np.float32),
+        "failed": np.arange(4) == 0,
+    }
     store.write_chunk(1, res)
     for k in ("float64", "float32", "bool"):  # the outputs packed by dtype
-        files = sorted(p.name for p in (tmp_path / "s.zarr" / "points" / k / "c" / "1")
-                       .iterdir())  # fmt: skip
+        files = sorted(
+            p.name for p in (tmp_path / "s.zarr" / "points" / k / "c" / "1").iterdir()
+        )
         assert files == ["0"], (k, files)  # zarr chunk (1, 0) only (a chunk equal
         # to the fill value everywhere would not be written at all)
         assert not (tmp_path / "s.zarr" / "points" / k / "c" / "0").exists()
@@ -127,8 +133,11 @@ def test_a_chunk_whose_region_write_fails_stays_not_done(tmp_path, monkeypatch):
     import zarr
 
     layout = {"v": ((), np.float64), "w": ((2,), np.float32), "failed": ((), bool)}
-    res = {"v": np.arange(4.0), "w": np.ones((4, 2), np.float32),
-           "failed": np.zeros(4, bool)}  # fmt: skip
+    res = {
+        "v": np.arange(4.0),
+        "w": np.ones((4, 2), np.float32),
+        "failed": np.zeros(4, bool),
+    }
     store = ZarrStore(tmp_path / "s.zarr", {"a": 1})
     store.prepare(10, 4, layout, np.arange(10))
     real = zarr.AsyncArray.setitem
@@ -174,13 +183,15 @@ def test_suite_to_a_zarr_store(rec, tmp_path):
     recs = [rec, tj.Record(rec.accel * 0.5, rec.dt, name="half")]
     mem = tj.performance_map_suite(S, D, recs, X, Y, chunk_size=4, progress=False)
     out = tmp_path / "suite.zarr"
-    ds = tj.performance_map_suite(S, D, recs, X, Y, chunk_size=4, out=out,
-                                  progress=False)  # fmt: skip
+    ds = tj.performance_map_suite(
+        S, D, recs, X, Y, chunk_size=4, out=out, progress=False
+    )
     for k in ("a_c_max_g", "a_c_max_g_max_over_records", "failed_any_record"):
         np.testing.assert_array_equal(ds[k].values, mem[k].values)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["suite.zarr"]
-    again = tj.performance_map_suite(S, D, recs, X, Y, chunk_size=4, out=out,
-                                     progress=False)  # fmt: skip
+    again = tj.performance_map_suite(
+        S, D, recs, X, Y, chunk_size=4, out=out, progress=False
+    )
     np.testing.assert_array_equal(again["u2_norm"].values, mem["u2_norm"].values)
 
 
@@ -215,10 +226,13 @@ def test_cli_map_has_the_distributed_flags():
             "4",
             "--process-id",
             "3",
-        ]  # fmt: skip
+        ]
     )
     assert (args.coordinator, args.num_processes, args.process_id) == (
-        "10.0.0.1:1234", 4, 3)  # fmt: skip
+        "10.0.0.1:1234",
+        4,
+        3,
+    )
 
 
 def test_run_batch_with_a_store_and_shared_arguments(tmp_path):
@@ -230,8 +244,12 @@ def test_run_batch_with_a_store_and_shared_arguments(tmp_path):
         return {"y": x * scale, "failed": x < 0}
 
     vals = (np.linspace(0.0, 1.0, 10),)
-    kw = dict(shared=(jnp.asarray(3.0),), chunk_size=4, progress=False,
-              order=np.arange(10)[::-1])  # fmt: skip
+    kw = dict(
+        shared=(jnp.asarray(3.0),),
+        chunk_size=4,
+        progress=False,
+        order=np.arange(10)[::-1],
+    )
     mem = _runner.run_batch(point, vals, **kw)
     got = _runner.run_batch(point, vals, store=ZarrStore(tmp_path / "b.zarr", {}), **kw)
     np.testing.assert_array_equal(got["y"], mem["y"])

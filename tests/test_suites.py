@@ -43,9 +43,13 @@ def far_field_map(far_field):
 
     tj.runner.clear_cache()
     ds = tj.performance_map_suite(
-        tj.Structure(), tj.Design(), far_field, ("T_h", np.array([0.5, 1.75, 3.0])),
-        ("eta_I", np.array([0.0, 0.2, 0.5])), progress=False,
-    )  # fmt: skip
+        tj.Structure(),
+        tj.Design(),
+        far_field,
+        ("T_h", np.array([0.5, 1.75, 3.0])),
+        ("eta_I", np.array([0.0, 0.2, 0.5])),
+        progress=False,
+    )
     return ds, tj.runner.cache_info()
 
 

@@ -21,14 +21,18 @@ def kinetic(s, c, system, qd):
     if system == "fixed":
         du1, dv1, dp = qd
         return 0.5 * (
-            s.m1 * (du1**2 + dv1**2) + s.J1 * dp**2
+            s.m1 * (du1**2 + dv1**2)
+            + s.J1 * dp**2
             + s.m_c * ((du1 - dp * s.y_c) ** 2 + (dv1 + dp * s.x_c) ** 2)
-        )  # fmt: skip
+        )
     du1, dv1, dp, du2 = qd[:4]
     T = 0.5 * (
-        s.m1 * (du1**2 + dv1**2) + s.J1 * dp**2 + s.m2 * (du2**2 + dv1**2)
-        + s.J2 * dp**2 + s.m_c * ((du2 - dp * s.y_c) ** 2 + (dv1 + dp * s.x_c) ** 2)
-    )  # fmt: skip
+        s.m1 * (du1**2 + dv1**2)
+        + s.J1 * dp**2
+        + s.m2 * (du2**2 + dv1**2)
+        + s.J2 * dp**2
+        + s.m_c * ((du2 - dp * s.y_c) ** 2 + (dv1 + dp * s.x_c) ** 2)
+    )
     if system == "hmdi":
         T = T + 0.5 * (c.M_h + c.M_I) * qd[4] ** 2
     return T
@@ -192,8 +196,9 @@ def test_prepared_hmdi_rates_leave_out_known_zero_link_terms():
     assert dyn.prepared.k_psi is None and dyn.prepared.c_h is None
     ref = jnp.stack(dataclasses.replace(dyn, prepared=None).rates(y, 0.8)[0])
     np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-14)
-    traced = jax.vmap(lambda p, zh: rates(p, zh)[1])(jnp.array([0.0, 0.2]),
-                                                     jnp.array([0.0, 0.05]))  # fmt: skip
+    traced = jax.vmap(lambda p, zh: rates(p, zh)[1])(
+        jnp.array([0.0, 0.2]), jnp.array([0.0, 0.05])
+    )
     np.testing.assert_allclose(traced[0], got, rtol=1e-14, atol=1e-16)
     np.testing.assert_allclose(traced[1], rates(0.2, 0.05)[1], rtol=1e-14)
 

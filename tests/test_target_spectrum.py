@@ -90,11 +90,30 @@ def test_ec8_importance_scales_in_the_api_and_the_cli_alike(capsys):
     ag, S = 0.20 * 1.4, 1.35
     hand = [2.5 * ag * S, 2.5 * ag * S * 0.25 / 0.5, 2.5 * ag * S * 0.25 * 1.2 / 4]
     api = EC8Spectrum(a_gR=0.20, importance=1.4, ground="B", spectrum_type=2)
-    np.testing.assert_allclose(np.asarray(api(np.array([0.1, 0.5, 2.0]))), hand,
-                               rtol=1e-14)  # fmt: skip
-    assert main(["target-spectrum", "--code", "ec8", "--spectrum-type", "2",
-                 "--ground", "B", "--agR", "0.2", "--importance", "1.4",
-                 "--periods", "0.1,0.5,2.0", "--json"]) == 0  # fmt: skip
+    np.testing.assert_allclose(
+        np.asarray(api(np.array([0.1, 0.5, 2.0]))), hand, rtol=1e-14
+    )
+    assert (
+        main(
+            [
+                "target-spectrum",
+                "--code",
+                "ec8",
+                "--spectrum-type",
+                "2",
+                "--ground",
+                "B",
+                "--agR",
+                "0.2",
+                "--importance",
+                "1.4",
+                "--periods",
+                "0.1,0.5,2.0",
+                "--json",
+            ]
+        )
+        == 0
+    )
     import json
 
     out = json.loads(capsys.readouterr().out)
@@ -104,13 +123,39 @@ def test_ec8_importance_scales_in_the_api_and_the_cli_alike(capsys):
     assert t["a_g_g"] == pytest.approx(ag, rel=1e-15)
     assert (t["T_B_s"], t["T_C_s"], t["T_D_s"]) == (0.05, 0.25, 1.2)
     # the text states them too
-    assert main(["target-spectrum", "--code", "ec8", "--spectrum-type", "2",
-                 "--ground", "B", "--agR", "0.2", "--importance", "1.4",
-                 "--damping", "0.1", "--periods", "0.1"]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "target-spectrum",
+                "--code",
+                "ec8",
+                "--spectrum-type",
+                "2",
+                "--ground",
+                "B",
+                "--agR",
+                "0.2",
+                "--importance",
+                "1.4",
+                "--damping",
+                "0.1",
+                "--periods",
+                "0.1",
+            ]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
-    for part in ("a_gR = 0.2 g", "gamma_I = 1.4", "a_g = 0.28 g", "S = 1.35",
-                 f"eta = {math.sqrt(10 / 15):.4g}", "T_B = 0.05 s", "T_C = 0.25 s",
-                 "T_D = 1.2 s"):  # fmt: skip
+    for part in (
+        "a_gR = 0.2 g",
+        "gamma_I = 1.4",
+        "a_g = 0.28 g",
+        "S = 1.35",
+        f"eta = {math.sqrt(10 / 15):.4g}",
+        "T_B = 0.05 s",
+        "T_C = 0.25 s",
+        "T_D = 1.2 s",
+    ):
         assert part in text, part
 
 

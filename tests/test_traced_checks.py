@@ -18,9 +18,15 @@ PEAK_FIELDS = ("a_c_max", "a_c_max_g", "u2_max", "u2_norm", "stroke_max", "u_h_m
 
 @pytest.mark.parametrize(
     "field, bad, good",
-    [("T_h", -1.75, 1.75), ("u_y", -0.2, 0.2), ("eta_I", -0.05, 0.05),
-     ("zeta_is", -0.1, 0.1), ("psi", 1.5, 0.5), ("T_is", 0.0, 2.0)],
-)  # fmt: skip
+    [
+        ("T_h", -1.75, 1.75),
+        ("u_y", -0.2, 0.2),
+        ("eta_I", -0.05, 0.05),
+        ("zeta_is", -0.1, 0.1),
+        ("psi", 1.5, 0.5),
+        ("T_is", 0.0, 2.0),
+    ],
+)
 def test_a_traced_out_of_range_design_fails(field, bad, good):
     f = jax.jit(jax.vmap(lambda v: tj.peaks(S, D.replace(**{field: v}), REC)))
     pk = f(jnp.array([bad, good]))
@@ -29,8 +35,9 @@ def test_a_traced_out_of_range_design_fails(field, bad, good):
         v = np.asarray(getattr(pk, k))
         assert np.isnan(v[0]) and np.isfinite(v[1]), k
     eager = tj.peaks(S, D.replace(**{field: good}), REC)
-    np.testing.assert_allclose(float(pk.a_c_max_g[1]), float(eager.a_c_max_g),
-                               rtol=1e-12)  # fmt: skip
+    np.testing.assert_allclose(
+        float(pk.a_c_max_g[1]), float(eager.a_c_max_g), rtol=1e-12
+    )
     with pytest.raises(tj.ParameterError, match=field):
         D.replace(**{field: bad})  # the eager check, with concrete values
 
@@ -56,10 +63,17 @@ def test_ida_point_with_a_traced_bad_scale_field_is_checked():
     from tunnel_jax.systems import Model
 
     model = Model(S, D, "hmdi")
-    running = {"a_c": jnp.asarray(1.0), "u2": jnp.asarray(0.1),
-               "stroke": jnp.asarray(0.1), "u_h": jnp.asarray(0.1)}  # fmt: skip
-    bad = jax.jit(lambda T: make_peaks(Model(S, D.replace(T_h=T), "hmdi"), running,
-                                       jnp.asarray(False)))(-2.0)  # fmt: skip
+    running = {
+        "a_c": jnp.asarray(1.0),
+        "u2": jnp.asarray(0.1),
+        "stroke": jnp.asarray(0.1),
+        "u_h": jnp.asarray(0.1),
+    }
+    bad = jax.jit(
+        lambda T: make_peaks(
+            Model(S, D.replace(T_h=T), "hmdi"), running, jnp.asarray(False)
+        )
+    )(-2.0)
     assert bool(bad.failed) and np.isnan(float(bad.a_c_max))
     good = make_peaks(model, running, jnp.asarray(False))
     assert not bool(good.failed) and float(good.a_c_max) == 1.0

@@ -105,16 +105,21 @@ def test_grad_through_custom_jvp_matches_plain_forward_mode():
     fields = ("T_h", "zeta_h", "eta_I")
     th = jnp.array([2.2, 0.1, 0.1])
     f = tt.peak_function(s, d, band, fields, output="u2_norm", smooth=16.0)
-    f_plain = tt.peak_function(s, d, band, fields, output="u2_norm", smooth=16.0,
-                               mode="rev")  # fmt: skip
+    f_plain = tt.peak_function(
+        s, d, band, fields, output="u2_norm", smooth=16.0, mode="rev"
+    )
     h = 1e-6
     steps = jnp.concatenate([h * jnp.eye(3), -h * jnp.eye(3)])
 
     @jax.jit
     def all_three(th):
         fd = jax.vmap(lambda e: f(th + e))(steps)
-        return (jax.grad(f)(th), jax.jacfwd(f_plain)(th), jax.grad(f_plain)(th),
-                (fd[:3] - fd[3:]) / (2 * h))  # fmt: skip
+        return (
+            jax.grad(f)(th),
+            jax.jacfwd(f_plain)(th),
+            jax.grad(f_plain)(th),
+            (fd[:3] - fd[3:]) / (2 * h),
+        )
 
     g, g_fwd, g_rev, fd = (np.asarray(v) for v in all_three(th))
     np.testing.assert_allclose(g, g_fwd, rtol=1e-10)
@@ -130,8 +135,12 @@ def test_sensitivity_map_schema_and_own_differences(short):
     y = ("eta_I", [0.3 - h, 0.3, 0.3 + h])
     ds = tt.sensitivity_map(S2, tj.Design(), short, x, y)
     assert ds["a_c_max_g"].dims == ("T_h", "eta_I")
-    assert set(ds.data_vars) >= {"a_c_max_g", "d_a_c_max_g_d_T_h",
-                                 "d_a_c_max_g_d_eta_I", "failed"}  # fmt: skip
+    assert set(ds.data_vars) >= {
+        "a_c_max_g",
+        "d_a_c_max_g_d_T_h",
+        "d_a_c_max_g_d_eta_I",
+        "failed",
+    }
     assert ds.attrs["system"] == "hmdi" and ds.attrs["record_n"] == short.n
     assert not ds["failed"].values.any()
     a = ds["a_c_max_g"].values
@@ -169,12 +178,20 @@ def test_tuner_recovers_den_hartog_optimum():
     optimum of the peak a_c over frequency is the classic one."""
     mu, T_is = 0.1, 2.0
     s = tj.Structure.content("c1", K=1.0e12)
-    d = tj.Design(T_is=T_is, zeta_is=0.0, psi=1.0, eta_h=mu, eta_I=0.0,
-                  zeta_h=0.1, T_h=2.0)  # fmt: skip
+    d = tj.Design(
+        T_is=T_is, zeta_is=0.0, psi=1.0, eta_h=mu, eta_I=0.0, zeta_h=0.1, T_h=2.0
+    )
     wn = 2 * np.pi / T_is
     band = tt.FrequencyBand(np.linspace(0.6 * wn, 1.4 * wn, 2001))
-    r = tt.tune(s, d, band, "single", vary=("T_h", "zeta_h"),
-                bounds={"T_h": (1.6, 2.8), "zeta_h": (0.02, 0.5)}, starts=3)  # fmt: skip
+    r = tt.tune(
+        s,
+        d,
+        band,
+        "single",
+        vary=("T_h", "zeta_h"),
+        bounds={"T_h": (1.6, 2.8), "zeta_h": (0.02, 0.5)},
+        starts=3,
+    )
     f_opt, z_opt = _nishihara_asami(mu)
     assert r.converged and r.feasible and r.active == ()
     assert T_is / r.values["T_h"] == pytest.approx(f_opt, rel=2e-4)
@@ -227,20 +244,34 @@ def test_tuned_kobe_beats_grid_and_respects_limit(short):
 
 def test_pareto_front_over_band(tmp_path):
     s = tj.Structure.content("c1", K=1.0e12)
-    d = tj.Design(T_is=2.0, zeta_is=0.02, psi=1.0, eta_h=0.1, eta_I=0.0,
-                  zeta_h=0.15, T_h=2.2)  # fmt: skip
+    d = tj.Design(
+        T_is=2.0, zeta_is=0.02, psi=1.0, eta_h=0.1, eta_I=0.0, zeta_h=0.15, T_h=2.2
+    )
     band = tt.FrequencyBand(np.linspace(1.5, 5.0, 300))
-    front = tt.pareto_front(s, d, band, [0.094, 0.090], objective="single",
-                            vary=("T_h", "zeta_h"), starts=3,
-                            bounds={"T_h": (1.6, 2.8), "zeta_h": (0.02, 0.5)})  # fmt: skip
+    front = tt.pareto_front(
+        s,
+        d,
+        band,
+        [0.094, 0.090],
+        objective="single",
+        vary=("T_h", "zeta_h"),
+        starts=3,
+        bounds={"T_h": (1.6, 2.8), "zeta_h": (0.02, 0.5)},
+    )
     assert front.feasible.all() and front.converged.all()
     assert front.limits[0] > 0.095  # the free optimum needs more than the limits
     # Tighter limits cost acceleration; each optimum meets its limit.
     assert np.all(np.diff(front.a_c_max_g) >= -1e-9)
     assert np.all(front.u2_norm[1:] <= front.limits[1:] * (1 + 1e-3))
-    ds = tt.sensitivity_map(s, d, band, ("T_h", np.linspace(1.6, 2.8, 9)),
-                            ("zeta_h", np.linspace(0.02, 0.5, 9)),
-                            wrt=("T_h",), output=("a_c_max_g", "u2_norm"))  # fmt: skip
+    ds = tt.sensitivity_map(
+        s,
+        d,
+        band,
+        ("T_h", np.linspace(1.6, 2.8, 9)),
+        ("zeta_h", np.linspace(0.02, 0.5, 9)),
+        wrt=("T_h",),
+        output=("a_c_max_g", "u2_norm"),
+    )
     path = tmp_path / "front.png"
     tt.plot_pareto(front, ds, str(path))
     assert path.stat().st_size > 10_000
@@ -294,8 +325,17 @@ def test_true_peaks_of_a_suite_run_on_the_record_axis():
     recs[1] = tj.Record(a[::2], 0.02, name="coarse")
     recs[2] = recs[2].window(3.0)
     tj.runner.clear_cache()
-    r = tj.tune(tj.Structure(), tj.Design(T_h=1.5), recs, "mean", vary=("T_h",),
-                bounds={"T_h": (1.0, 2.5)}, starts=2, smooth=64.0, max_steps=20)  # fmt: skip
+    r = tj.tune(
+        tj.Structure(),
+        tj.Design(T_h=1.5),
+        recs,
+        "mean",
+        vary=("T_h",),
+        bounds={"T_h": (1.0, 2.5)},
+        starts=2,
+        smooth=64.0,
+        max_steps=20,
+    )
     # the runner's chunk functions: the starts, the polish stencil
     assert tj.runner.cache_info("chunk")["misses"] <= 2
     got = [float(tj.peaks(tj.Structure(), r.design, x).a_c_max_g) for x in recs]

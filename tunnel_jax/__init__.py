@@ -262,10 +262,23 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
     ),
 }
 _WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
-_SUBPACKAGES = frozenset({
-    "assess", "cli", "figures", "ground", "model", "plot", "reproduction", "runner",
-    "solve", "stochastic", "studies", "systems", "validate",
-})  # fmt: skip
+_SUBPACKAGES = frozenset(
+    {
+        "assess",
+        "cli",
+        "figures",
+        "ground",
+        "model",
+        "plot",
+        "reproduction",
+        "runner",
+        "solve",
+        "stochastic",
+        "studies",
+        "systems",
+        "validate",
+    }
+)
 
 __all__ = ["configure", *_WHERE]
 

@@ -50,13 +50,15 @@ def _draw_maps(datasets, labels, title, path):
 
     variables = ("a_c_max_g", "u2_norm")
     limits = {v: plot.colour_limits(datasets, v) for v in variables}
-    fig, axes = plt.subplots(len(datasets), 2, figsize=(7.2, 3.15 * len(datasets)),
-                             squeeze=False)  # fmt: skip
+    fig, axes = plt.subplots(
+        len(datasets), 2, figsize=(7.2, 3.15 * len(datasets)), squeeze=False
+    )
     for k, (ax_row, ds, label) in enumerate(zip(axes, datasets, labels, strict=True)):
         # a range shared by rows that differ (Fig. 15: T_is = 2 s and 3 s) leaves
         # one row a few shades: more levels keep its contours readable
-        plot.performance_map(ds, axes=ax_row, variables=variables, limits=limits,
-                             levels=20)  # fmt: skip
+        plot.performance_map(
+            ds, axes=ax_row, variables=variables, limits=limits, levels=20
+        )
         ax_row[0].set_title(f"({'abcdefgh'[k]}) {label}", fontsize=9, loc="left")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
@@ -112,8 +114,13 @@ def fig2(out: Path, n: int, records: Path | None, stage=_quiet):
         for k, (beta, gamma) in enumerate(cases):
             delta, _, F = hysteresis_loop(ts, 2 * u_y, beta=beta, gamma=gamma, u_y=u_y)
             lab = f"{which} = {gamma if which == 'gamma' else beta:g}"
-            ax.plot(np.asarray(delta)[keep] / u_y, np.asarray(F)[keep] / u_y,
-                    color=str(0.6 * k / max(len(cases) - 1, 1)), lw=1.2, label=lab)  # fmt: skip
+            ax.plot(
+                np.asarray(delta)[keep] / u_y,
+                np.asarray(F)[keep] / u_y,
+                color=str(0.6 * k / max(len(cases) - 1, 1)),
+                lw=1.2,
+                label=lab,
+            )
         ax.set_title(title, fontsize=9)
         ax.set_xlabel(r"$\Delta_h/u_y$")
         ax.set_ylabel(r"$F_h/F_y$")
@@ -162,19 +169,36 @@ def _adaptive_frf(structure, d, n, extra=()):
     a_c, u2 = linear_amplitudes(Model(structure, d, "isolated"), dense)
     runs = [run(omegas)]
     for _ in range(FRF_PASSES - 1):
-        hmdi, hmd = (xr.concat(list(ds), dim="Omega", data_vars="minimal",
-                               coords="minimal", compat="override").sortby("Omega")
-                     for ds in zip(*runs, strict=True))  # fmt: skip
+        hmdi, hmd = (
+            xr.concat(
+                list(ds),
+                dim="Omega",
+                data_vars="minimal",
+                coords="minimal",
+                compat="override",
+            ).sortby("Omega")
+            for ds in zip(*runs, strict=True)
+        )
         w = np.asarray(hmdi["Omega"])
-        curves = [np.asarray(ds.sel(system="hmdi")[k]) for k in ("a_c_max", "u2_max")
-                  for ds in (hmdi, hmd)]  # fmt: skip
+        curves = [
+            np.asarray(ds.sel(system="hmdi")[k])
+            for k in ("a_c_max", "u2_max")
+            for ds in (hmdi, hmd)
+        ]
         tops = [np.nanmax([a_c.max(), *curves[0], *curves[1]])] * 2
         tops += [np.nanmax([u2.max(), *curves[2], *curves[3]])] * 2
         new = refine_omegas(w, curves, size, max_peaks=2, tops=tops)
         runs.append(run(fill(w, new, size)))
-    hmdi, hmd = (xr.concat(list(ds), dim="Omega", data_vars="minimal",
-                           coords="minimal", compat="override").sortby("Omega")
-                 for ds in zip(*runs, strict=True))  # fmt: skip
+    hmdi, hmd = (
+        xr.concat(
+            list(ds),
+            dim="Omega",
+            data_vars="minimal",
+            coords="minimal",
+            compat="override",
+        ).sortby("Omega")
+        for ds in zip(*runs, strict=True)
+    )
     res = float(np.asarray(hmdi["isolated_resonance"]))
     return (dense, a_c, u2), _curve(hmdi, "hmdi"), _curve(hmd, "hmdi"), res
 
@@ -188,19 +212,25 @@ def _frf_panels(
 
     structure = structure or Structure.content("c1")
     base = Design(T_is=T_is, eta_h=0.2, eta_I=0.3, beta=beta, u_y=0.3, **_fixed())
-    fig, axes = plt.subplots(2, len(T_hs), figsize=(7.2, 4.6), squeeze=False,
-                             sharex=True, sharey="row")  # fmt: skip
+    fig, axes = plt.subplots(
+        2, len(T_hs), figsize=(7.2, 4.6), squeeze=False, sharex=True, sharey="row"
+    )
     for col, T_h in enumerate(T_hs):
         stage(f"{title}: frequency response {col + 1}/{len(T_hs)} (T_h = {T_h:g} s)")
         d = base.replace(T_h=T_h)
         here = point is not None and np.isclose(point[2], T_h)
-        iso, hmdi, hmd, res = _adaptive_frf(structure, d, n,
-                                            extra=[point[1]] if here else [])  # fmt: skip
+        iso, hmdi, hmd, res = _adaptive_frf(
+            structure, d, n, extra=[point[1]] if here else []
+        )
         curves = {"isolated": iso, "hmd": hmd, "hmdi": hmdi}
-        plot.frequency_response(curves, axes=axes[:, col], resonance=res,
-                                title=rf"$T_h$ = {T_h:g} s",
-                                points={point[0]: point[1]} if here else None,
-                                legend=col == 0)  # fmt: skip
+        plot.frequency_response(
+            curves,
+            axes=axes[:, col],
+            resonance=res,
+            title=rf"$T_h$ = {T_h:g} s",
+            points={point[0]: point[1]} if here else None,
+            legend=col == 0,
+        )
         if col:
             for ax in axes[:, col]:
                 ax.set_ylabel("")
@@ -259,20 +289,48 @@ POINTS = {"A": ("A", 3.1, 1.5), "B": ("B", 3.0, 1.5)}
 
 def fig8(out, n, records, stage=_quiet):
     """FRCs, hardening (beta = -0.5): (a) T_is = 2 s, (b) T_is = 3 s in one PNG each."""
-    _frf_panels(out.with_name(out.stem + "a.png"),
-                r"Fig. 8 (a): hardening ($\beta = -0.5$), $T_{is}$ = 2 s", 2.0,
-                (1.5, 2.0, 2.5), -0.5, n, point=POINTS["A"], stage=stage)  # fmt: skip
-    _frf_panels(out, r"Fig. 8 (b): hardening ($\beta = -0.5$), $T_{is}$ = 3 s", 3.0,
-                (2.5, 3.0, 3.5), -0.5, n, stage=stage)  # fmt: skip
+    _frf_panels(
+        out.with_name(out.stem + "a.png"),
+        r"Fig. 8 (a): hardening ($\beta = -0.5$), $T_{is}$ = 2 s",
+        2.0,
+        (1.5, 2.0, 2.5),
+        -0.5,
+        n,
+        point=POINTS["A"],
+        stage=stage,
+    )
+    _frf_panels(
+        out,
+        r"Fig. 8 (b): hardening ($\beta = -0.5$), $T_{is}$ = 3 s",
+        3.0,
+        (2.5, 3.0, 3.5),
+        -0.5,
+        n,
+        stage=stage,
+    )
 
 
 def fig9(out, n, records, stage=_quiet):
     """FRCs, softening (beta = +0.5, NOTES.md): (a) T_is = 2 s, (b) T_is = 3 s."""
-    _frf_panels(out.with_name(out.stem + "a.png"),
-                r"Fig. 9 (a): softening ($\beta = +0.5$), $T_{is}$ = 2 s", 2.0,
-                (1.0, 1.5, 2.0), 0.5, n, point=POINTS["B"], stage=stage)  # fmt: skip
-    _frf_panels(out, r"Fig. 9 (b): softening ($\beta = +0.5$), $T_{is}$ = 3 s", 3.0,
-                (2.0, 2.5, 3.0), 0.5, n, stage=stage)  # fmt: skip
+    _frf_panels(
+        out.with_name(out.stem + "a.png"),
+        r"Fig. 9 (a): softening ($\beta = +0.5$), $T_{is}$ = 2 s",
+        2.0,
+        (1.0, 1.5, 2.0),
+        0.5,
+        n,
+        point=POINTS["B"],
+        stage=stage,
+    )
+    _frf_panels(
+        out,
+        r"Fig. 9 (b): softening ($\beta = +0.5$), $T_{is}$ = 3 s",
+        3.0,
+        (2.0, 2.5, 3.0),
+        0.5,
+        n,
+        stage=stage,
+    )
 
 
 def fig10(out, n, records, stage=_quiet):
@@ -281,8 +339,10 @@ def fig10(out, n, records, stage=_quiet):
     import matplotlib.pyplot as plt
 
     s = Structure.content("c1")
-    points = [("A", POINTS["A"][1], -0.5, POINTS["A"][2]),
-              ("B", POINTS["B"][1], 0.5, POINTS["B"][2])]  # fmt: skip
+    points = [
+        ("A", POINTS["A"][1], -0.5, POINTS["A"][2]),
+        ("B", POINTS["B"][1], 0.5, POINTS["B"][2]),
+    ]
     fig, axes = plt.subplots(2, 3, figsize=(13, 6))
     t_end = 60.0
     for row, (name, omega, beta, T_h) in zip(axes, points, strict=True):
@@ -312,8 +372,14 @@ def fig10(out, n, records, stage=_quiet):
             ax.set_xlim(t_end - 6 * 2 * np.pi / omega, t_end)
         # legends above the curves they explain, not on them
         for ax in (row[0], row[2]):
-            ax.legend(fontsize=7, frameon=False, ncol=3, loc="lower left",
-                      bbox_to_anchor=(0.0, 1.0), borderaxespad=0.2)  # fmt: skip
+            ax.legend(
+                fontsize=7,
+                frameon=False,
+                ncol=3,
+                loc="lower left",
+                bbox_to_anchor=(0.0, 1.0),
+                borderaxespad=0.2,
+            )
             ax.set_title(ax.get_title(), pad=16, fontsize=9)
     for ax in axes[-1]:
         ax.set_xlabel("t (s)")
@@ -340,10 +406,17 @@ def fig12(out, n, records, T_is=2.0, title="Fig. 12", stage=_quiet):
     """T_h-eta_I maps under Kobe, T_is = 2 s, content c2, hardening and softening."""
     lo, hi = (0.5, 3.0) if T_is == 2.0 else (1.0, 4.0)
     d = Design(T_is=T_is, **MAP_DESIGN)
-    return _map_pair(find_record("kobe", records), Structure.content("c2"), d,
-                     ("T_h", _axis(lo, hi, n)), ("eta_I", _axis(0.0, 0.5, n)),
-                     rf"{title}: $T_h$–$\eta_I$, Kobe, $T_{{is}}$ = {T_is:g} s", out,
-                     rows=_hard_soft(d), stage=stage)  # fmt: skip
+    return _map_pair(
+        find_record("kobe", records),
+        Structure.content("c2"),
+        d,
+        ("T_h", _axis(lo, hi, n)),
+        ("eta_I", _axis(0.0, 0.5, n)),
+        rf"{title}: $T_h$–$\eta_I$, Kobe, $T_{{is}}$ = {T_is:g} s",
+        out,
+        rows=_hard_soft(d),
+        stage=stage,
+    )
 
 
 def fig13(out, n, records, stage=_quiet):
@@ -360,8 +433,12 @@ def fig14(out, n, records, stage=_quiet):
     tmp = out.with_name(out.stem + "_maps.png")
     datasets = fig12(tmp, n, records, stage=stage)
     points = []
-    for ds, (label, d), names in zip(datasets, _hard_soft(Design(**MAP_DESIGN)),
-                                     (("A", "B"), ("C", "D")), strict=True):  # fmt: skip
+    for ds, (label, d), names in zip(
+        datasets,
+        _hard_soft(Design(**MAP_DESIGN)),
+        (("A", "B"), ("C", "D")),
+        strict=True,
+    ):
         for var, nm in zip(("a_c_max_g", "u2_norm"), names, strict=True):
             T_h = float(ds[f"argmin_{var}_T_h"])
             eta_I = float(ds[f"argmin_{var}_eta_I"])
@@ -379,9 +456,12 @@ def fig14(out, n, records, stage=_quiet):
         row[1].plot(th.t, th.outputs["u2"], "k", lw=1.4, label="u2")
         row[1].plot(th.t, th.outputs["u_h"], "0.5", lw=0.6, label="u_h")
         plot.hysteresis(th, ax=row[2])
-        row[0].set_title(f"{nm}: {label}, $T_h$ = {float(d.T_h):.2f} s, "
-                         rf"$\eta_I$ = {float(d.eta_I):.2f}", fontsize=8,
-                         loc="left")  # fmt: skip
+        row[0].set_title(
+            f"{nm}: {label}, $T_h$ = {float(d.T_h):.2f} s, "
+            rf"$\eta_I$ = {float(d.eta_I):.2f}",
+            fontsize=8,
+            loc="left",
+        )
         row[0].set_ylabel("a/g")
         row[1].set_ylabel("m")
         row[0].legend(fontsize=7, frameon=False)
@@ -401,26 +481,54 @@ def fig15(out, n, records, stage=_quiet):
     for T_is, lo, hi in ((2.0, 0.5, 3.0), (3.0, 1.0, 4.0)):
         d = Design(T_is=T_is, eta_I=0.2, **MAP_DESIGN)
         stage(f"map T_is = {T_is:g} s ({n} x {n} points)")
-        datasets.append(performance_map(s, d, rec, ("T_h", _axis(lo, hi, n)),
-                        ("beta", _axis(-0.75, 0.75, n)), progress=False))  # fmt: skip
-    _draw_maps(datasets, [r"$T_{is}$ = 2 s", r"$T_{is}$ = 3 s"],
-               r"Fig. 15: $T_h$–$\beta$, Kobe, $\eta_I$ = 0.2", out)  # fmt: skip
+        datasets.append(
+            performance_map(
+                s,
+                d,
+                rec,
+                ("T_h", _axis(lo, hi, n)),
+                ("beta", _axis(-0.75, 0.75, n)),
+                progress=False,
+            )
+        )
+    _draw_maps(
+        datasets,
+        [r"$T_{is}$ = 2 s", r"$T_{is}$ = 3 s"],
+        r"Fig. 15: $T_h$–$\beta$, Kobe, $\eta_I$ = 0.2",
+        out,
+    )
 
 
 def fig16(out, n, records, stage=_quiet):
     """T_h-u_y maps under Kobe, eta_I = 0.2, T_is = 2 s, hardening and softening."""
     d = Design(T_is=2.0, eta_I=0.2, **MAP_DESIGN)
-    return _map_pair(find_record("kobe", records), Structure.content("c2"), d,
-                     ("T_h", _axis(0.5, 3.0, n)), ("u_y", _axis(0.05, 0.5, n)),
-                     r"Fig. 16: $T_h$–$u_y$, Kobe, $\eta_I$ = 0.2", out, rows=_hard_soft(d), stage=stage)  # fmt: skip
+    return _map_pair(
+        find_record("kobe", records),
+        Structure.content("c2"),
+        d,
+        ("T_h", _axis(0.5, 3.0, n)),
+        ("u_y", _axis(0.05, 0.5, n)),
+        r"Fig. 16: $T_h$–$u_y$, Kobe, $\eta_I$ = 0.2",
+        out,
+        rows=_hard_soft(d),
+        stage=stage,
+    )
 
 
 def _record_maps(name, title):
     def recipe(out, n, records, stage=_quiet):
         d = Design(T_is=2.0, **MAP_DESIGN)
-        return _map_pair(find_record(name, records), Structure.content("c2"), d,
-                         ("T_h", _axis(0.5, 3.0, n)), ("eta_I", _axis(0.0, 0.5, n)),
-                         title, out, rows=_hard_soft(d), stage=stage)  # fmt: skip
+        return _map_pair(
+            find_record(name, records),
+            Structure.content("c2"),
+            d,
+            ("T_h", _axis(0.5, 3.0, n)),
+            ("eta_I", _axis(0.0, 0.5, n)),
+            title,
+            out,
+            rows=_hard_soft(d),
+            stage=stage,
+        )
 
     recipe.__doc__ = f"{title}: T_h-eta_I maps, T_is = 2 s, hardening and softening."
     return recipe
@@ -450,9 +558,14 @@ def figure_files(name: str, out_dir: str | os.PathLike = ".") -> list[Path]:
     return [folder / f for f in (*EXTRA_FILES.get(name, ()), f"{name}.png")]
 
 
-def make_figure(name: str, out_dir: str | os.PathLike = ".", *, resolution: int = 41,
-                records_dir_: str | os.PathLike | None = None,
-                progress: Callable[[str], None] | None = None) -> Path:  # fmt: skip
+def make_figure(
+    name: str,
+    out_dir: str | os.PathLike = ".",
+    *,
+    resolution: int = 41,
+    records_dir_: str | os.PathLike | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> Path:
     """Draw one figure of the paper to `<out_dir>/<name>.png`.
 
     **Arguments:**

@@ -81,8 +81,12 @@ def hysteresis(th, path: str | os.PathLike | None = None, *, ax=None):
     fig = None
     if ax is None:
         fig, ax = plt.subplots(figsize=(4, 3.5))
-    ax.plot(np.asarray(th.outputs["Delta_h"]), np.asarray(th.outputs["F_h"]) / 1e3,
-            color="k", lw=0.8)  # fmt: skip
+    ax.plot(
+        np.asarray(th.outputs["Delta_h"]),
+        np.asarray(th.outputs["F_h"]) / 1e3,
+        color="k",
+        lw=0.8,
+    )
     ax.set_xlabel(r"$\Delta_h$ (m)")
     ax.set_ylabel(r"$F_h$ (kN)")
     fig = fig or ax.figure
@@ -191,11 +195,17 @@ def _annotate_min(ax, x, y, text):
     fx = (x - x0) / (x1 - x0) if x1 != x0 else 0.5
     fy = (y - y0) / (y1 - y0) if y1 != y0 else 0.5
     right, top = fx > 0.5, fy > 0.5
-    ann = ax.annotate(text, (x, y), textcoords="offset points",
-                      xytext=(-7 if right else 7, -7 if top else 7),
-                      ha="right" if right else "left", va="top" if top else "bottom",
-                      fontsize=7, zorder=6,
-                      bbox=dict(boxstyle="round,pad=0.25", fc="w", ec="0.5", alpha=0.9))  # fmt: skip
+    ann = ax.annotate(
+        text,
+        (x, y),
+        textcoords="offset points",
+        xytext=(-7 if right else 7, -7 if top else 7),
+        ha="right" if right else "left",
+        va="top" if top else "bottom",
+        fontsize=7,
+        zorder=6,
+        bbox=dict(boxstyle="round,pad=0.25", fc="w", ec="0.5", alpha=0.9),
+    )
     ann._tj_keep_inside = True
     return ann
 
@@ -272,8 +282,16 @@ def performance_map(
         bounds = _nice_levels(lo, hi, levels)
         hi = bounds[-1]
         clipped = vmax > hi * (1 + 1e-9)
-        cs = ax.contourf(x, y, np.minimum(Z, hi), levels=bounds, cmap="Greys",
-                         vmin=lo, vmax=hi, extend="max" if clipped else "neither")  # fmt: skip
+        cs = ax.contourf(
+            x,
+            y,
+            np.minimum(Z, hi),
+            levels=bounds,
+            cmap="Greys",
+            vmin=lo,
+            vmax=hi,
+            extend="max" if clipped else "neither",
+        )
         ax.contour(x, y, Z, levels=bounds, colors="0.35", linewidths=0.3)
         cb = fig.colorbar(cs, ax=ax, pad=0.02)
         text = _label(var)
@@ -289,16 +307,32 @@ def performance_map(
             level = np.asarray(ds[ref])
             if level.ndim == 0:
                 if zmin < level < zmax:
-                    ax.contour(x, y, Z, levels=[float(level)], colors="k",
-                               linewidths=2.2, linestyles=ls)  # fmt: skip
-                    handles.append(plt.Line2D([], [], color="k", lw=2.2, ls=ls,
-                                              label=f"{lab} ({float(level):.3g})"))  # fmt: skip
+                    ax.contour(
+                        x,
+                        y,
+                        Z,
+                        levels=[float(level)],
+                        colors="k",
+                        linewidths=2.2,
+                        linestyles=ls,
+                    )
+                    handles.append(
+                        plt.Line2D(
+                            [],
+                            [],
+                            color="k",
+                            lw=2.2,
+                            ls=ls,
+                            label=f"{lab} ({float(level):.3g})",
+                        )
+                    )
             else:  # a reference varying along one axis: draw Z - ref = 0
                 R = np.broadcast_to(_along(ds[ref], xname, yname), Z.shape)
                 D = Z - R
                 if np.nanmin(D) < 0 < np.nanmax(D):
-                    ax.contour(x, y, D, levels=[0.0], colors="k", linewidths=2.2,
-                               linestyles=ls)  # fmt: skip
+                    ax.contour(
+                        x, y, D, levels=[0.0], colors="k", linewidths=2.2, linestyles=ls
+                    )
                     handles.append(
                         plt.Line2D([], [], color="k", lw=2.2, ls=ls, label=lab)
                     )
@@ -306,19 +340,31 @@ def performance_map(
             F = np.asarray(ds["failed"]).T
             yy, xx = np.nonzero(F)
             ax.plot(x[xx], y[yy], "x", color="k", ms=4)
-            handles.append(plt.Line2D([], [], color="k", marker="x", ls="",
-                                      label="failed run"))  # fmt: skip
+            handles.append(
+                plt.Line2D([], [], color="k", marker="x", ls="", label="failed run")
+            )
         ax.set_xlim(x[0], x[-1])
         ax.set_ylim(y[0], y[-1])
         j, i = np.unravel_index(np.nanargmin(Z), Z.shape)
-        _annotate_min(ax, x[i], y[j], f"min {Z[j, i]:.3g}\n"
-                      f"{_value(xname, x[i])}\n{_value(yname, y[j])}")  # fmt: skip
+        _annotate_min(
+            ax,
+            x[i],
+            y[j],
+            f"min {Z[j, i]:.3g}\n{_value(xname, x[i])}\n{_value(yname, y[j])}",
+        )
         ax.set_xlabel(_label(xname), fontsize=9)
         ax.set_ylabel(_label(yname), fontsize=9)
         ax.tick_params(labelsize=8)
         if handles and legend:
-            ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.2),
-                      ncol=2, fontsize=7, frameon=False, handlelength=3)  # fmt: skip
+            ax.legend(
+                handles=handles,
+                loc="upper center",
+                bbox_to_anchor=(0.5, -0.2),
+                ncol=2,
+                fontsize=7,
+                frameon=False,
+                handlelength=3,
+            )
     if title:
         fig.suptitle(title)
     fig.tight_layout()
@@ -385,9 +431,16 @@ def frequency_response(
             yv = float(np.interp(w, np.asarray(omega), np.asarray(v) / scale))
             ax.axvline(w, color="0.5", lw=0.6, ls=":", zorder=0)
             ax.plot(w, yv, "o", color="k", ms=4, zorder=5)
-            ax.annotate(name, (w, yv), textcoords="offset points", xytext=(5, 5),
-                        fontsize=9, fontweight="bold", zorder=6,
-                        bbox=dict(boxstyle="square,pad=0.1", fc="w", ec="none"))  # fmt: skip
+            ax.annotate(
+                name,
+                (w, yv),
+                textcoords="offset points",
+                xytext=(5, 5),
+                fontsize=9,
+                fontweight="bold",
+                zorder=6,
+                bbox=dict(boxstyle="square,pad=0.1", fc="w", ec="none"),
+            )
     axes[0].set_ylabel(r"max $a_c/g$", fontsize=9)
     axes[1].set_ylabel(r"max $u_2$ (m)", fontsize=9)
     axes[1].set_xlabel(r"$\Omega$ (rad/s)", fontsize=9)
@@ -404,8 +457,9 @@ def frequency_response(
     return fig
 
 
-def record_and_spectrum(records, path: str | os.PathLike | None = None, *, zeta: float = 0.05,
-                        periods=None):  # fmt: skip
+def record_and_spectrum(
+    records, path: str | os.PathLike | None = None, *, zeta: float = 0.05, periods=None
+):
     """A record's time history beside its pseudo-acceleration spectrum (Fig. 11).
 
     **Arguments:**
@@ -423,8 +477,13 @@ def record_and_spectrum(records, path: str | os.PathLike | None = None, *, zeta:
     records = records if isinstance(records, list | tuple) else [records]
     periods = np.geomspace(0.02, 5.0, 200) if periods is None else np.asarray(periods)
     n = len(records)
-    fig, axes = plt.subplots(n, 2, figsize=(10, 2.6 * n), squeeze=False,
-                             gridspec_kw=dict(width_ratios=[1.6, 1]))  # fmt: skip
+    fig, axes = plt.subplots(
+        n,
+        2,
+        figsize=(10, 2.6 * n),
+        squeeze=False,
+        gridspec_kw=dict(width_ratios=[1.6, 1]),
+    )
     for row, rec in zip(axes, records, strict=True):
         row[0].plot(
             np.asarray(rec.times), np.asarray(rec.accel) / G_RECORD, "k", lw=0.6
@@ -478,15 +537,21 @@ def scaled_suite(suite, path: str | os.PathLike | None = None):
     ax.plot([], [], color="0.7", lw=0.6, label="scaled records")
     ax.plot(T, suite.mean, "k", lw=1.8, label="mean of scaled records")
     ax.plot(T, suite.target, "k--", lw=1.2, label="target")
-    ax.plot(T, suite.fraction * suite.target, "k:", lw=1.2,
-            label=f"{suite.fraction:.0%} of target")  # fmt: skip
+    ax.plot(
+        T,
+        suite.fraction * suite.target,
+        "k:",
+        lw=1.2,
+        label=f"{suite.fraction:.0%} of target",
+    )
     ax.set_xscale("log")
     ax.set_xlabel("T (s)")
     ax.set_ylabel("Sa/g (5 %)")
     import textwrap
 
-    ax.set_title("\n".join(textwrap.wrap(suite.description, 90)), fontsize=7,
-                 loc="left")  # fmt: skip
+    ax.set_title(
+        "\n".join(textwrap.wrap(suite.description, 90)), fontsize=7, loc="left"
+    )
     ax.legend(fontsize=8, frameon=False)
     ax.grid(color="0.85", lw=0.5)
     fig.tight_layout()
@@ -514,8 +579,11 @@ def ida_curves(
     ax.plot(np.nanmedian(v, axis=0), lev, "k", lw=1.8, label="median of records")
     ax.set_xlabel(_label(quantity))
     ax.set_ylabel(ds.attrs.get("im_definition", "IM"))
-    ax.set_title(f"IDA, {v.shape[0]} records, system {ds.attrs.get('system')}",
-                 fontsize=9, loc="left")  # fmt: skip
+    ax.set_title(
+        f"IDA, {v.shape[0]} records, system {ds.attrs.get('system')}",
+        fontsize=9,
+        loc="left",
+    )
     ax.legend(fontsize=8, frameon=False)
     fig.tight_layout()
     if path:
@@ -532,8 +600,13 @@ _DESIGN_STYLES: list[dict[str, Any]] = [
 ]
 
 
-def fragility_curves(curves: dict, path: str | os.PathLike | None = None, *, im_label="IM (g)",
-                     im_max=None):  # fmt: skip
+def fragility_curves(
+    curves: dict,
+    path: str | os.PathLike | None = None,
+    *,
+    im_label="IM (g)",
+    im_max=None,
+):
     """Fragility curves of several designs (and limit states) on one plot, with
     the observed exceedance fractions as markers.
 
@@ -547,20 +620,25 @@ def fragility_curves(curves: dict, path: str | os.PathLike | None = None, *, im_
 
     **Returns:** the matplotlib Figure.
     """
-    from .assess._fragility import _Phi
+    from .assess._fragility import normal_cdf
 
     fig, ax = plt.subplots(figsize=(6.4, 4))
     top = im_max or max(float(np.max(c.im)) for c in curves.values())
     x = np.linspace(top / 400, top, 400)
     markers = "osv^D" * 4
-    for (name, c), st, mk in zip(curves.items(), _DESIGN_STYLES * 4, markers,
-                                 strict=False):  # fmt: skip
+    for (name, c), st, mk in zip(
+        curves.items(), _DESIGN_STYLES * 4, markers, strict=False
+    ):
         frac = c.exceed.mean(axis=0)
         lab = f"{name}: {c.limit.quantity} > {c.limit.threshold:g}"
         if c.fragility is not None:
             f = c.fragility
-            ax.plot(x, _Phi(np.log(x / f.theta) / f.beta), **st,
-                    label=f"{lab} (median {f.theta:.3g}, beta {f.beta:.2f})")  # fmt: skip
+            ax.plot(
+                x,
+                normal_cdf(np.log(x / f.theta) / f.beta),
+                **st,
+                label=f"{lab} (median {f.theta:.3g}, beta {f.beta:.2f})",
+            )
         else:
             ax.plot([], [], **st, label=f"{lab} (no fit)")
         ax.plot(c.im, frac, mk, ms=3.5, mfc="none", color=st["color"], lw=0)

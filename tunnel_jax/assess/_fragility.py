@@ -44,13 +44,14 @@ __all__ = [
     "fit_capacities",
     "fit_fragility",
     "ida_capacities",
+    "normal_cdf",
 ]
 
 _erfc = np.frompyfunc(math.erfc, 1, 1)
 _SQRT2 = math.sqrt(2.0)
 
 
-def _Phi(z):
+def normal_cdf(z):
     """Standard normal CDF, accurate in both tails."""
     return np.asarray(_erfc(-np.asarray(z, float) / _SQRT2), dtype=float) / 2.0
 
@@ -95,7 +96,7 @@ class Fragility:
         im = np.asarray(im, float)
         with np.errstate(divide="ignore"):
             z = (np.log(np.where(im > 0, im, 0.0)) - math.log(self.theta)) / self.beta
-        return _Phi(z)
+        return normal_cdf(z)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -190,8 +191,8 @@ def _counts(im, exceed, n):
 def _loglik(a, b, x, z, n):
     eta = a + b * x
     with np.errstate(divide="ignore"):
-        lp = np.log(_Phi(eta))
-        lq = np.log(_Phi(-eta))
+        lp = np.log(normal_cdf(eta))
+        lq = np.log(normal_cdf(-eta))
     return float(
         np.sum(np.where(z > 0, z * lp, 0.0) + np.where(n > z, (n - z) * lq, 0.0))
     )
@@ -221,7 +222,7 @@ def _mle(x, z, n, max_iter=200):
     ll = _loglik(a, b, x, z, n)
     for _ in range(max_iter):
         eta = a + b * x
-        mu = np.clip(_Phi(eta), 1e-300, 1 - 1e-16)
+        mu = np.clip(normal_cdf(eta), 1e-300, 1 - 1e-16)
         d = _phi(eta)
         w = n * d * d / (mu * (1 - mu))
         work = eta + (p - mu) / np.maximum(d, 1e-300)
@@ -417,14 +418,16 @@ def _lam(s):
     """phi(s) / Phi(s), the inverse Mills ratio, stable for s << 0."""
     s = np.asarray(s, float)
     with np.errstate(divide="ignore", invalid="ignore"):
-        r = _phi(s) / _Phi(s)
+        r = _phi(s) / normal_cdf(s)
     return np.where(s < -30, -s - 1.0 / np.minimum(s, -30), r)
 
 
 def _cens_loglik(a, b, y, yc):
     with np.errstate(divide="ignore"):
-        return float(np.sum(np.log(b) - 0.5 * (b * y - a) ** 2)
-                     + np.sum(np.log(_Phi(a - b * yc))))  # fmt: skip
+        return float(
+            np.sum(np.log(b) - 0.5 * (b * y - a) ** 2)
+            + np.sum(np.log(normal_cdf(a - b * yc)))
+        )
 
 
 def _cens_mle(y, yc, max_iter=200):
@@ -441,13 +444,18 @@ def _cens_mle(y, yc, max_iter=200):
         s = a - b * yc
         lam = _lam(s)
         d = lam * (s + lam)
-        g = np.array([np.sum(r) + np.sum(lam), y.size / b - np.sum(r * y)
-                      - np.sum(yc * lam)])  # fmt: skip
-        H = np.array([
-            [-y.size - np.sum(d), np.sum(y) + np.sum(yc * d)],
-            [np.sum(y) + np.sum(yc * d),
-             -y.size / b**2 - np.sum(y * y) - np.sum(yc * yc * d)],
-        ])  # fmt: skip
+        g = np.array(
+            [np.sum(r) + np.sum(lam), y.size / b - np.sum(r * y) - np.sum(yc * lam)]
+        )
+        H = np.array(
+            [
+                [-y.size - np.sum(d), np.sum(y) + np.sum(yc * d)],
+                [
+                    np.sum(y) + np.sum(yc * d),
+                    -y.size / b**2 - np.sum(y * y) - np.sum(yc * yc * d),
+                ],
+            ]
+        )
         try:
             step = -np.linalg.solve(H, g)
         except np.linalg.LinAlgError:
@@ -525,14 +533,23 @@ def fit_capacities(capacity, censored=None) -> Fragility:
             "highest level or lower the limit."
         )
     mu, beta, ll = res
-    return Fragility(theta=float(math.exp(mu)), beta=float(beta), loglik=ll,
-                     n_levels=0, n_records=int(c.size))  # fmt: skip
+    return Fragility(
+        theta=float(math.exp(mu)),
+        beta=float(beta),
+        loglik=ll,
+        n_levels=0,
+        n_records=int(c.size),
+    )
 
 
 def bootstrap_capacities(
-    capacity, censored=None, *, n_boot: int = 1000, level: float = 0.90,
+    capacity,
+    censored=None,
+    *,
+    n_boot: int = 1000,
+    level: float = 0.90,
     seed: int = 0,
-) -> FragilityCI:  # fmt: skip
+) -> FragilityCI:
     """Bootstrap over records of `fit_capacities`: CIs of theta and beta.
 
     **Arguments:** `capacity`, `censored`: as `fit_capacities`; `n_boot` (>= 10),
@@ -570,6 +587,12 @@ def bootstrap_capacities(
     theta_v, theta_ci = _interval(thetas, level)
     beta_v, beta_ci = _interval(betas, level)
     return FragilityCI(
-        fit=fit, level=float(level), theta_ci=theta_ci, beta_ci=beta_ci,
-        thetas=theta_v, betas=beta_v, n_failed=failed, seed=int(seed),
-    )  # fmt: skip
+        fit=fit,
+        level=float(level),
+        theta_ci=theta_ci,
+        beta_ci=beta_ci,
+        thetas=theta_v,
+        betas=beta_v,
+        n_failed=failed,
+        seed=int(seed),
+    )

@@ -18,7 +18,7 @@ from jaxtyping import ArrayLike, Float
 
 from ..ground._record_text import two_column_rows
 from ..model._params import ParameterError
-from ._fragility import Fragility, _Phi
+from ._fragility import Fragility, normal_cdf
 
 
 __all__ = [
@@ -90,8 +90,9 @@ class HazardCurve:
         """
         path = Path(path)
         lines = [f"# {self.source}", "# im, annual rate of exceedance (1/year)"]
-        lines += [f"{x:.17g}, {r:.17g}" for x, r in zip(self.im, self.rate,
-                                                          strict=True)]  # fmt: skip
+        lines += [
+            f"{x:.17g}, {r:.17g}" for x, r in zip(self.im, self.rate, strict=True)
+        ]
         path.write_text("\n".join(lines) + "\n")
         return path
 
@@ -237,7 +238,7 @@ def mean_annual_frequency(
     mid = 0.5 * (x[1:] + x[:-1])
     seg = np.clip(np.searchsorted(xs, mid) - 1, 0, xs.size - 2)
     k = -(ls[seg + 1] - ls[seg]) / (xs[seg + 1] - xs[seg])
-    P = _Phi((x - lt) / b)
+    P = normal_cdf((x - lt) / b)
     f = P * lam
     # trapezoid of P k lambda over each interval (k constant inside it)
     total = np.sum(k * 0.5 * (f[1:] + f[:-1]) * np.diff(x))

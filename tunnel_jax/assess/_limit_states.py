@@ -130,9 +130,12 @@ class LimitStateFragility:
         def fit(fr, ci):
             if fr is None:
                 return None
-            return {"median": fr.theta, "beta": fr.beta,
-                    "median_ci": None if ci is None else list(ci[0]),
-                    "beta_ci": None if ci is None else list(ci[1])}  # fmt: skip
+            return {
+                "median": fr.theta,
+                "beta": fr.beta,
+                "median_ci": None if ci is None else list(ci[0]),
+                "beta_ci": None if ci is None else list(ci[1]),
+            }
 
         return {
             "quantity": self.limit.quantity,
@@ -189,10 +192,16 @@ def _check_reached(v, e, im, limit: LimitState) -> None:
         return
     fin = v[np.isfinite(v)]
     u = _UNITS.get(limit.quantity, "")
-    span = (f"{limit.quantity} spans {fin.min():.4g}{u} .. {fin.max():.4g}{u}"
-            if fin.size else "every run failed")  # fmt: skip
-    what = "no point of the IDA reaches it" if not e.any() else (
-        "every point of the IDA exceeds it")  # fmt: skip
+    span = (
+        f"{limit.quantity} spans {fin.min():.4g}{u} .. {fin.max():.4g}{u}"
+        if fin.size
+        else "every run failed"
+    )
+    what = (
+        "no point of the IDA reaches it"
+        if not e.any()
+        else ("every point of the IDA exceeds it")
+    )
     raise ParameterError(
         f"limit {limit.quantity} > {limit.threshold:g}{u}: {what}: {span} over "
         f"{v.shape[0]} records x {im.size} levels (IM {im[0]:g} .. {im[-1]:g}); "
@@ -286,8 +295,7 @@ def _one(ds, lim, im, hazard, n_boot, level, seed, method) -> LimitStateFragilit
     with np.errstate(invalid="ignore", divide="ignore"):  # 0 * log 0 terms
         try:
             cap_fit = fit_capacities(cap, cen)
-            boot = bootstrap_capacities(cap, cen, n_boot=n_boot, level=level,
-                                        seed=seed)  # fmt: skip
+            boot = bootstrap_capacities(cap, cen, n_boot=n_boot, level=level, seed=seed)
             cap_ci = (boot.theta_ci, boot.beta_ci)
         except ParameterError as err:
             notes.append(f"capacities: {err}")
@@ -305,7 +313,22 @@ def _one(ds, lim, im, hazard, n_boot, level, seed, method) -> LimitStateFragilit
         rate = mean_annual_frequency(fit, hazard)
         p50 = probability_of_exceedance(rate, 50.0)
     return LimitStateFragility(
-        lim, fit, None if ci is None else ci[0], None if ci is None else ci[1],
-        level, e, im, rate, p50, "; ".join(notes), method, cap_fit, cap_ci,
-        st_fit, st_ci, cap, cen, tuple(warns),
-    )  # fmt: skip
+        lim,
+        fit,
+        None if ci is None else ci[0],
+        None if ci is None else ci[1],
+        level,
+        e,
+        im,
+        rate,
+        p50,
+        "; ".join(notes),
+        method,
+        cap_fit,
+        cap_ci,
+        st_fit,
+        st_ci,
+        cap,
+        cen,
+        tuple(warns),
+    )

@@ -185,12 +185,17 @@ def distributed_args(sp) -> None:
         "command with its own --process-id; needs --out; under SLURM or Open MPI "
         "none of these is needed)"
     )
-    g.add_argument("--coordinator", metavar="HOST:PORT",
-                   help="address of process 0's coordination service")  # fmt: skip
-    g.add_argument("--num-processes", type=positive_int, metavar="N",
-                   help="number of processes")  # fmt: skip
-    g.add_argument("--process-id", type=int, metavar="I",
-                   help="this process's id, 0 .. N-1")  # fmt: skip
+    g.add_argument(
+        "--coordinator",
+        metavar="HOST:PORT",
+        help="address of process 0's coordination service",
+    )
+    g.add_argument(
+        "--num-processes", type=positive_int, metavar="N", help="number of processes"
+    )
+    g.add_argument(
+        "--process-id", type=int, metavar="I", help="this process's id, 0 .. N-1"
+    )
 
 
 def start_distributed(args) -> None:
@@ -234,9 +239,12 @@ def stage(args, text: str) -> None:
 
 
 def add_progress(sp) -> None:
-    sp.add_argument("--no-progress", action="store_true",
-                    help="no progress bar or stage lines on stderr (they are off "
-                         "anyway when stderr is not a terminal)")  # fmt: skip
+    sp.add_argument(
+        "--no-progress",
+        action="store_true",
+        help="no progress bar or stage lines on stderr (they are off "
+        "anyway when stderr is not a terminal)",
+    )
 
 
 # ------------------------------------------------------------------ records
@@ -303,12 +311,14 @@ def load_record(args, path: str | None = None):
 
     path = args.record if path is None else path
     kind = check_record_options(args, path)
-    rec = tj.read_record(path, fmt=kind, dt=args.dt, units=args.units,
-                         component=args.component)  # fmt: skip
+    rec = tj.read_record(
+        path, fmt=kind, dt=args.dt, units=args.units, component=args.component
+    )
     units = rr.record_units(kind, args.units)
     try:
-        rr.check_plausible(rec, units=units, accept_pga=args.accept_pga,
-                           accept_dt=args.accept_dt)  # fmt: skip
+        rr.check_plausible(
+            rec, units=units, accept_pga=args.accept_pga, accept_dt=args.accept_dt
+        )
     except rr.ImplausibleRecordError as e:
         option = "--accept-pga" if e.quantity == "pga" else "--accept-dt"
         hint = ""
@@ -320,39 +330,74 @@ def load_record(args, path: str | None = None):
 
 def record_args(sp, required: bool = False, repeat: bool = False) -> None:
     if repeat:
-        sp.add_argument("--record", action="append", required=required,
-                        metavar="PATH", help="a record file (repeat for several): "
-                        ".AT2, .V2A, .csv (t, a) or a one-column file")  # fmt: skip
+        sp.add_argument(
+            "--record",
+            action="append",
+            required=required,
+            metavar="PATH",
+            help="a record file (repeat for several): "
+            ".AT2, .V2A, .csv (t, a) or a one-column file",
+        )
     else:
-        sp.add_argument("--record", required=required, metavar="PATH",
-                        help=".AT2, .V2A, .csv (t, a) or a one-column file")  # fmt: skip
-    sp.add_argument("--dt", type=finite_float, metavar="SECONDS",
-                    help="sample interval (s), one-column files only")  # fmt: skip
-    sp.add_argument("--units", help="acceleration units of a one-column or CSV "
-                    "file: g, m/s2, cm/s2 (gal), mm/s2 (CSV: m/s2 if not given)")  # fmt: skip
+        sp.add_argument(
+            "--record",
+            required=required,
+            metavar="PATH",
+            help=".AT2, .V2A, .csv (t, a) or a one-column file",
+        )
+    sp.add_argument(
+        "--dt",
+        type=finite_float,
+        metavar="SECONDS",
+        help="sample interval (s), one-column files only",
+    )
+    sp.add_argument(
+        "--units",
+        help="acceleration units of a one-column or CSV "
+        "file: g, m/s2, cm/s2 (gal), mm/s2 (CSV: m/s2 if not given)",
+    )
     sp.add_argument("--component", help="V2A component name, e.g. N00E")
-    sp.add_argument("--format", choices=["at2", "v2a", "csv", "column"],
-                    help="the record's format (default: from the file extension; "
-                         "anything but .AT2/.V2A/.csv is one-column)")  # fmt: skip
-    sp.add_argument("--accept-pga", action="store_true",
-                    help="use a record whose PGA is below 0.001 g or above 4 g")  # fmt: skip
-    sp.add_argument("--accept-dt", action="store_true",
-                    help="use a record whose dt is below 1e-5 s or above 1 s")  # fmt: skip
+    sp.add_argument(
+        "--format",
+        choices=["at2", "v2a", "csv", "column"],
+        help="the record's format (default: from the file extension; "
+        "anything but .AT2/.V2A/.csv is one-column)",
+    )
+    sp.add_argument(
+        "--accept-pga",
+        action="store_true",
+        help="use a record whose PGA is below 0.001 g or above 4 g",
+    )
+    sp.add_argument(
+        "--accept-dt",
+        action="store_true",
+        help="use a record whose dt is below 1e-5 s or above 1 s",
+    )
 
 
 def common(sp) -> None:
-    sp.add_argument("--content", choices=["c1", "c2"], default="c2",
-                    help="content case of Sect. 4.1")  # fmt: skip
-    sp.add_argument("--set", action="append", metavar="NAME=VALUE",
-                    help="any Design or Structure field, repeatable")  # fmt: skip
+    sp.add_argument(
+        "--content",
+        choices=["c1", "c2"],
+        default="c2",
+        help="content case of Sect. 4.1",
+    )
+    sp.add_argument(
+        "--set",
+        action="append",
+        metavar="NAME=VALUE",
+        help="any Design or Structure field, repeatable",
+    )
 
 
 def print_peaks(rows: dict[str, dict], file=None) -> None:
     file = file or sys.stdout
     from ..model._peak_table import PEAK_TABLE
 
-    keys = [(p.name, p.label, "{:.5f}" if p.per == "2 l_x" else "{:.4f}")
-            for p in PEAK_TABLE]  # fmt: skip
+    keys = [
+        (p.name, p.label, "{:.5f}" if p.per == "2 l_x" else "{:.4f}")
+        for p in PEAK_TABLE
+    ]
     width = max(12, *(len(n) + 2 for n in rows))
     print("peak".ljust(14) + "".join(n.rjust(width) for n in rows), file=file)
     for key, label, fmt in keys:

@@ -49,8 +49,13 @@ def cmd_map(args) -> int:
         raise InputError("give --record PATH or --suite NAME (or --scaled SUITE.nc)")
     check_output_file(args.out, "--out")
     check_output_file(args.plot, "--plot")
-    kw = dict(system=args.system, substeps=args.substeps, chunk_size=args.chunk_size,
-              progress=progress_on(args), shard=None if args.shard else False)  # fmt: skip
+    kw = dict(
+        system=args.system,
+        substeps=args.substeps,
+        chunk_size=args.chunk_size,
+        progress=progress_on(args),
+        shard=None if args.shard else False,
+    )
     rule = None
     window = getattr(args, "window", None)
     cut = (lambda rs: [r.window(window) for r in rs]) if window else (lambda rs: rs)
@@ -82,16 +87,18 @@ def cmd_map(args) -> int:
         t0 = time.perf_counter()
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", RuntimeWarning)
-            ds = tj.performance_map(structure, design, cut(full)[0], x, y,
-                                    out=args.out, **kw)  # fmt: skip
+            ds = tj.performance_map(
+                structure, design, cut(full)[0], x, y, out=args.out, **kw
+            )
         _one_line(caught)
     elapsed = time.perf_counter() - t0
     summary = _map_summary(ds, x[0], y[0])
     if rule is not None:
         summary.update(_combined(ds, x[0], y[0], rule))
     if window:
-        summary["full_records"] = _window_check(args, ds, structure, design, full,
-                                                x[0], y[0], rule)  # fmt: skip
+        summary["full_records"] = _window_check(
+            args, ds, structure, design, full, x[0], y[0], rule
+        )
     if not_process_zero():  # several processes: process 0 draws the plot
         args.plot = None
     if args.plot:
@@ -100,15 +107,22 @@ def cmd_map(args) -> int:
         if rule is not None:
             how = "max" if rule[0] == "worst" else "mean"
             env = ds[[f"a_c_max_g_{how}_over_records", f"u2_norm_{how}_over_records"]]
-            env = env.rename({f"a_c_max_g_{how}_over_records": "a_c_max_g",
-                              f"u2_norm_{how}_over_records": "u2_norm"})  # fmt: skip
+            env = env.rename(
+                {
+                    f"a_c_max_g_{how}_over_records": "a_c_max_g",
+                    f"u2_norm_{how}_over_records": "u2_norm",
+                }
+            )
             fig = plot.performance_map(env, args.plot, title=rule[1])
         elif args.suite:
             env = ds[["a_c_max_g_max_over_records", "u2_norm_max_over_records"]]
-            env = env.rename(a_c_max_g_max_over_records="a_c_max_g",
-                             u2_norm_max_over_records="u2_norm")  # fmt: skip
-            fig = plot.performance_map(env, args.plot,
-                                       title=f"{args.suite}: envelope (max)")  # fmt: skip
+            env = env.rename(
+                a_c_max_g_max_over_records="a_c_max_g",
+                u2_norm_max_over_records="u2_norm",
+            )
+            fig = plot.performance_map(
+                env, args.plot, title=f"{args.suite}: envelope (max)"
+            )
         else:
             fig = plot.performance_map(ds, args.plot, title=ds.attrs.get("record_name"))
         import matplotlib.pyplot as plt
@@ -119,8 +133,10 @@ def cmd_map(args) -> int:
         print(json.dumps(summary))
     else:
         label = args.suite or ds.attrs.get("record_name", "")
-        print(f"map {x[0]} x {y[0]} ({len(x[1])} x {len(y[1])}), system {args.system}, "
-              f"content {args.content}, {label}: {elapsed:.1f} s")  # fmt: skip
+        print(
+            f"map {x[0]} x {y[0]} ({len(x[1])} x {len(y[1])}), system {args.system}, "
+            f"content {args.content}, {label}: {elapsed:.1f} s"
+        )
         print_summary(summary)
     if args.out:
         kind = "Zarr store" if str(args.out).endswith(".zarr") else "netCDF"
@@ -160,10 +176,14 @@ def _window_check(args, ds, structure, design, full, xname, yname, rule) -> dict
         return {}
     from tunnel_jax.runner import with_fields
 
-    s, d = with_fields(structure, design, {xname: m[f"argmin_{var}_{xname}"],
-                                           yname: m[f"argmin_{var}_{yname}"]})  # fmt: skip
-    res = window_check(args, s, d, full, "worst" if how == "max" else "mean",
-                       m[f"min_{var}"], "map")  # fmt: skip
+    s, d = with_fields(
+        structure,
+        design,
+        {xname: m[f"argmin_{var}_{xname}"], yname: m[f"argmin_{var}_{yname}"]},
+    )
+    res = window_check(
+        args, s, d, full, "worst" if how == "max" else "mean", m[f"min_{var}"], "map"
+    )
     res.update({xname: m[f"argmin_{var}_{xname}"], yname: m[f"argmin_{var}_{yname}"]})
     return res
 
@@ -199,8 +219,10 @@ def record_label(name: str) -> dict:
 
     rsn = re.search(r"RSN\s*(\d+)", name)
     comp = re.search(r"\S+/(\S+)", name)
-    return {"rsn": int(rsn.group(1)) if rsn else None,
-            "component": comp.group(1) if comp else None}  # fmt: skip
+    return {
+        "rsn": int(rsn.group(1)) if rsn else None,
+        "component": comp.group(1) if comp else None,
+    }
 
 
 def _minimum(ds, var, xname, yname) -> dict:
@@ -210,8 +232,11 @@ def _minimum(ds, var, xname, yname) -> dict:
     if not np.isfinite(z).any():
         return {f"min_{var}": None}
     i, j = np.unravel_index(np.nanargmin(z), z.shape)
-    return {f"min_{var}": float(z[i, j]), f"argmin_{var}_{xname}": float(ds[xname][i]),
-            f"argmin_{var}_{yname}": float(ds[yname][j])}  # fmt: skip
+    return {
+        f"min_{var}": float(z[i, j]),
+        f"argmin_{var}_{xname}": float(ds[xname][i]),
+        f"argmin_{var}_{yname}": float(ds[yname][j]),
+    }
 
 
 def _map_summary(ds, xname, yname) -> dict:
@@ -237,9 +262,13 @@ def _map_summary(ds, xname, yname) -> dict:
     rows = []
     for i, name in enumerate(ds["record"].values.tolist()):
         one = ds.isel(record=i)
-        row = {"record": name, **record_label(name),
-               "dt": float(one["record_dt"]), "substeps": int(one["substeps"]),
-               "failed_points": int(one["failed"].sum())}  # fmt: skip
+        row = {
+            "record": name,
+            **record_label(name),
+            "dt": float(one["record_dt"]),
+            "substeps": int(one["substeps"]),
+            "failed_points": int(one["failed"].sum()),
+        }
         for var in ("a_c_max_g", "u2_norm"):
             row.update(_minimum(one, var, xname, yname))
         for ref in refs:
@@ -271,8 +300,14 @@ def print_summary(summary: dict, file=None) -> None:
     for r in rows:
         vals = [r["rsn"], r["component"] or r["record"][:12]]
         vals += [r[c] for c in cols if c not in ("rsn", "component")]
-        txt = ["-" if v is None else f"{_sig(v):12g}" if isinstance(v, float)
-               else f"{v!s:>12s}" for v in vals]  # fmt: skip
+        txt = [
+            "-"
+            if v is None
+            else f"{_sig(v):12g}"
+            if isinstance(v, float)
+            else f"{v!s:>12s}"
+            for v in vals
+        ]
         print("    " + "  ".join(txt), file=file)
 
 
@@ -286,28 +321,53 @@ def cmd_frf(args) -> int:
     systems = tuple(dict.fromkeys(args.system or ("isolated", "hmdi")))
     check_output_file(args.out, "--out")
     check_output_file(args.plot, "--plot")
-    stage(args, f"frf: {len(omegas)} frequencies x {len(systems)} system(s) "
-                f"({', '.join(systems)}), each run until it settles ...")  # fmt: skip
+    stage(
+        args,
+        f"frf: {len(omegas)} frequencies x {len(systems)} system(s) "
+        f"({', '.join(systems)}), each run until it settles ...",
+    )
     t0 = time.perf_counter()
-    ds = tj.frequency_response(structure, design, omegas, systems=systems,
-                               a=args.amplitude, sweep=args.sweep,
-                               measure=args.measure, duration=args.duration)  # fmt: skip
+    ds = tj.frequency_response(
+        structure,
+        design,
+        omegas,
+        systems=systems,
+        a=args.amplitude,
+        sweep=args.sweep,
+        measure=args.measure,
+        duration=args.duration,
+    )
     stage(args, f"frf: done in {time.perf_counter() - t0:.1f} s")
     if args.out:
         ds.to_netcdf(args.out)
     res = float(ds["isolated_resonance"]) if "isolated_resonance" in ds else None
     out = sys.stderr if args.json else sys.stdout
     if args.json:
-        rows = {sy: {"a_c_max_g": [float(v) for v in ds["a_c_max_g"].sel(system=sy)],
-                     "u2_max": [None if np.isnan(v) else float(v)
-                                for v in ds["u2_max"].sel(system=sy).values]}
-                for sy in systems}  # fmt: skip
-        print(json.dumps({"Omega": [float(w) for w in omegas], "isolated_resonance": res,
-                          "systems": rows}))  # fmt: skip
+        rows = {
+            sy: {
+                "a_c_max_g": [float(v) for v in ds["a_c_max_g"].sel(system=sy)],
+                "u2_max": [
+                    None if np.isnan(v) else float(v)
+                    for v in ds["u2_max"].sel(system=sy).values
+                ],
+            }
+            for sy in systems
+        }
+        print(
+            json.dumps(
+                {
+                    "Omega": [float(w) for w in omegas],
+                    "isolated_resonance": res,
+                    "systems": rows,
+                }
+            )
+        )
     else:
         res_text = "" if res is None else f"; isolated-only resonance {res:.3f} rad/s"
-        print(f"frequency response, a = {args.amplitude:g} m/s2, content "
-              f"{args.content}{res_text}")  # fmt: skip
+        print(
+            f"frequency response, a = {args.amplitude:g} m/s2, content "
+            f"{args.content}{res_text}"
+        )
         for sy in systems:
             a = np.asarray(ds["a_c_max_g"].sel(system=sy))
             i = int(np.nanargmax(a))
@@ -353,8 +413,10 @@ def cmd_spectrum(args) -> int:
     if args.json:
         print(json.dumps({"record": rec.name, "zeta": args.zeta, "spectrum": rows}))
     else:
-        print(f"{rec.name}: {rec.n} samples, dt = {float(rec.dt):g} s, "
-              f"PGA = {float(rec.pga) / tj.G_RECORD:.4f} g; zeta = {args.zeta:g}")  # fmt: skip
+        print(
+            f"{rec.name}: {rec.n} samples, dt = {float(rec.dt):g} s, "
+            f"PGA = {float(rec.pga) / tj.G_RECORD:.4f} g; zeta = {args.zeta:g}"
+        )
         print(f"{'T (s)':>8} {'Sd (m)':>10} {'PSv (m/s)':>10} {'PSa/g':>8}")
         for r in rows:
             print(f"{r['T']:8.3f} {r['Sd']:10.5f} {r['PSv']:10.4f} {r['PSa_g']:8.4f}")

@@ -71,8 +71,11 @@ def cmd_figure(args) -> int:
         raise InputError(f"{args.name}: {why}")
     folder = records_dir(args.records_dir)
     if skipped:
-        print(f"figure all: records missing in {folder}; skipping "
-              f"{', '.join(skipped)} (drawing the others):", file=sys.stderr)  # fmt: skip
+        print(
+            f"figure all: records missing in {folder}; skipping "
+            f"{', '.join(skipped)} (drawing the others):",
+            file=sys.stderr,
+        )
         for rec, reason in messages.items():
             if reason is not None:
                 users = ", ".join(n for n, m in skipped.items() if rec in m)
@@ -81,13 +84,28 @@ def cmd_figure(args) -> int:
     show = progress_on(args)
     for k, name in enumerate(todo):
         if show:
-            print(f"tunnel-jax: [{k + 1}/{len(todo)}] {name} ...", file=sys.stderr,
-                  flush=True)  # fmt: skip
+            print(
+                f"tunnel-jax: [{k + 1}/{len(todo)}] {name} ...",
+                file=sys.stderr,
+                flush=True,
+            )
         t0 = time.perf_counter()
-        progress = (lambda text, name=name: print(f"tunnel-jax:   {name}: {text}",
-                    file=sys.stderr, flush=True)) if show else None  # fmt: skip
-        figures.make_figure(name, args.out_dir, resolution=args.resolution,
-                            records_dir_=args.records_dir, progress=progress)  # fmt: skip
+        progress = (
+            (
+                lambda text, name=name: print(
+                    f"tunnel-jax:   {name}: {text}", file=sys.stderr, flush=True
+                )
+            )
+            if show
+            else None
+        )
+        figures.make_figure(
+            name,
+            args.out_dir,
+            resolution=args.resolution,
+            records_dir_=args.records_dir,
+            progress=progress,
+        )
         elapsed = time.perf_counter() - t0
         for path in figures.figure_files(name, args.out_dir):
             if path.exists():
@@ -143,8 +161,11 @@ def cmd_validate(args) -> int:
     def progress(name: str) -> None:
         done[0] += 1
         if show:
-            print(f"tunnel-jax: validate [{done[0]}/{len(cases)}] {name}",
-                  file=sys.stderr, flush=True)  # fmt: skip
+            print(
+                f"tunnel-jax: validate [{done[0]}/{len(cases)}] {name}",
+                file=sys.stderr,
+                flush=True,
+            )
 
     rows = vo.validation_table(
         records, cases=cases, substeps=args.substeps, progress=progress
@@ -159,16 +180,26 @@ def cmd_validate(args) -> int:
         key = "kobe" if "kobe" in records else next(iter(records))
         rec = records[key]
         if show:
-            print("tunnel-jax: validate: overlay plot (TMD benchmark)",
-                  file=sys.stderr, flush=True)  # fmt: skip
-        path = vo.overlay_plot(tj.Structure.content("c1"), tj.Design.tmd_benchmark(),
-                               rec, Path(args.plots_dir) / "validate_tmd.png",
-                               title=f"TMD benchmark (Fig. 6), {rec.name}")  # fmt: skip
+            print(
+                "tunnel-jax: validate: overlay plot (TMD benchmark)",
+                file=sys.stderr,
+                flush=True,
+            )
+        path = vo.overlay_plot(
+            tj.Structure.content("c1"),
+            tj.Design.tmd_benchmark(),
+            rec,
+            Path(args.plots_dir) / "validate_tmd.png",
+            title=f"TMD benchmark (Fig. 6), {rec.name}",
+        )
         wrote(path, "overlay plot", file=out)
     bad = [r for r in rows if not r.get("ok", True)]
     if bad:
-        print(f"validate: {len(bad)} comparison(s) outside the limits "
-              f"(peaks {vo.PEAK_TOL:.0%}, RMS {vo.RMS_TOL:.0%}): "
-              f"{', '.join(sorted({r['case'] for r in bad}))}", file=sys.stderr)  # fmt: skip
+        print(
+            f"validate: {len(bad)} comparison(s) outside the limits "
+            f"(peaks {vo.PEAK_TOL:.0%}, RMS {vo.RMS_TOL:.0%}): "
+            f"{', '.join(sorted({r['case'] for r in bad}))}",
+            file=sys.stderr,
+        )
         return EXIT_DISAGREE
     return 0

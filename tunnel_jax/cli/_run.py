@@ -72,8 +72,11 @@ def cmd_simulate(args) -> int:
     if not read:
         print(f"(the {system.label}: no isolation or HMDI design applies)")
     else:
-        used = "all fields" if len(read) == len(tj.Design.field_names()) else (
-            ", ".join(read))  # fmt: skip
+        used = (
+            "all fields"
+            if len(read) == len(tj.Design.field_names())
+            else (", ".join(read))
+        )
         print(f"design used ({used}):")
         print(_indent(str(design)))
     print_peaks({args.system: peaks})
@@ -121,27 +124,44 @@ def cmd_demo(args) -> int:
     )
     sys.stdout.flush()
     t0 = time.perf_counter()
-    ds = tj.performance_map(structure, design, rec, ("T_h", T_h), ("eta_I", eta_I),
-                            progress=progress_on(args))  # fmt: skip
+    ds = tj.performance_map(
+        structure,
+        design,
+        rec,
+        ("T_h", T_h),
+        ("eta_I", eta_I),
+        progress=progress_on(args),
+    )
     t_map = time.perf_counter() - t0
     a_min = float(ds["min_a_c_max_g"])
-    best_T, best_eta = float(ds["argmin_a_c_max_g_T_h"]), float(ds["argmin_a_c_max_g_eta_I"])  # fmt: skip
+    best_T, best_eta = (
+        float(ds["argmin_a_c_max_g_T_h"]),
+        float(ds["argmin_a_c_max_g_eta_I"]),
+    )
     u_min = float(ds["min_u2_norm"])
     u_T, u_eta = float(ds["argmin_u2_norm_T_h"]), float(ds["argmin_u2_norm_eta_I"])
     ref_fixed = float(ds["ref_fixed_a_c_max_g"])
     ref_iso = float(ds["ref_isolated_a_c_max_g"])
     ref_iso_u2 = float(ds["ref_isolated_u2_norm"])
     n_failed = int(np.asarray(ds["failed"]).sum())
-    print(f"   {n * n} designs in {t_map:.1f} s (incl. compile)"
-          + (f"; {n_failed} failed" if n_failed else ""))  # fmt: skip
-    print(f"   min a_c/g       = {a_min:.4f} at T_h = {best_T:.3g} s, eta_I = {best_eta:.3g}")  # fmt: skip
+    print(
+        f"   {n * n} designs in {t_map:.1f} s (incl. compile)"
+        + (f"; {n_failed} failed" if n_failed else "")
+    )
+    print(
+        f"   min a_c/g       = {a_min:.4f} at T_h = {best_T:.3g} s, eta_I = {best_eta:.3g}"
+    )
     print(f"   min u2/(2 l_x)  = {u_min:.5f} at T_h = {u_T:.3g} s, eta_I = {u_eta:.3g}")
-    print(f"   reference a_c/g: non-isolated tunnel {ref_fixed:.4f}, "
-          f"isolated frame without HMDI {ref_iso:.4f}")  # fmt: skip
+    print(
+        f"   reference a_c/g: non-isolated tunnel {ref_fixed:.4f}, "
+        f"isolated frame without HMDI {ref_iso:.4f}"
+    )
     print(f"   reference u2/(2 l_x): isolated frame without HMDI {ref_iso_u2:.5f}")
     best = design.replace(T_h=best_T, eta_I=best_eta)
-    print(f"2. Time histories of the three systems at the a_c optimum "
-          f"(adaptive solver):\n   {best!r}")  # fmt: skip
+    print(
+        f"2. Time histories of the three systems at the a_c optimum "
+        f"(adaptive solver):\n   {best!r}"
+    )
     sys.stdout.flush()
     histories: dict[str, Any] = {}
     rows: dict[str, dict] = {}

@@ -34,14 +34,22 @@ def cmd_tune(args) -> int:
     structure, design = build_parameters(args.content, sets)
     vary = _check_args(args)
     records, rule, full = _records(args)
-    objective = cast(Objective, rule[0] if rule else (
-        args.objective or ("single" if len(records) == 1 else "mean")))  # fmt: skip
+    objective = cast(
+        Objective,
+        rule[0]
+        if rule
+        else (args.objective or ("single" if len(records) == 1 else "mean")),
+    )
     kw = dict(system=args.system, starts=args.starts)
     t0 = time.perf_counter()
-    stage(args, f"tune: {args.starts} starts over {', '.join(vary)} "
-                f"({objective} over {len(records)} record(s)) ...")  # fmt: skip
-    result = _tune.tune(structure, design, records, objective, vary, bounds,
-                        args.limit_u2, **kw)  # fmt: skip
+    stage(
+        args,
+        f"tune: {args.starts} starts over {', '.join(vary)} "
+        f"({objective} over {len(records)} record(s)) ...",
+    )
+    result = _tune.tune(
+        structure, design, records, objective, vary, bounds, args.limit_u2, **kw
+    )
     stage(args, f"tune: done in {time.perf_counter() - t0:.1f} s")
     out = result.as_dict()
     if rule is not None:
@@ -49,19 +57,35 @@ def cmd_tune(args) -> int:
         stage(args, f"tune: {rule[1]}")
     if full is not None:
         out["full_records"] = window_check(
-            args, result.structure, result.design, full, objective,
-            out["a_c_max_g"], "tune",
-        )  # fmt: skip
+            args,
+            result.structure,
+            result.design,
+            full,
+            objective,
+            out["a_c_max_g"],
+            "tune",
+        )
     written: list[tuple[str, str]] = []
     if args.pareto:
-        out["pareto"] = _pareto(args, structure, design, records, objective, vary,
-                                bounds, result, kw, written)  # fmt: skip
+        out["pareto"] = _pareto(
+            args,
+            structure,
+            design,
+            records,
+            objective,
+            vary,
+            bounds,
+            result,
+            kw,
+            written,
+        )
     stream = sys.stderr if args.json else sys.stdout
     if args.json:
         print(json.dumps(out))
     else:
-        _print_result(args, out, records, vary, objective, rule,
-                      time.perf_counter() - t0)  # fmt: skip
+        _print_result(
+            args, out, records, vary, objective, rule, time.perf_counter() - t0
+        )
     for path, what in written:
         wrote(path, what, file=stream)
     return _exit_code(args, result, out)
@@ -101,8 +125,10 @@ def _records(args):
         records = [r.window(window) for r in full] if window else full
         rule = scaled.combination_rule
         if args.objective and args.objective != rule[0]:
-            raise InputError(f"--objective {args.objective}: the scaled suite asks "
-                             f"for {rule[0]} ({rule[1]})")  # fmt: skip
+            raise InputError(
+                f"--objective {args.objective}: the scaled suite asks "
+                f"for {rule[0]} ({rule[1]})"
+            )
         return records, rule, (full if window else None)
     if not args.record:
         raise InputError("give --record PATH (repeatable) or --scaled SUITE.nc")
@@ -128,31 +154,49 @@ def window_check(args, structure, design, full, objective, windowed, what) -> di
     u = np.array([np.nan if p.u2_norm is None else float(p.u2_norm) for p in pks])
     a_full = float(a.max() if objective == "worst" else a.mean())
     diff = (a_full - windowed) / windowed
-    res = {"window_s": float(args.window), "a_c_max_g": a_full,
-           "a_c_max_g_windowed": float(windowed), "relative_difference": float(diff),
-           "u2_norm": float(np.nanmax(u)) if np.isfinite(u).any() else None,
-           "a_c_max_g_records": a.tolist()}  # fmt: skip
+    res = {
+        "window_s": float(args.window),
+        "a_c_max_g": a_full,
+        "a_c_max_g_windowed": float(windowed),
+        "relative_difference": float(diff),
+        "u2_norm": float(np.nanmax(u)) if np.isfinite(u).any() else None,
+        "a_c_max_g_records": a.tolist(),
+    }
     if abs(diff) > WINDOW_TOLERANCE:
-        print(f"tunnel-jax {what}: warning: on the full records the chosen design "
-              f"gives a_c/g = {a_full:.4g}, {100 * diff:+.1f} % from the "
-              f"{args.window:g} s windows' {windowed:.4g}: the window changes the "
-              "answer; drop --window or lengthen it", file=sys.stderr)  # fmt: skip
+        print(
+            f"tunnel-jax {what}: warning: on the full records the chosen design "
+            f"gives a_c/g = {a_full:.4g}, {100 * diff:+.1f} % from the "
+            f"{args.window:g} s windows' {windowed:.4g}: the window changes the "
+            "answer; drop --window or lengthen it",
+            file=sys.stderr,
+        )
     return res
 
 
-def _pareto(args, structure, design, records, objective, vary, bounds, result, kw,
-            written) -> dict:  # fmt: skip
+def _pareto(
+    args, structure, design, records, objective, vary, bounds, result, kw, written
+) -> dict:
     """The Pareto sweep: its JSON and, with two fields, its plot over a map."""
     import matplotlib.pyplot as plt
     import numpy as np
 
     from tunnel_jax import studies as _tune
 
-    stage(args, f"tune --pareto: sweeping the u2 limit ({args.pareto_points} "
-                "limits, one tune each) ...")  # fmt: skip
-    front = _tune.pareto_front(structure, design, records, objective=objective,
-                               vary=vary, bounds=bounds, n=args.pareto_points,
-                               **kw)  # fmt: skip
+    stage(
+        args,
+        f"tune --pareto: sweeping the u2 limit ({args.pareto_points} "
+        "limits, one tune each) ...",
+    )
+    front = _tune.pareto_front(
+        structure,
+        design,
+        records,
+        objective=objective,
+        vary=vary,
+        bounds=bounds,
+        n=args.pareto_points,
+        **kw,
+    )
     with open(f"{args.pareto}.json", "w") as f:
         f.write(json.dumps(front.as_dict(), indent=1))
     written.append((f"{args.pareto}.json", "Pareto front (JSON)"))
@@ -161,17 +205,25 @@ def _pareto(args, structure, design, records, objective, vary, bounds, result, k
         stage(args, f"tune --pareto: sensitivity map {x} x {y} (21 x 21) ...")
         (xl, xh), (yl, yh) = result.bounds[x], result.bounds[y]
         ds = _tune.sensitivity_map(
-            structure, design, records[0], (x, np.linspace(xl, xh, 21)),
-            (y, np.linspace(yl, yh, 21)), wrt=(x,),
-            output=("a_c_max_g", "u2_norm"), system=args.system,
-        )  # fmt: skip
-        fig = _tune.plot_pareto(front, ds, f"{args.pareto}.png",
-                                title=f"{records[0].name}: Pareto front")  # fmt: skip
+            structure,
+            design,
+            records[0],
+            (x, np.linspace(xl, xh, 21)),
+            (y, np.linspace(yl, yh, 21)),
+            wrt=(x,),
+            output=("a_c_max_g", "u2_norm"),
+            system=args.system,
+        )
+        fig = _tune.plot_pareto(
+            front, ds, f"{args.pareto}.png", title=f"{records[0].name}: Pareto front"
+        )
         if fig is not None and hasattr(fig, "savefig"):
             plt.close(fig)
         written.append((f"{args.pareto}.png", "Pareto front plot"))
-    return {"json": f"{args.pareto}.json",
-            "png": f"{args.pareto}.png" if y is not None else None}  # fmt: skip
+    return {
+        "json": f"{args.pareto}.json",
+        "png": f"{args.pareto}.png" if y is not None else None,
+    }
 
 
 def _print_result(args, out, records, vary, objective, rule, elapsed) -> None:
@@ -186,25 +238,36 @@ def _print_result(args, out, records, vary, objective, rule, elapsed) -> None:
     print(f"  a_c/g = {out['a_c_max_g']:.4f}, u2/(2 l_x) = {out['u2_norm']:.5f}{lim}")
     if "full_records" in out:
         f = out["full_records"]
-        print(f"  on the full records: a_c/g = {f['a_c_max_g']:.4f} "
-              f"({100 * f['relative_difference']:+.1f} % from the {f['window_s']:g} s "
-              "windows)")  # fmt: skip
-    print(f"  active: {', '.join(out['active']) or 'none'}; converged: "
-          f"{out['converged']}; feasible: {out['feasible']} ({elapsed:.1f} s)")  # fmt: skip
+        print(
+            f"  on the full records: a_c/g = {f['a_c_max_g']:.4f} "
+            f"({100 * f['relative_difference']:+.1f} % from the {f['window_s']:g} s "
+            "windows)"
+        )
+    print(
+        f"  active: {', '.join(out['active']) or 'none'}; converged: "
+        f"{out['converged']}; feasible: {out['feasible']} ({elapsed:.1f} s)"
+    )
 
 
 def _exit_code(args, result, out) -> int:
     if not result.converged:
-        print("tunnel-jax tune: the optimiser did not converge (see 'converged').",
-              file=sys.stderr)  # fmt: skip
+        print(
+            "tunnel-jax tune: the optimiser did not converge (see 'converged').",
+            file=sys.stderr,
+        )
     if not result.feasible:
         if args.limit_u2 is None:
-            print("tunnel-jax tune: no feasible design: every start failed (a "
-                  "non-finite response); narrow --bounds", file=sys.stderr)  # fmt: skip
+            print(
+                "tunnel-jax tune: no feasible design: every start failed (a "
+                "non-finite response); narrow --bounds",
+                file=sys.stderr,
+            )
         else:
-            print(f"tunnel-jax tune: no feasible design: u2/(2 l_x) <= "
-                  f"{args.limit_u2:g} cannot be met within the bounds (best found "
-                  f"{out['u2_norm']:.5f}); loosen --limit-u2 or widen --bounds",
-                  file=sys.stderr)  # fmt: skip
+            print(
+                f"tunnel-jax tune: no feasible design: u2/(2 l_x) <= "
+                f"{args.limit_u2:g} cannot be met within the bounds (best found "
+                f"{out['u2_norm']:.5f}); loosen --limit-u2 or widen --bounds",
+                file=sys.stderr,
+            )
         return EXIT_SOLVER
     return 0

@@ -12,7 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float, Int
 
-from ..model._params import ParameterError, _as_float, _concrete
+from ..model._params import ParameterError, as_float, concrete
 
 
 __all__ = ["AbstractGroundMotion", "G_RECORD", "Harmonic", "Record", "RecordLabel"]
@@ -37,8 +37,8 @@ class Harmonic(AbstractGroundMotion):
     - `a`: amplitude (m/s^2); default 0.1 g with g = 9.81 m/s^2.
     """
 
-    Omega: Float[Array, "*b"] = eqx.field(converter=_as_float)
-    a: Float[Array, "*b"] = eqx.field(converter=_as_float)
+    Omega: Float[Array, "*b"] = eqx.field(converter=as_float)
+    a: Float[Array, "*b"] = eqx.field(converter=as_float)
 
     def __init__(
         self, Omega: Float[ArrayLike, "*b"], a: Float[ArrayLike, "*b"] = 0.981
@@ -48,7 +48,7 @@ class Harmonic(AbstractGroundMotion):
 
     def __check_init__(self):
         for name, allow_zero in (("Omega", False), ("a", True)):
-            v = _concrete(getattr(self, name))
+            v = concrete(getattr(self, name))
             if v is None:
                 continue
             ok = np.isfinite(v) & ((v >= 0) if allow_zero else (v > 0))
@@ -123,8 +123,8 @@ class Record(AbstractGroundMotion):
       padding); None for all of them.
     """
 
-    accel: Float[Array, "*r n"] = eqx.field(converter=_as_float)
-    dt: Float[Array, "*r"] = eqx.field(converter=_as_float)
+    accel: Float[Array, "*r n"] = eqx.field(converter=as_float)
+    dt: Float[Array, "*r"] = eqx.field(converter=as_float)
     n_valid: Int[Array, "*r"] | None = eqx.field(converter=_as_count)
     label: RecordLabel = eqx.field(static=True)
 
@@ -140,7 +140,7 @@ class Record(AbstractGroundMotion):
         return self.label.name
 
     def __check_init__(self):
-        a = _concrete(self.accel)
+        a = concrete(self.accel)
         if a is not None:
             if a.ndim < 1 or a.shape[-1] < 2:
                 raise ParameterError(
@@ -154,7 +154,7 @@ class Record(AbstractGroundMotion):
                     f"Record {self.name!r}: sample {where[-1] if a.ndim == 1 else where}"
                     f" is {a[where]!r}; all samples must be finite."
                 )
-        d = _concrete(self.dt)
+        d = concrete(self.dt)
         if d is not None and not (np.all(np.isfinite(d)) and np.all(d > 0)):
             raise ParameterError(f"Record {self.name!r}: dt = {d!r} must be > 0 (s).")
         if a is not None and d is not None and d.ndim and d.shape != a.shape[:-1]:
@@ -162,7 +162,7 @@ class Record(AbstractGroundMotion):
                 f"Record {self.name!r}: dt has shape {d.shape}; it must be a "
                 f"scalar or one per record, shape {a.shape[:-1]}."
             )
-        m = None if self.n_valid is None else _concrete(self.n_valid)
+        m = None if self.n_valid is None else concrete(self.n_valid)
         if m is not None and a is not None:
             if np.any(m < 2) or np.any(m > a.shape[-1]):
                 raise ParameterError(
@@ -251,8 +251,12 @@ class Record(AbstractGroundMotion):
         **Returns:** a new `Record`, the name and `n_valid` kept.
         """
         _check_float_dtype(dtype, "Record")
-        return Record(jnp.asarray(self.accel, dtype), jnp.asarray(self.dt, dtype),
-                      self.label, self.n_valid)  # fmt: skip
+        return Record(
+            jnp.asarray(self.accel, dtype),
+            jnp.asarray(self.dt, dtype),
+            self.label,
+            self.n_valid,
+        )
 
     def interval(self, i, frac):
         """xdd_G at time (i + frac) dt, for a sample index 0 <= i <= n - 2."""
@@ -270,8 +274,12 @@ class Record(AbstractGroundMotion):
 
     def scaled(self, factor: float) -> Record:
         """The same record with amplitudes multiplied by `factor`."""
-        return Record(self.accel * factor, self.dt, name=f"{self.name} x{factor:g}",
-                      n_valid=self.n_valid)  # fmt: skip
+        return Record(
+            self.accel * factor,
+            self.dt,
+            name=f"{self.name} x{factor:g}",
+            n_valid=self.n_valid,
+        )
 
     def window(self, t_end: float) -> Record:
         """The first `t_end` seconds of the record (whole samples)."""
@@ -284,8 +292,10 @@ class Record(AbstractGroundMotion):
 
 def _check_float_dtype(dtype, what: str) -> None:
     if not jnp.issubdtype(dtype, jnp.floating):
-        raise ParameterError(f"{what}.astype: dtype = {dtype!r} must be a floating "
-                             "dtype (jnp.float32 or jnp.float64).")  # fmt: skip
+        raise ParameterError(
+            f"{what}.astype: dtype = {dtype!r} must be a floating "
+            "dtype (jnp.float32 or jnp.float64)."
+        )
 
 
 # --------------------------------------------------------------------------------------

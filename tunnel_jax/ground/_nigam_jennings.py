@@ -14,7 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ..model._params import _as_float
+from ..model._params import as_float
 
 
 # Below this omega*dt the closed-form B entries lose digits to cancellation (their
@@ -106,7 +106,7 @@ def nigam_jennings_coefficients(
     `(A, B)`, each of shape (2, 2), such that
     `[u_{i+1}, v_{i+1}] = A @ [u_i, v_i] + B @ [a_i, a_{i+1}]`.
     """
-    return _coefficients(_as_float(omega), _as_float(zeta), _as_float(dt))
+    return _coefficients(as_float(omega), as_float(zeta), as_float(dt))
 
 
 @jax.jit

@@ -91,8 +91,11 @@ def file_kind(path: PathLike) -> str:
     """
     p = Path(path)
     if p.is_dir():
-        return "a Zarr store" if (p / "zarr.json").exists() or (
-            p / ".zgroup").exists() else "a folder"  # fmt: skip
+        return (
+            "a Zarr store"
+            if (p / "zarr.json").exists() or (p / ".zgroup").exists()
+            else "a folder"
+        )
     try:
         with open(p, "rb") as f:
             head = f.read(8192)

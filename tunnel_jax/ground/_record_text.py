@@ -125,8 +125,9 @@ def _data_lines(lines: Iterable[str], start: int = 0) -> Iterable[tuple[int, str
             yield i + 1, text
 
 
-def two_column_rows(path: Path, expect: str, names: tuple[str, str],
-                    units: tuple[str, str] = ("", "")):  # fmt: skip
+def two_column_rows(
+    path: Path, expect: str, names: tuple[str, str], units: tuple[str, str] = ("", "")
+):
     """The rows `(line number, a, b)` of a two-column text table (`#` comments,
     blank lines, commas or spaces); both numbers must be > 0 and finite.
 

@@ -209,9 +209,23 @@ def scale_records(
         sp, keys, sel, factors, pga, required_pga, n, lo_f, hi_f, fraction
     )
     return _result(
-        records, target, keys, sp, sel, factors, periods, (T_lo, T_hi),
-        (lo_f, hi_f), fraction, zeta, code, pga, required_pga, pga_note, T1,
-    )  # fmt: skip
+        records,
+        target,
+        keys,
+        sp,
+        sel,
+        factors,
+        periods,
+        (T_lo, T_hi),
+        (lo_f, hi_f),
+        fraction,
+        zeta,
+        code,
+        pga,
+        required_pga,
+        pga_note,
+        T1,
+    )
 
 
 def _code_key(code) -> str:
@@ -288,15 +302,17 @@ def _meet_pga(sp, keys, sel, factors, pga, required, n, lo_f, hi_f, fraction):
     )
 
 
-def _clauses(code, n, mean_pga, required_pga, pga_note, ratio_min, fraction,
-             period_range, T1) -> list[dict]:  # fmt: skip
+def _clauses(
+    code, n, mean_pga, required_pga, pga_note, ratio_min, fraction, period_range, T1
+) -> list[dict]:
     """The code clauses the scaling claims: `{clause, required, achieved, ok}`."""
     lo, hi = period_range
     rng = f"{lo:g}-{hi:g} s"
     rule = {
-        "required": fraction, "achieved": ratio_min,
+        "required": fraction,
+        "achieved": ratio_min,
         "ok": bool(ratio_min >= fraction * (1 - 1e-9)),
-    }  # fmt: skip
+    }
     if code == "EC8":
         c_note = f"min over {rng} of mean / target"
         c_rule = dict(rule)
@@ -311,35 +327,55 @@ def _clauses(code, n, mean_pga, required_pga, pga_note, ratio_min, fraction,
                 c_rule["ok"] = False
                 c_note += ": the range checked does not cover it"
         out = [
-            {"clause": "EN 1998-1 3.2.3.1.2(4)(a)", "text": "at least 3 records",
-             "required": 3, "achieved": n, "ok": n >= 3, "note": ""},
-            {"clause": "EN 1998-1 3.2.3.1.2(4)(b)",
-             "text": "mean of the zero-period spectral values (PGA) >= a_g S (g)",
-             "required": required_pga, "achieved": mean_pga,
-             "ok": None if required_pga is None
-             else bool(mean_pga >= required_pga * (1 - 1e-9)),
-             "note": pga_note if required_pga is not None else
-             "the target is not an EC8Spectrum: a_g S unknown, not checked"},
-            {"clause": "EN 1998-1 3.2.3.1.2(4)(c)",
-             "text": "mean 5 % spectrum >= 90 % of the target", **c_rule,
-             "note": c_note},
-        ]  # fmt: skip
+            {
+                "clause": "EN 1998-1 3.2.3.1.2(4)(a)",
+                "text": "at least 3 records",
+                "required": 3,
+                "achieved": n,
+                "ok": n >= 3,
+                "note": "",
+            },
+            {
+                "clause": "EN 1998-1 3.2.3.1.2(4)(b)",
+                "text": "mean of the zero-period spectral values (PGA) >= a_g S (g)",
+                "required": required_pga,
+                "achieved": mean_pga,
+                "ok": None
+                if required_pga is None
+                else bool(mean_pga >= required_pga * (1 - 1e-9)),
+                "note": pga_note
+                if required_pga is not None
+                else "the target is not an EC8Spectrum: a_g S unknown, not checked",
+            },
+            {
+                "clause": "EN 1998-1 3.2.3.1.2(4)(c)",
+                "text": "mean 5 % spectrum >= 90 % of the target",
+                **c_rule,
+                "note": c_note,
+            },
+        ]
         return out
     if code == "ASCE7":
         return [
-            {"clause": "ASCE 7-22 16.2.3",
-             "text": "mean spectrum >= 90 % of the target over the period range",
-             **rule,
-             "note": f"min over {rng} of mean / target; single-component spectra "
-                     "in place of the maximum-direction spectra of pairs (each "
-                     "component's spectrum is at most its pair's maximum-direction "
-                     "spectrum: on the safe side for the components used; pairs "
-                     "are not formed)"},
-        ]  # fmt: skip
+            {
+                "clause": "ASCE 7-22 16.2.3",
+                "text": "mean spectrum >= 90 % of the target over the period range",
+                **rule,
+                "note": f"min over {rng} of mean / target; single-component spectra "
+                "in place of the maximum-direction spectra of pairs (each "
+                "component's spectrum is at most its pair's maximum-direction "
+                "spectrum: on the safe side for the components used; pairs "
+                "are not formed)",
+            },
+        ]
     return [
-        {"clause": "90 % rule", "text": "mean spectrum >= 90 % of the target",
-         **rule, "note": f"min over {rng} of mean / target"},
-    ]  # fmt: skip
+        {
+            "clause": "90 % rule",
+            "text": "mean spectrum >= 90 % of the target",
+            **rule,
+            "note": f"min over {rng} of mean / target",
+        },
+    ]
 
 
 def _check_inputs(records, target, n, n_periods, factor_limits, fraction):
@@ -521,9 +557,23 @@ def _select(sp: _Spectra, keys, n, lo_f, hi_f, fraction):
 
 
 def _result(
-    records, target, keys, sp: _Spectra, sel, factors, periods, period_range,
-    factor_limits, fraction, zeta, code, pga, required_pga, pga_note, T1,
-) -> ScaledSuite:  # fmt: skip
+    records,
+    target,
+    keys,
+    sp: _Spectra,
+    sel,
+    factors,
+    periods,
+    period_range,
+    factor_limits,
+    fraction,
+    zeta,
+    code,
+    pga,
+    required_pga,
+    pga_note,
+    T1,
+) -> ScaledSuite:
     """The `ScaledSuite` of the selection."""
     Sa, tgt, L = sp.Sa, sp.tgt, sp.L
     lo_f, hi_f = factor_limits
@@ -535,8 +585,17 @@ def _result(
         rsn, comp = _identify(records[i])
         out.append(ScaledRecord(records[i].name, rsn, comp, keys[i], float(f)))
     mean_pga = _mean_pga(factors, pga[sel])
-    clauses = _clauses(code, len(sel), mean_pga, required_pga, pga_note,
-                       float(ratio.min()), fraction, (T_lo, T_hi), T1)  # fmt: skip
+    clauses = _clauses(
+        code,
+        len(sel),
+        mean_pga,
+        required_pga,
+        pga_note,
+        float(ratio.min()),
+        fraction,
+        (T_lo, T_hi),
+        T1,
+    )
     return ScaledSuite(
         records=tuple(out),
         period_range=(T_lo, T_hi),

@@ -34,7 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ..model._params import ParameterError, _as_float, _concrete
+from ..model._params import ParameterError, as_float, concrete
 from ._motion import G_RECORD, Record
 from ._nigam_jennings import (
     _closed_form_coefficients as _closed_form_coefficients,  # re-exported (tests)
@@ -61,12 +61,12 @@ __all__ = [
 
 def _strong_float(x) -> Array:
     """A float array without JAX's weak type (one compiled version per dtype)."""
-    x = _as_float(x)
+    x = as_float(x)
     return jnp.asarray(x, dtype=x.dtype)
 
 
 def _check_accel(accel) -> None:
-    a = _concrete(accel)
+    a = concrete(accel)
     if a is None:
         return
     if a.ndim != 1 or a.shape[0] < 2:
@@ -79,7 +79,7 @@ def _check_accel(accel) -> None:
 
 
 def _check_dt(dt) -> None:
-    d = _concrete(dt)
+    d = concrete(dt)
     if d is not None and not (np.isfinite(d).all() and (d > 0).all()):
         raise ParameterError(
             f"dt = {float(np.ravel(d)[0])!r} s must be > 0 and finite."
@@ -87,7 +87,7 @@ def _check_dt(dt) -> None:
 
 
 def _check_periods(periods) -> None:
-    p = _concrete(periods)
+    p = concrete(periods)
     if p is None:
         return
     ok = np.isfinite(p) & (p > 0)
@@ -99,7 +99,7 @@ def _check_periods(periods) -> None:
 
 
 def _check_zeta(zeta) -> None:
-    z = _concrete(zeta)
+    z = concrete(zeta)
     if z is None:
         return
     if z.ndim != 0:
@@ -351,7 +351,7 @@ def response_spectrum(
     if isinstance(record_or_accel, Record):
         accel, rec_dt = record_or_accel.accel, record_or_accel.dt
         if dt is not None:
-            given, own = _concrete(_as_float(dt)), _concrete(rec_dt)
+            given, own = concrete(as_float(dt)), concrete(rec_dt)
             if given is not None and own is not None and not np.allclose(given, own):
                 raise ParameterError(
                     f"dt = {float(given)!r} s disagrees with the record's "
@@ -364,7 +364,7 @@ def response_spectrum(
             raise ParameterError(
                 "dt (s) is required when the record is given as bare samples."
             )
-    p, d = _concrete(periods), _concrete(dt)  # before any jnp op (jit traces those)
+    p, d = concrete(periods), concrete(dt)  # before any jnp op (jit traces those)
     accel, dt, periods, zeta = (_strong_float(x) for x in (accel, dt, periods, zeta))
     _check_accel(accel)
     _check_dt(dt)
@@ -432,7 +432,7 @@ def response_spectra(
                 periods,
                 zeta,
                 points_per_period,
-                _concrete(periods),
+                concrete(periods),
                 np.array([d]),
             )
         for row, i in enumerate(group):

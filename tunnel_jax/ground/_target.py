@@ -217,12 +217,19 @@ class EC8Spectrum(AbstractTargetSpectrum):
         """
         S, TB, TC, TD = self.parameters
         return {
-            "code": "EN 1998-1 3.2.2.2", "spectrum_type": int(self.spectrum_type),
-            "ground": self.ground, "a_gR_g": float(self.a_gR),
-            "importance": float(self.importance), "a_g_g": self.a_g, "S": S,
-            "damping": float(self.damping), "eta": self.eta, "T_B_s": TB,
-            "T_C_s": TC, "T_D_s": TD,
-        }  # fmt: skip
+            "code": "EN 1998-1 3.2.2.2",
+            "spectrum_type": int(self.spectrum_type),
+            "ground": self.ground,
+            "a_gR_g": float(self.a_gR),
+            "importance": float(self.importance),
+            "a_g_g": self.a_g,
+            "S": S,
+            "damping": float(self.damping),
+            "eta": self.eta,
+            "T_B_s": TB,
+            "T_C_s": TC,
+            "T_D_s": TD,
+        }
 
     def describe(self) -> str:
         S, TB, TC, TD = self.parameters
@@ -321,9 +328,14 @@ class ASCE7Spectrum(AbstractTargetSpectrum):
 
         **Returns:** a dict with `code`, `S_DS_g`, `S_D1_g`, `T_L_s`, `T_0_s`, `T_S_s`.
         """
-        return {"code": "ASCE 7-22 11.4.6", "S_DS_g": float(self.S_DS),
-                "S_D1_g": float(self.S_D1), "T_L_s": float(self.T_L),
-                "T_0_s": self.T_0, "T_S_s": self.T_S}  # fmt: skip
+        return {
+            "code": "ASCE 7-22 11.4.6",
+            "S_DS_g": float(self.S_DS),
+            "S_D1_g": float(self.S_D1),
+            "T_L_s": float(self.T_L),
+            "T_0_s": self.T_0,
+            "T_S_s": self.T_S,
+        }
 
     def describe(self) -> str:
         return (
@@ -411,8 +423,9 @@ class TabulatedSpectrum(AbstractTargetSpectrum):
         if not path.is_file():
             raise ParameterError(f"target spectrum file {str(path)!r} not found.")
         rows: list[tuple[float, float]] = []
-        for lineno, T, Sa in two_column_rows(path, "T [s]  Sa [g]", ("T", "Sa"),
-                                             (" s", " g")):  # fmt: skip
+        for lineno, T, Sa in two_column_rows(
+            path, "T [s]  Sa [g]", ("T", "Sa"), (" s", " g")
+        ):
             if rows and T <= rows[-1][0]:
                 raise ParameterError(
                     f"{path}:{lineno}: period T = {T!r} s does not exceed the "

@@ -16,11 +16,14 @@ from jaxtyping import Array, ArrayLike, Float
 
 
 __all__ = [
+    "FIELD_UNITS",
     "Coefficients",
     "Design",
     "ParameterError",
     "Structure",
+    "as_float",
     "calibrate",
+    "concrete",
     "in_range",
 ]
 
@@ -29,7 +32,10 @@ class ParameterError(ValueError):
     """A parameter value outside its allowed range."""
 
 
-def _as_float(x) -> Array:
+def as_float(x) -> Array:
+    """`x` as a JAX array of a floating dtype (integers and booleans become the
+    default float; a float keeps its precision): the converter of the parameter
+    fields."""
     x = jnp.asarray(x)
     if not jnp.issubdtype(x.dtype, jnp.floating):
         x = x.astype(float)
@@ -37,10 +43,10 @@ def _as_float(x) -> Array:
 
 
 def _leaf(doc: str):
-    return eqx.field(converter=_as_float, metadata={"doc": doc})
+    return eqx.field(converter=as_float, metadata={"doc": doc})
 
 
-def _concrete(x) -> np.ndarray | None:
+def concrete(x) -> np.ndarray | None:
     """The value of `x` as numpy, or None under a JAX transformation."""
     if isinstance(x, jax.core.Tracer):
         return None
@@ -125,21 +131,21 @@ def in_range(structure, design):
 def _check(module: eqx.Module, rules: dict[str, str]) -> None:
     cls = type(module).__name__
     for name, rule in rules.items():
-        value = _concrete(getattr(module, name))
+        value = concrete(getattr(module, name))
         if value is None:
             continue
         pred, text = _RANGES[rule]
         ok = np.isfinite(value) & pred(value)
         if not np.all(ok):
             bad = value if value.ndim == 0 else value[~ok].ravel()[0]
-            unit = _UNITS.get(name, "")
+            unit = FIELD_UNITS.get(name, "")
             raise ParameterError(
                 f"{cls}.{name} = {float(bad)!r}{unit} is out of range: it must be "
                 f"{text}{' and finite' if rule != 'finite' else ''}."
             )
 
 
-_UNITS = {
+FIELD_UNITS = {
     "m1": " kg",
     "J1": " kg m^2",
     "l_x": " m",
@@ -253,13 +259,13 @@ class _Replaceable(eqx.Module):
         """One line with the values and their units, e.g. `Design(T_is=2 s, ...)`."""
         from ._format import format_fields
 
-        return format_fields(self, _UNITS)
+        return format_fields(self, FIELD_UNITS)
 
     def __str__(self) -> str:
         """One field per line: name, value with its unit, meaning."""
         from ._format import _field_docs, format_module
 
-        return format_module(self, _UNITS, _field_docs(self))
+        return format_module(self, FIELD_UNITS, _field_docs(self))
 
 
 class Structure(_Replaceable):

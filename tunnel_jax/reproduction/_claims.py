@@ -638,9 +638,19 @@ def judge_all(facts: dict) -> list[dict]:
         numbers, verdict, rest = judged[0], judged[1], judged[2:]
         ok = rest and rest[0] is not None and np.isfinite(rest[0])
         gap = float(rest[0]) if ok else None
-        rows.append({"id": c.id, "kind": c.kind, "where": c.where, "claim": c.claim,
-                     "test": c.test, "numbers": numbers, "verdict": verdict,
-                     "gap": gap, "close": gap is not None and gap < CLOSE})  # fmt: skip
+        rows.append(
+            {
+                "id": c.id,
+                "kind": c.kind,
+                "where": c.where,
+                "claim": c.claim,
+                "test": c.test,
+                "numbers": numbers,
+                "verdict": verdict,
+                "gap": gap,
+                "close": gap is not None and gap < CLOSE,
+            }
+        )
     return rows
 
 

@@ -84,8 +84,11 @@ def frc_facts(reading: Reading, n_omega: int = 33, stage: Callable = print) -> d
     """
     s = Structure.content("c1")
     disp = {"u2": "u2_max", "stroke": "stroke_max"}[reading.displacement]
-    kw: dict[str, Any] = {"a": reading.a, "measure": reading.measure,
-                          "sweep": reading.sweep}  # fmt: skip
+    kw: dict[str, Any] = {
+        "a": reading.a,
+        "measure": reading.measure,
+        "sweep": reading.sweep,
+    }
     if reading.measure == "transient":
         kw["duration"] = reading.duration
     out: dict[str, Any] = {}
@@ -95,8 +98,7 @@ def frc_facts(reading: Reading, n_omega: int = 33, stage: Callable = print) -> d
         out[fig] = {}
         for T_h in T_hs:
             stage(f"frequency response {fig}, T_h = {T_h:g} s ({reading.name})")
-            d = Design(T_is=T_is, T_h=T_h, beta=reading.beta_sign * beta,
-                       **FRC_DESIGN)  # fmt: skip
+            d = Design(T_is=T_is, T_h=T_h, beta=reading.beta_sign * beta, **FRC_DESIGN)
             if reading.k_h_mass == "M_h":  # k_h = 4 pi^2 M_h / T_h^2 for the HMDI
                 d = with_k_h_of_M_h(d)
             res = float(isolated_resonance(s, d)[0])
@@ -114,17 +116,23 @@ def frc_facts(reading: Reading, n_omega: int = 33, stage: Callable = print) -> d
                 # the isolated frame depends on T_is alone: once per panel grid
                 key = (T_is, om.tobytes())
                 if key not in isolated:
-                    isolated[key] = frequency_response(s, d, om, systems=("isolated",),
-                                                       **kw)  # fmt: skip
+                    isolated[key] = frequency_response(
+                        s, d, om, systems=("isolated",), **kw
+                    )
                 hmdi = frequency_response(s, d, om, systems=("hmdi",), **kw)
                 hmd = frequency_response(s, hmd_d, om, systems=("hmdi",), **kw)
             col = {"omegas": om.tolist(), "res": res}
-            for name, ds, system in (("isolated", isolated[key], "isolated"),
-                                     ("hmdi", hmdi, "hmdi"), ("hmd", hmd, "hmdi")):  # fmt: skip
+            for name, ds, system in (
+                ("isolated", isolated[key], "isolated"),
+                ("hmdi", hmdi, "hmdi"),
+                ("hmd", hmd, "hmdi"),
+            ):
                 sub = ds.sel(system=system)
-                col[name] = {"a": (np.asarray(sub["a_c_max"]) / 9.81).tolist(),
-                             "u": np.asarray(sub[disp]).tolist(),
-                             "unsettled": int(np.asarray(sub["unsettled"]).sum())}  # fmt: skip
+                col[name] = {
+                    "a": (np.asarray(sub["a_c_max"]) / 9.81).tolist(),
+                    "u": np.asarray(sub[disp]).tolist(),
+                    "unsettled": int(np.asarray(sub["unsettled"]).sum()),
+                }
             out[fig][str(T_h)] = col
     return out
 
@@ -155,12 +163,21 @@ def point_phases(reading: Reading, n_periods: int = 100, only=("A", "B")) -> dic
         period = 2 * np.pi / omega
         # t = 0 first: `simulate` starts from rest at ts[0]
         ts = np.linspace(n_periods * period, (n_periods + 4) * period, 801)
-        th = simulate(s, d, Harmonic(omega, reading.a), "hmdi", t_end=float(ts[-1]),
-                      ts=jnp.asarray(np.concatenate([[0.0], ts])))  # fmt: skip
+        th = simulate(
+            s,
+            d,
+            Harmonic(omega, reading.a),
+            "hmdi",
+            t_end=float(ts[-1]),
+            ts=jnp.asarray(np.concatenate([[0.0], ts])),
+        )
         u_h, u2 = np.asarray(th["u_h"])[1:], np.asarray(th["u2"])[1:]
         lag = _phase_deg(u_h, ts, omega) - _phase_deg(u2, ts, omega)
-        out[name] = {"omega": omega, "T_h": T_h,
-                     "phase_u_h_u2": float((lag + 180) % 360 - 180)}  # fmt: skip
+        out[name] = {
+            "omega": omega,
+            "T_h": T_h,
+            "phase_u_h_u2": float((lag + 180) % 360 - 180),
+        }
     return out
 
 
@@ -190,19 +207,28 @@ def _map(reading, s, d, record, x, y):
     if y[0] != "eta_I":
         ds = performance_map(s, d, record, ("T_h", scaled(d.eta_I)), y, progress=False)
         return ds.assign_coords(T_h=x[1])
-    rows = [performance_map(s, d, record, ("T_h", scaled(v)), ("eta_I", [v]),
-                            progress=False).assign_coords(T_h=x[1])
-            for v in y[1]]  # fmt: skip
-    return xr.concat(rows, dim="eta_I", data_vars="minimal", coords="minimal",
-                     compat="override")  # fmt: skip
+    rows = [
+        performance_map(
+            s, d, record, ("T_h", scaled(v)), ("eta_I", [v]), progress=False
+        ).assign_coords(T_h=x[1])
+        for v in y[1]
+    ]
+    return xr.concat(
+        rows, dim="eta_I", data_vars="minimal", coords="minimal", compat="override"
+    )
 
 
 def _iso_stroke(s, d, record) -> float:
     return float(peaks(s, d, record, "isolated").stroke_max / (2 * s.l_x))
 
 
-def map_facts(reading: Reading, n: int, records: dict[str, Record],
-              stage: Callable = print, only=None) -> dict:  # fmt: skip
+def map_facts(
+    reading: Reading,
+    n: int,
+    records: dict[str, Record],
+    stage: Callable = print,
+    only=None,
+) -> dict:
     """Every map of `MAPS` whose record is in `records` on an `n` x `n` grid.
 
     **Returns:** `{map: {row: {"x", "y" (values), "a" (a_c/g, [y][x]), "u"
@@ -218,8 +244,11 @@ def map_facts(reading: Reading, n: int, records: dict[str, Record],
         record = records[rec]
         base = Design(T_is=T_is, eta_I=0.2 if eta_I is None else eta_I, **MAP_DESIGN)
         b = reading.map_beta * reading.beta_sign
-        cases = ({"hard": base.replace(beta=-b), "soft": base.replace(beta=b)}
-                 if rows == "hs" else {"all": base})  # fmt: skip
+        cases = (
+            {"hard": base.replace(beta=-b), "soft": base.replace(beta=b)}
+            if rows == "hs"
+            else {"all": base}
+        )
         out[name] = {}
         for row, d in cases.items():
             stage(f"map {name} ({row}, {rec}, {reading.name})")
@@ -240,15 +269,20 @@ def map_facts(reading: Reading, n: int, records: dict[str, Record],
                 u = np.asarray(ds["u2_norm"])
                 iso_u = float(np.max(ds["ref_isolated_u2_norm"]))
             out[name][row] = {
-                "x_name": xn, "y_name": yn, "x": xv.tolist(), "y": yv.tolist(),
-                "a": np.asarray(ds["a_c_max_g"]).T.tolist(), "u": u.T.tolist(),
+                "x_name": xn,
+                "y_name": yn,
+                "x": xv.tolist(),
+                "y": yv.tolist(),
+                "a": np.asarray(ds["a_c_max_g"]).T.tolist(),
+                "u": u.T.tolist(),
                 "iso_a": float(np.max(ds["ref_isolated_a_c_max_g"])),
                 "iso_u": iso_u,
                 "fixed_a": float(np.max(ds["ref_fixed_a_c_max_g"])),
-            }  # fmt: skip
+            }
             if name == "12":
-                out[name][row]["points"] = _map_points(reading, s, d, record,
-                                                       out[name][row])  # fmt: skip
+                out[name][row]["points"] = _map_points(
+                    reading, s, d, record, out[name][row]
+                )
     return out
 
 
@@ -267,14 +301,21 @@ def _map_points(reading, s, d, record, m) -> dict:
         th = simulate(s, dd, record, "hmdi")
         t = np.asarray(th.t)
         first = t <= t[0] + 10.0
-        rho = {f"{x}_{y}": float(np.corrcoef(np.asarray(th[x])[first],
-                                             np.asarray(th[y])[first])[0, 1])
-               for x, y in (("u_h", "u2"), ("a_h", "a_c"))}  # fmt: skip
+        rho = {
+            f"{x}_{y}": float(
+                np.corrcoef(np.asarray(th[x])[first], np.asarray(th[y])[first])[0, 1]
+            )
+            for x, y in (("u_h", "u2"), ("a_h", "a_c"))
+        }
         delta, F = np.asarray(th["Delta_h"]), np.asarray(th["F_h"])
         k = int(np.argmax(np.abs(delta)))
         k_h = float(np.asarray(calibrate(s, dd).k_h))
-        out[q] = {"T_h": float(m["x"][i]), "eta_I": float(m["y"][j]), **rho,
-                  "secant_over_k_h": float(F[k] / delta[k] / k_h)}  # fmt: skip
+        out[q] = {
+            "T_h": float(m["x"][i]),
+            "eta_I": float(m["y"][j]),
+            **rho,
+            "secant_over_k_h": float(F[k] / delta[k] / k_h),
+        }
     return out
 
 
@@ -285,11 +326,22 @@ def soil_facts(n_omega: int = 200) -> dict:
     out = {"omegas": om.tolist()}
     for system in ("fixed", "isolated"):
         out[system] = [
-            (np.abs(np.asarray(transfer(Model(Structure.content("c1", K=K),
-                                              Design(T_is=2.0), system), om,
-                                        0.981)["a_c"])) / 9.81).tolist()
+            (
+                np.abs(
+                    np.asarray(
+                        transfer(
+                            Model(
+                                Structure.content("c1", K=K), Design(T_is=2.0), system
+                            ),
+                            om,
+                            0.981,
+                        )["a_c"]
+                    )
+                )
+                / 9.81
+            ).tolist()
             for K in (16_667e3, 166_667e3, 1_666_667e3)
-        ]  # fmt: skip
+        ]
     return out
 
 
@@ -333,8 +385,12 @@ def bouc_wen_facts(u_y: float = 0.1) -> dict:
             dl, Fl = np.asarray(loop[0])[100:], np.asarray(loop[2])[100:]
             # the enclosed area: the loop integral of F d(Delta)
             areas.append(float(abs(np.trapezoid(Fl, dl)) / u_y**2))
-        out[str(beta)] = {"F_peak": float(F[-1] / u_y), "k_t": k_t,
-                          "gamma": list(gammas), "loop_area": areas}  # fmt: skip
+        out[str(beta)] = {
+            "F_peak": float(F[-1] / u_y),
+            "k_t": k_t,
+            "gamma": list(gammas),
+            "loop_area": areas,
+        }
     return out
 
 
@@ -357,5 +413,10 @@ def linear_tuning(T_is: float, T_hs, eta_I: float = 0.3) -> dict:
         a.append(float(np.abs(amps["a_c"][0])) / 9.81)
         u.append(float(np.abs(amps["u2"][0])))
     T = [float(t) for t in T_hs]
-    return {"T_h": T, "a": a, "u": u, "best_a": T[int(np.argmin(a))],
-            "best_u": T[int(np.argmin(u))]}  # fmt: skip
+    return {
+        "T_h": T,
+        "a": a,
+        "u": u,
+        "best_a": T[int(np.argmin(a))],
+        "best_u": T[int(np.argmin(u))],
+    }

@@ -35,8 +35,10 @@ def _mean(m, q):
 def _fmt_min(m, q):
     x, y, v, edge = _argmin(m, q)
     what = "a_c/g" if q == "a" else "u/(2 l_x)"
-    return (f"min {what} {v:.4f} at {m['x_name']} {x:.2f}, {m['y_name']} {y:.2f}"
-            f"{' (on the edge)' if edge else ''}")  # fmt: skip
+    return (
+        f"min {what} {v:.4f} at {m['x_name']} {x:.2f}, {m['y_name']} {y:.2f}"
+        f"{' (on the edge)' if edge else ''}"
+    )
 
 
 def _needs(*maps):
@@ -75,7 +77,8 @@ def _region_with_min(name):
         share, edge = _share(m, "a"), _argmin(m, "a")[3]
         return share > 0 and not edge, (
             f"{row}: a_c below isolation alone on {100 * share:.0f} % of the map (iso "
-            f"{m['iso_a']:.4f}), {_fmt_min(m, 'a')}")  # fmt: skip
+            f"{m['iso_a']:.4f}), {_fmt_min(m, 'a')}"
+        )
 
     return _rows(name, one)
 
@@ -83,8 +86,11 @@ def _region_with_min(name):
 def _above_all(name, level, q):
     def one(m, row):
         top = float(np.nanmax(_grid(m, q)))
-        return m[level] > top, (f"{row}: {level.replace('_', ' ')} {m[level]:.4f} vs "
-                                f"map max {top:.4f}"), gap(m[level], top)  # fmt: skip
+        return (
+            m[level] > top,
+            (f"{row}: {level.replace('_', ' ')} {m[level]:.4f} vs map max {top:.4f}"),
+            gap(m[level], top),
+        )
 
     return _rows(name, one)
 
@@ -95,8 +101,9 @@ def _minima_apart(name):
         xu, yu, *_ = _argmin(m, "u")
         dx = abs(xa - xu) / (m["x"][-1] - m["x"][0])
         dy = abs(ya - yu) / (m["y"][-1] - m["y"][0])
-        return max(dx, dy) > 0.1, (f"{row}: a_c min at ({xa:.2f}, {ya:.2f}), u min "
-                                   f"at ({xu:.2f}, {yu:.2f})")  # fmt: skip
+        return max(dx, dy) > 0.1, (
+            f"{row}: a_c min at ({xa:.2f}, {ya:.2f}), u min at ({xu:.2f}, {yu:.2f})"
+        )
 
     return _rows(name, one)
 
@@ -126,24 +133,30 @@ def _hard_vs_soft(names, what):
                 sh, ss = _share(h, "a"), _share(s, "a")
                 flags.append(sh > 1.1 * ss)
                 gaps.append(gap(sh, 1.1 * ss) if ss > 0 else np.inf)
-                nums.append(f"Fig. {name}: a_c below iso on {100 * sh:.0f} % "
-                            f"(hardening) vs {100 * ss:.0f} % (softening)")  # fmt: skip
+                nums.append(
+                    f"Fig. {name}: a_c below iso on {100 * sh:.0f} % "
+                    f"(hardening) vs {100 * ss:.0f} % (softening)"
+                )
             elif what in ("u", "a"):
                 mh, ms = _mean(h, what), _mean(s, what)
                 vh, vs = _argmin(h, what)[2], _argmin(s, what)[2]
                 flags.append(_lower(mh, ms) if what == "u" else _lower(ms, mh))
                 gaps.append(gap(mh / ms if what == "u" else ms / mh, 1 - TIE))
-                nums.append(f"Fig. {name}: {'u/(2 l_x)' if what == 'u' else 'a_c/g'} "
-                            f"map mean hardening {mh:.4f}, softening {ms:.4f} "
-                            f"(ratio {mh / ms if what == 'u' else ms / mh:.2f}); "
-                            f"min {vh:.4f}, {vs:.4f}")  # fmt: skip
+                nums.append(
+                    f"Fig. {name}: {'u/(2 l_x)' if what == 'u' else 'a_c/g'} "
+                    f"map mean hardening {mh:.4f}, softening {ms:.4f} "
+                    f"(ratio {mh / ms if what == 'u' else ms / mh:.2f}); "
+                    f"min {vh:.4f}, {vs:.4f}"
+                )
             else:
                 for q in ("a", "u"):
                     th, ts = _argmin(h, q)[0], _argmin(s, q)[0]
                     flags.append(th > ts)
                     gaps.append(gap(th, ts))
-                    nums.append(f"Fig. {name} {q}: T_h of the min hardening {th:.2f},"
-                                f" softening {ts:.2f} s")  # fmt: skip
+                    nums.append(
+                        f"Fig. {name} {q}: T_h of the min hardening {th:.2f},"
+                        f" softening {ts:.2f} s"
+                    )
         return "; ".join(nums), _verdict(flags), min(gaps)
 
     return judge
@@ -157,8 +170,10 @@ def _fig14_phase(f):
         for q, nm in zip(("a", "u"), names, strict=True):
             r = pts[q]["u_h_u2"]
             flags.append(r < 0.5)
-            nums.append(f"{nm} (T_h {pts[q]['T_h']:.2f}, eta_I {pts[q]['eta_I']:.2f}): "
-                        f"corr(u_h, u2) {r:+.2f}, corr(a_h, a_c) {pts[q]['a_h_a_c']:+.2f}")  # fmt: skip
+            nums.append(
+                f"{nm} (T_h {pts[q]['T_h']:.2f}, eta_I {pts[q]['eta_I']:.2f}): "
+                f"corr(u_h, u2) {r:+.2f}, corr(a_h, a_c) {pts[q]['a_h_a_c']:+.2f}"
+            )
     return "first 10 s under Kobe: " + "; ".join(nums), _verdict(flags)
 
 
@@ -171,8 +186,10 @@ def _fig14_loops(f):
             k = pts[q]["secant_over_k_h"]
             flags.append(k > 1 if row == "hard" else k < 1)
             nums.append(f"{nm} {k:.2f}")
-    return ("secant stiffness of the HMDI link at its largest stroke over k_h: "
-            + ", ".join(nums)), _verdict(flags)  # fmt: skip
+    return (
+        "secant stiffness of the HMDI link at its largest stroke over k_h: "
+        + ", ".join(nums)
+    ), _verdict(flags)
 
 
 @_needs("12", "13")
@@ -202,8 +219,10 @@ def _u_optimum_a(pairs):
             a2, a3 = a_at_u_min(m2), a_at_u_min(m3)
             flags.append(a3 < a2)
             gaps.append(gap(a3, a2))
-            nums.append(f"{row}: a_c/g at the u optimum {a3:.4f} (T_is 3, iso "
-                        f"{m3['iso_a']:.4f}) vs {a2:.4f} (T_is 2)")  # fmt: skip
+            nums.append(
+                f"{row}: a_c/g at the u optimum {a3:.4f} (T_is 3, iso "
+                f"{m3['iso_a']:.4f}) vs {a2:.4f} (T_is 2)"
+            )
         return "; ".join(nums), _verdict(flags), min(gaps)
 
     return judge
@@ -213,8 +232,10 @@ def _u_optimum_a(pairs):
 def _fig15_regions(f):
     m = _m(f, "15a", "all")
     sa, su = _share(m, "a"), _share(m, "u")
-    return (f"a_c below iso on {100 * sa:.0f} %, u below iso on {100 * su:.0f} % of "
-            f"the map; {_fmt_min(m, 'a')}"), _verdict([sa > 0, su > 0])  # fmt: skip
+    return (
+        f"a_c below iso on {100 * sa:.0f} %, u below iso on {100 * su:.0f} % of "
+        f"the map; {_fmt_min(m, 'a')}"
+    ), _verdict([sa > 0, su > 0])
 
 
 @_needs("15a")
@@ -224,10 +245,11 @@ def _fig15_inclined(f):
     T = np.asarray(m["x"])[np.nanargmin(g, axis=1)]
     beta = np.asarray(m["y"])
     slope = float(np.polyfit(beta, T, 1)[0])
-    return (f"T_h of the lowest u at each beta: {T[0]:.2f} s at beta {beta[0]:g}, "
-            f"{T[len(T) // 2]:.2f} s at {beta[len(T) // 2]:g}, {T[-1]:.2f} s at "
-            f"{beta[-1]:g} (slope {slope:.2f} s per unit beta)"), (
-        REP if slope < 0 else NOT)  # fmt: skip
+    return (
+        f"T_h of the lowest u at each beta: {T[0]:.2f} s at beta {beta[0]:g}, "
+        f"{T[len(T) // 2]:.2f} s at {beta[len(T) // 2]:g}, {T[-1]:.2f} s at "
+        f"{beta[-1]:g} (slope {slope:.2f} s per unit beta)"
+    ), (REP if slope < 0 else NOT)
 
 
 def _saddle(g, start):
@@ -286,22 +308,27 @@ def _basins(m, q, within=0.1, rise=TIE):
 def _fig15_two_minima(f):
     m = _m(f, "15a", "all")
     b = _basins(m, "u")
-    where = "; ".join(f"{v:.4f} at T_h {x:.2f} s, beta {y:+.2f}"
-                      + ("" if np.isinf(p) else f" (ridge +{100 * p:.0f} %)")
-                      for x, y, v, p in b)  # fmt: skip
+    where = "; ".join(
+        f"{v:.4f} at T_h {x:.2f} s, beta {y:+.2f}"
+        + ("" if np.isinf(p) else f" (ridge +{100 * p:.0f} %)")
+        for x, y, v, p in b
+    )
     # the ripples: every interior minimum within 10 % of the lowest
     ripples = len(_basins(m, "u", rise=-1.0))
-    return (f"distinct u/(2 l_x) basins within 10 % of the lowest, each behind a "
-            f"ridge > {100 * TIE:.0f} %: {len(b)} ({where}); interior local minima "
-            f"within 10 %: {ripples}"), (REP if len(b) >= 2 else NOT)  # fmt: skip
+    return (
+        f"distinct u/(2 l_x) basins within 10 % of the lowest, each behind a "
+        f"ridge > {100 * TIE:.0f} %: {len(b)} ({where}); interior local minima "
+        f"within 10 %: {ripples}"
+    ), (REP if len(b) >= 2 else NOT)
 
 
 @_needs("15b")
 def _fig15_T_is3_a(f):
     m = _m(f, "15b", "all")
     sa, su = _share(m, "a"), _share(m, "u")
-    return (f"T_is 3: a_c below iso on {100 * sa:.0f} %, u below iso on "
-            f"{100 * su:.0f} %"), _verdict([0 < sa < 0.5, su > 0])  # fmt: skip
+    return (
+        f"T_is 3: a_c below iso on {100 * sa:.0f} %, u below iso on {100 * su:.0f} %"
+    ), _verdict([0 < sa < 0.5, su > 0])
 
 
 def _fig16_one(m, row):
@@ -309,7 +336,8 @@ def _fig16_one(m, row):
     of it), one in the u map (below it on some but not all of it)."""
     sa, su = _share(m, "a"), _share(m, "u")
     return [not 0.01 < sa < 0.99, 0 < su < 1], (
-        f"{row}: a_c below iso on {100 * sa:.1f} %, u below iso on {100 * su:.0f} %")  # fmt: skip
+        f"{row}: a_c below iso on {100 * sa:.1f} %, u below iso on {100 * su:.0f} %"
+    )
 
 
 _fig16 = _rows("16", _fig16_one)
@@ -318,15 +346,20 @@ _fig16 = _rows("16", _fig16_one)
 @_needs("16", "15a")
 def _hysteretic_role(f):
     nums, flags = [], []
-    for name, row, axis in (("15a", "all", "beta"), ("16", "hard", "u_y"),
-                            ("16", "soft", "u_y")):  # fmt: skip
+    for name, row, axis in (
+        ("15a", "all", "beta"),
+        ("16", "hard", "u_y"),
+        ("16", "soft", "u_y"),
+    ):
         m = _m(f, name, row)
         for q in ("a", "u"):
             best = np.nanmin(_grid(m, q), axis=1)  # the best T_h at each y
             change = float((best.max() - best.min()) / best.min())
             flags.append(change > 0.1)
-            nums.append(f"Fig. {name} {row} {q}: best over T_h varies by "
-                        f"{100 * change:.0f} % along {axis}")  # fmt: skip
+            nums.append(
+                f"Fig. {name} {row} {q}: best over T_h varies by "
+                f"{100 * change:.0f} % along {axis}"
+            )
     return "; ".join(nums), _verdict(flags)
 
 
@@ -335,7 +368,8 @@ def _fig18_one(m, row):
     lo, hi = float(np.nanmin(g)), float(np.nanmax(g))
     return [lo < m[lev] < hi for lev in ("iso_a", "fixed_a")], (
         f"{row}: map a_c/g {lo:.3f}..{hi:.3f}, iso {m['iso_a']:.3f}, non-isolated "
-        f"{m['fixed_a']:.3f}")  # fmt: skip
+        f"{m['fixed_a']:.3f}"
+    )
 
 
 _fig18_levels = _rows("18", _fig18_one)
@@ -353,8 +387,10 @@ def _overlap(name):
 
 def _fig17_vs_12(f):
     if "17" not in f["maps"]:
-        return ("the Christchurch 2011 REHS record is not among the shared records "
-                "(PROVENANCE.md)"), NA  # fmt: skip
+        return (
+            "the Christchurch 2011 REHS record is not among the shared records "
+            "(PROVENANCE.md)"
+        ), NA
     flags, nums = [], []
     for row in ("hard", "soft"):
         s17, s12 = _share(_m(f, "17", row), "a"), _share(_m(f, "12", row), "a")
@@ -365,9 +401,15 @@ def _fig17_vs_12(f):
 
 def _reduces_a_one(m, row):
     lo = _argmin(m, "a")[2]
-    return lo < 0.5 * m["fixed_a"], (f"{row}: non-isolated {m['fixed_a']:.3f}, "
-                                     f"isolation alone {m['iso_a']:.3f}, best HMDI "
-                                     f"{lo:.3f} a_c/g"), gap(lo, 0.5 * m["fixed_a"])  # fmt: skip
+    return (
+        lo < 0.5 * m["fixed_a"],
+        (
+            f"{row}: non-isolated {m['fixed_a']:.3f}, "
+            f"isolation alone {m['iso_a']:.3f}, best HMDI "
+            f"{lo:.3f} a_c/g"
+        ),
+        gap(lo, 0.5 * m["fixed_a"]),
+    )
 
 
 _reduces_a = _rows("12", _reduces_a_one, prefix="Kobe, T_is 2 s: ")
@@ -379,10 +421,16 @@ def _T_is_trend(f):
     for rec in [k for k in t if k != "T_is"]:
         a, u = np.asarray(t[rec]["a"]), np.asarray(t[rec]["u"])
         flags += [bool(np.all(np.diff(a) < 0)), bool(np.all(np.diff(u) > 0))]
-        nums.append(f"{rec}: a_c/g " + ", ".join(f"{v:.3f}" for v in a)
-                    + "; u2/(2 l_x) " + ", ".join(f"{v:.4f}" for v in u))  # fmt: skip
-    return (f"isolated only, T_is = {', '.join(f'{v:g}' for v in t['T_is'])} s: "
-            + "; ".join(nums)), _verdict(flags)  # fmt: skip
+        nums.append(
+            f"{rec}: a_c/g "
+            + ", ".join(f"{v:.3f}" for v in a)
+            + "; u2/(2 l_x) "
+            + ", ".join(f"{v:.4f}" for v in u)
+        )
+    return (
+        f"isolated only, T_is = {', '.join(f'{v:g}' for v in t['T_is'])} s: "
+        + "; ".join(nums)
+    ), _verdict(flags)
 
 
 def _T_is_controlled(what):
@@ -405,8 +453,10 @@ def _T_is_controlled(what):
             else:
                 rise.append(v3 / v2 - 1)
             what_s = "a_c/g" if what == "a" else "u/(2 l_x)"
-            nums.append(f"Fig. {n2}->{n3} {row}: min {what_s} {v2:.4f} -> {v3:.4f} "
-                        f"({100 * (v3 / v2 - 1):+.0f} %)")  # fmt: skip
+            nums.append(
+                f"Fig. {n2}->{n3} {row}: min {what_s} {v2:.4f} -> {v3:.4f} "
+                f"({100 * (v3 / v2 - 1):+.0f} %)"
+            )
         text = "best HMDI designs, T_is 2 -> 3 s: " + "; ".join(nums)
         if what == "a":
             return text, _verdict(flags), min(gap(x, 1) for x in ratio)
@@ -426,9 +476,11 @@ def _wide_range(f):
         )
         shares.append(both)
         nums.append(f"{row}: {100 * both:.0f} % of the map")
-    return ("HMDI below isolation alone in both a_c and u2: " + "; ".join(nums),
-            REP if min(shares) >= 0.25 else PART if max(shares) > 0 else NOT,
-            gap(min(shares), 0.25))  # fmt: skip
+    return (
+        "HMDI below isolation alone in both a_c and u2: " + "; ".join(nums),
+        REP if min(shares) >= 0.25 else PART if max(shares) > 0 else NOT,
+        gap(min(shares), 0.25),
+    )
 
 
 def _u_min_identified(name):
@@ -446,8 +498,10 @@ def _contour(name, q):
 
     def one(m, row):
         sh = _share(m, q)
-        return 0 < sh < 1, (f"{row}: {'a_c' if q == 'a' else 'u'} below isolation "
-                            f"alone ({m[f'iso_{q}']:.4f}) on {100 * sh:.0f} % of the map")  # fmt: skip
+        return 0 < sh < 1, (
+            f"{row}: {'a_c' if q == 'a' else 'u'} below isolation "
+            f"alone ({m[f'iso_{q}']:.4f}) on {100 * sh:.0f} % of the map"
+        )
 
     return _rows(name, one)
 
@@ -460,16 +514,19 @@ def _fig15_mainly_u(f):
     sa, su = _share(m, "a"), _share(m, "u")
     ra = 1 - _argmin(m, "a")[2] / m["iso_a"]
     ru = 1 - _argmin(m, "u")[2] / m["iso_u"]
-    return (f"T_is 3: below isolation alone on {100 * su:.0f} % (u) vs "
-            f"{100 * sa:.0f} % (a_c) of the map; best reduction u -{100 * ru:.0f} %, "
-            f"a_c {-100 * ra:+.0f} %"), _verdict([su > sa, ru > ra])  # fmt: skip
+    return (
+        f"T_is 3: below isolation alone on {100 * su:.0f} % (u) vs "
+        f"{100 * sa:.0f} % (a_c) of the map; best reduction u -{100 * ru:.0f} %, "
+        f"a_c {-100 * ra:+.0f} %"
+    ), _verdict([su > sa, ru > ra])
 
 
 def _fixed_inside_one(m, row):
     g = _grid(m, "a")
     lo, hi = float(np.nanmin(g)), float(np.nanmax(g))
-    return lo < m["fixed_a"] < hi, (f"{row}: map a_c/g {lo:.3f}..{hi:.3f}, "
-                                    f"non-isolated {m['fixed_a']:.3f}")  # fmt: skip
+    return lo < m["fixed_a"] < hi, (
+        f"{row}: map a_c/g {lo:.3f}..{hi:.3f}, non-isolated {m['fixed_a']:.3f}"
+    )
 
 
 _fig17_dashed = _rows("17", _fixed_inside_one)
@@ -500,6 +557,8 @@ def _hard_soft_similar(f):
         r = {q: _mean(s, q) / _mean(h, q) for q in ("a", "u")}
         flags += [abs(r[q] - 1) <= TIE for q in ("a", "u")]
         gaps += [gap(abs(r[q] - 1), TIE) for q in ("a", "u")]
-        nums.append(f"Fig. {name}: map mean softening/hardening a_c {r['a']:.2f}, "
-                    f"u {r['u']:.2f}")  # fmt: skip
+        nums.append(
+            f"Fig. {name}: map mean softening/hardening a_c {r['a']:.2f}, "
+            f"u {r['u']:.2f}"
+        )
     return "; ".join(nums), _verdict(flags), min(gaps)

@@ -115,8 +115,17 @@ class Reading(eqx.Module):
 
     def frc_key(self) -> tuple:
         """What the frequency-response facts depend on."""
-        return (self.measure, self.duration, self.sweep, self.a, self.displacement,
-                self.beta_sign, self.hmd_k_h, self.k_h_mass, self.columns)  # fmt: skip
+        return (
+            self.measure,
+            self.duration,
+            self.sweep,
+            self.a,
+            self.displacement,
+            self.beta_sign,
+            self.hmd_k_h,
+            self.k_h_mass,
+            self.columns,
+        )
 
     def points_key(self) -> tuple:
         """What the steady-state phases at points A and B (Fig. 10) depend on."""
@@ -124,8 +133,13 @@ class Reading(eqx.Module):
 
     def map_key(self) -> tuple:
         """What the seismic facts depend on."""
-        key = (self.displacement, self.beta_sign, self.map_beta, self.map_ranges,
-               self.k_h_mass)  # fmt: skip
+        key = (
+            self.displacement,
+            self.beta_sign,
+            self.map_beta,
+            self.map_ranges,
+            self.k_h_mass,
+        )
         # NOTES.md's T_h axis keeps the key of the first edition (its cached maps)
         return key if self.map_T_h_min is None else (*key, self.map_T_h_min)
 
@@ -133,9 +147,20 @@ class Reading(eqx.Module):
         """One line: how this reading differs from the paper's (NOTES.md)."""
         diff = []
         base = PAPER
-        for f in ("measure", "duration", "sweep", "a", "displacement", "beta_sign",
-                  "hmd_k_h", "k_h_mass", "map_beta", "map_ranges", "map_T_h_min",
-                  "point_B_T_h"):  # fmt: skip
+        for f in (
+            "measure",
+            "duration",
+            "sweep",
+            "a",
+            "displacement",
+            "beta_sign",
+            "hmd_k_h",
+            "k_h_mass",
+            "map_beta",
+            "map_ranges",
+            "map_T_h_min",
+            "point_B_T_h",
+        ):
             if getattr(self, f) != getattr(base, f):
                 diff.append(f"{f} = {getattr(self, f)!r}")
         if self.columns != base.columns:

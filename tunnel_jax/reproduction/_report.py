@@ -64,8 +64,18 @@ class _Cache:
         """Facts from the cache folder if there, else computed (and saved)."""
         if self.folder is None:
             return compute()
-        tag = hashlib.sha256(repr((kind, key, self.resolution, self.n_omega,
-                                   sorted(self.records), version())).encode())  # fmt: skip
+        tag = hashlib.sha256(
+            repr(
+                (
+                    kind,
+                    key,
+                    self.resolution,
+                    self.n_omega,
+                    sorted(self.records),
+                    version(),
+                )
+            ).encode()
+        )
         path = self.folder / f"{kind}-{tag.hexdigest()[:16]}.json"
         if path.exists():
             return json.loads(path.read_text())
@@ -76,17 +86,21 @@ class _Cache:
     def facts(self, reading: Reading) -> dict:
         if reading.frc_key() not in self.frc:
             self.frc[reading.frc_key()] = self._load(
-                "frc", reading.frc_key(),
-                lambda: frc_facts(reading, self.n_omega, self.stage))  # fmt: skip
+                "frc",
+                reading.frc_key(),
+                lambda: frc_facts(reading, self.n_omega, self.stage),
+            )
         if reading.points_key() not in self.points:
             self.stage(f"steady-state phases at A and B ({reading.name})")
             self.points[reading.points_key()] = self._load(
-                "points", reading.points_key(), lambda: point_phases(reading))  # fmt: skip
+                "points", reading.points_key(), lambda: point_phases(reading)
+            )
         if reading.map_key() not in self.maps:
             self.maps[reading.map_key()] = self._load(
-                "maps", reading.map_key(),
+                "maps",
+                reading.map_key(),
                 lambda: map_facts(reading, self.resolution, self.records, self.stage),
-            )  # fmt: skip
+            )
         if self.soil is None:
             self.soil = soil_facts()
             seismic = {k: v for k, v in self.records.items() if k != "christchurch"}
@@ -96,9 +110,13 @@ class _Cache:
             **self.frc[reading.frc_key()],
             "points": self.points[reading.points_key()],
         }
-        return {"bouc_wen": self.bouc_wen, "frc": frc,
-                "maps": self.maps[reading.map_key()], "soil": self.soil,
-                "T_is": self.T_is}  # fmt: skip
+        return {
+            "bouc_wen": self.bouc_wen,
+            "frc": frc,
+            "maps": self.maps[reading.map_key()],
+            "soil": self.soil,
+            "T_is": self.T_is,
+        }
 
 
 def reproduce(
@@ -136,8 +154,13 @@ def reproduce(
     t0 = time.perf_counter()
     recs = records_for(records)
     facts_of = _Cache(resolution, n_omega, recs, stage or (lambda s: None), cache)
-    result: dict[str, Any] = {"readings": {}, "facts": {}, "resolution": resolution,
-              "n_omega": n_omega, "records": {k: r.name for k, r in recs.items()}}  # fmt: skip
+    result: dict[str, Any] = {
+        "readings": {},
+        "facts": {},
+        "resolution": resolution,
+        "n_omega": n_omega,
+        "records": {k: r.name for k, r in recs.items()},
+    }
     for r in readings:
         facts = facts_of.facts(r)
         result["readings"][r.name] = {"reading": r.describe(), "rows": judge_all(facts)}
@@ -155,16 +178,25 @@ def claim_table(reading: Reading = PAPER, **kw) -> list[dict]:
 
 def markdown_table(result: dict, reading: str = "paper") -> str:
     """The claim table of one reading of `reproduce`'s result as markdown."""
-    lines = ["| # | where | claim | this project computes | verdict |",
-             "|---|---|---|---|---|"]  # fmt: skip
+    lines = [
+        "| # | where | claim | this project computes | verdict |",
+        "|---|---|---|---|---|",
+    ]
     label = {"finding": "", "sanity": "*sanity check:* ", "context": "*context:* "}
     for row in result["readings"][reading]["rows"]:
         claim = label[row.get("kind", "finding")] + row["claim"]
-        close = (f" (close call: {100 * row['gap']:.0f} % from its threshold)"
-                 if row.get("close") else "")  # fmt: skip
-        cells = [row["id"], row["where"], claim,
-                 f"{row['numbers']} *(test: {row['test']})*",
-                 f"**{row['verdict']}**{close}"]  # fmt: skip
+        close = (
+            f" (close call: {100 * row['gap']:.0f} % from its threshold)"
+            if row.get("close")
+            else ""
+        )
+        cells = [
+            row["id"],
+            row["where"],
+            claim,
+            f"{row['numbers']} *(test: {row['test']})*",
+            f"**{row['verdict']}**{close}",
+        ]
         lines.append("| " + " | ".join(c.replace("|", "/") for c in cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -175,19 +207,21 @@ def verdict_matrix(result: dict) -> str:
     checks' and the context rows' apart; `*` marks a close call (a deciding
     number within 10 % of its threshold)."""
     names = list(result["readings"])
-    short = {"reproduced": "yes", "partly": "partly", "not": "no",
-             "not checked": "n/a"}  # fmt: skip
-    lines = ["| # | " + " | ".join(names) + " |",
-             "|---|" + "---|" * len(names)]  # fmt: skip
+    short = {"reproduced": "yes", "partly": "partly", "not": "no", "not checked": "n/a"}
+    lines = ["| # | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
     rows = [result["readings"][n]["rows"] for n in names]
     tag = {"finding": "", "sanity": " (sanity)", "context": " (context)"}
     for i, row in enumerate(rows[0]):
-        cells = [short[r[i]["verdict"]] + ("*" if r[i].get("close") else "")
-                 for r in rows]  # fmt: skip
+        cells = [
+            short[r[i]["verdict"]] + ("*" if r[i].get("close") else "") for r in rows
+        ]
         kind = tag[row.get("kind", "finding")]
         lines.append(f"| {row['id']}{kind} | " + " | ".join(cells) + " |")
-    for kind, what in (("finding", "findings"), ("sanity", "sanity checks"),
-                       ("context", "context")):  # fmt: skip
+    for kind, what in (
+        ("finding", "findings"),
+        ("sanity", "sanity checks"),
+        ("context", "context"),
+    ):
         totals = []
         for r in rows:
             t = tally(r, kind)
@@ -217,21 +251,32 @@ def figure_tables(result: dict, reading: str = "paper") -> str:
     out = []
     for fig, best in PAPER_BEST.items():
         cols = facts[reading]["frc"][fig]
-        out += [f"**Fig. {fig}** (at the isolated-only resonance line, {reading}):",
-                "", "| T_h (s) | a_c/g isolated | HMD | HMDI | u2 (m) isolated | HMD "
-                "| HMDI |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+        out += [
+            f"**Fig. {fig}** (at the isolated-only resonance line, {reading}):",
+            "",
+            "| T_h (s) | a_c/g isolated | HMD | HMDI | u2 (m) isolated | HMD | HMDI |",
+            "|---|---|---|---|---|---|---|",
+        ]
         for k, col in cols.items():
-            vals = [_at(col, s, q) for q in ("a", "u") for s in ("isolated", "hmd",
-                                                                 "hmdi")]  # fmt: skip
+            vals = [
+                _at(col, s, q) for q in ("a", "u") for s in ("isolated", "hmd", "hmdi")
+            ]
             out.append(
                 f"| {float(k):g} | " + " | ".join(f"{v:.3f}" for v in vals) + " |"
             )
         ours = _best_T_h(facts[reading], fig)
-        flips = [n for n, f in facts.items()
-                 if all(np.isclose(v, best) for v in _best_T_h(f, fig).values())]  # fmt: skip
-        out += ["", f"Best HMDI column: the paper {best:g} s (a_c and u2); here a_c "
-                f"{ours['a']:g} s, u2 {ours['u']:g} s. Readings giving the paper's "
-                f"column in both: {', '.join(flips) or 'none'}.", ""]  # fmt: skip
+        flips = [
+            n
+            for n, f in facts.items()
+            if all(np.isclose(v, best) for v in _best_T_h(f, fig).values())
+        ]
+        out += [
+            "",
+            f"Best HMDI column: the paper {best:g} s (a_c and u2); here a_c "
+            f"{ours['a']:g} s, u2 {ours['u']:g} s. Readings giving the paper's "
+            f"column in both: {', '.join(flips) or 'none'}.",
+            "",
+        ]
     return "\n".join(out)
 
 
@@ -251,8 +296,9 @@ def write_figures(result: dict, out: str | Path, reading: str = "paper") -> list
     out, facts, paths = Path(out), result["facts"][reading], []
     for fig in PAPER_BEST:
         cols = facts["frc"][fig]
-        f, axes = plt.subplots(2, len(cols), figsize=(8, 4.6), sharex=True,
-                               sharey="row", squeeze=False)  # fmt: skip
+        f, axes = plt.subplots(
+            2, len(cols), figsize=(8, 4.6), sharex=True, sharey="row", squeeze=False
+        )
         for j, (k, col) in enumerate(cols.items()):
             om = np.asarray(col["omegas"])
             for i, q in enumerate(("a", "u")):
@@ -284,16 +330,22 @@ def write_figures(result: dict, out: str | Path, reading: str = "paper") -> list
                 f.colorbar(cs, ax=ax)
                 lev = m[f"iso_{q}"]
                 if g.min() < lev < g.max():
-                    ax.contour(x, y, g, levels=[lev], colors="k", linestyles=":",
-                               linewidths=2)  # fmt: skip
+                    ax.contour(
+                        x, y, g, levels=[lev], colors="k", linestyles=":", linewidths=2
+                    )
                 jj, ii = np.unravel_index(np.nanargmin(g), g.shape)
                 ax.plot(x[ii], y[jj], "x", color="tab:red", ms=9, mew=2)
-                ax.set_title(f"{lab}, {'hardening' if row == 'hard' else 'softening'}",
-                             fontsize=9)  # fmt: skip
+                ax.set_title(
+                    f"{lab}, {'hardening' if row == 'hard' else 'softening'}",
+                    fontsize=9,
+                )
                 ax.set_xlabel("$T_h$ (s)")
                 ax.set_ylabel(r"$\eta_I$")
-        f.suptitle(f"Fig. {name} computed ({reading}; light: low; dotted: "
-                   "isolation alone; x: the minimum)", fontsize=10)  # fmt: skip
+        f.suptitle(
+            f"Fig. {name} computed ({reading}; light: low; dotted: "
+            "isolation alone; x: the minimum)",
+            fontsize=10,
+        )
         f.tight_layout()
         paths.append(out / f"fig{name}.png")
         f.savefig(paths[-1], dpi=90)

@@ -9,7 +9,7 @@ import equinox as eqx
 import numpy as np
 
 from ..ground._motion import Record
-from ..model._params import _UNITS, Design, ParameterError, Structure
+from ..model._params import FIELD_UNITS, Design, ParameterError, Structure
 
 
 __all__ = [
@@ -41,7 +41,7 @@ def field_attrs(name: str) -> dict[str, str]:
         return {}
     cls = Design if name in Design.field_names() else Structure
     doc = {f.name: f.metadata.get("doc", name) for f in dataclasses.fields(cls)}[name]
-    unit = _UNITS.get(name, "").strip() or "1"
+    unit = FIELD_UNITS.get(name, "").strip() or "1"
     return {"long_name": doc.split(",")[0], "units": unit}
 
 

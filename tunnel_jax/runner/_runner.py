@@ -404,8 +404,11 @@ def label(
             mask = fl.reshape(shape + (1,) * len(extra))
             data[k] = (dims + extra, np.where(mask, np.nan, v), dict(attrs))
         else:
-            data[k] = (dims, np.full(shape, np.nan), {**attrs, "note": "not "
-                       "applicable to this system"})  # fmt: skip
+            data[k] = (
+                dims,
+                np.full(shape, np.nan),
+                {**attrs, "note": "not applicable to this system"},
+            )
     data["failed"] = (dims, fl, {"long_name": "the run failed (values are NaN)"})
     coords = {a.name: (a.name, a.values, field_attrs(a.name)) for a in axes}
     return xr.Dataset(data, coords=coords)

@@ -156,8 +156,9 @@ def _write_all(writes) -> None:
     from zarr.core.sync import sync
 
     async def both():
-        await asyncio.gather(*(arr._async_array.setitem(region, value)
-                               for arr, region, value in writes))  # fmt: skip
+        await asyncio.gather(
+            *(arr._async_array.setitem(region, value) for arr, region, value in writes)
+        )
 
     try:
         sync(both())
@@ -224,24 +225,47 @@ class ZarrStore(AbstractStore):
         for dt, width in widths.items():
             dtype = np.dtype(dt)
             fill = False if dtype.kind == "b" else np.nan
-            p.create_array(dt, shape=(n, width), chunks=(chunk_size, width),
-                           dtype=dtype, fill_value=fill, compressors=None,
-                           dimension_names=("point", f"{dt}_column"))  # fmt: skip
-        pt = p.create_array("point", shape=(n,), chunks=(chunk_size,),
-                            dtype=np.int64, fill_value=-1, compressors=None,
-                            dimension_names=("point",))  # fmt: skip
+            p.create_array(
+                dt,
+                shape=(n, width),
+                chunks=(chunk_size, width),
+                dtype=dtype,
+                fill_value=fill,
+                compressors=None,
+                dimension_names=("point", f"{dt}_column"),
+            )
+        pt = p.create_array(
+            "point",
+            shape=(n,),
+            chunks=(chunk_size,),
+            dtype=np.int64,
+            fill_value=-1,
+            compressors=None,
+            dimension_names=("point",),
+        )
         pt[:] = np.asarray(order, dtype=np.int64)
-        p.create_array("chunk_done", shape=(n_chunks,), chunks=(1,), dtype=bool,
-                       fill_value=False, compressors=None,
-                       dimension_names=("chunk",))  # fmt: skip
-        p.attrs.update({"chunk_size": int(chunk_size), "n": int(n),
-                        "packing": packing})  # fmt: skip
+        p.create_array(
+            "chunk_done",
+            shape=(n_chunks,),
+            chunks=(1,),
+            dtype=bool,
+            fill_value=False,
+            compressors=None,
+            dimension_names=("chunk",),
+        )
+        p.attrs.update({"chunk_size": int(chunk_size), "n": int(n), "packing": packing})
         # Last: the marker that the store is whole and whose it is.
-        g.attrs.update({"fingerprint": json.dumps(self.fingerprint),
-                        _STATE: "running"})  # fmt: skip
+        g.attrs.update({"fingerprint": json.dumps(self.fingerprint), _STATE: "running"})
 
-    def prepare(self, n: int, chunk_size: int, layout: dict, order: np.ndarray,
-                *, process: int = 0) -> int:  # fmt: skip
+    def prepare(
+        self,
+        n: int,
+        chunk_size: int,
+        layout: dict,
+        order: np.ndarray,
+        *,
+        process: int = 0,
+    ) -> int:
         """Open (process 0: create if absent) the store for `n` points in chunks of
         `chunk_size`; returns the chunk size of the store (an existing store
         keeps its own). Other processes wait for process 0 to create it."""
@@ -280,8 +304,9 @@ class ZarrStore(AbstractStore):
         self.chunk_size = int(p.attrs["chunk_size"])
         self.n_chunks = math.ceil(n / self.chunk_size)
         self.n = n
-        self.packing = {k: (v[0], int(v[1]), tuple(v[2]))
-                        for k, v in p.attrs["packing"].items()}  # fmt: skip
+        self.packing = {
+            k: (v[0], int(v[1]), tuple(v[2])) for k, v in p.attrs["packing"].items()
+        }
         return self.chunk_size
 
     # -- chunks -------------------------------------------------------------
@@ -295,8 +320,10 @@ class ZarrStore(AbstractStore):
     def done_chunks(self) -> np.ndarray:
         """The completed-chunk mask (reads only the mask)."""
         zarr = _need_zarr()
-        return np.asarray(zarr.open_group(str(self.path / _GROUP), mode="r")
-                          ["chunk_done"][:], dtype=bool)  # fmt: skip
+        return np.asarray(
+            zarr.open_group(str(self.path / _GROUP), mode="r")["chunk_done"][:],
+            dtype=bool,
+        )
 
     def _arrays(self) -> dict:
         if self._open is None:
@@ -317,8 +344,10 @@ class ZarrStore(AbstractStore):
         a = c * self._chunk
         b = min(a + self._chunk, self.n)
         arrays = self._arrays()
-        packed = {dt: np.empty((b - a, arrays[dt].shape[1]), arrays[dt].dtype)
-                  for dt in {v[0] for v in self.packing.values()}}  # fmt: skip
+        packed = {
+            dt: np.empty((b - a, arrays[dt].shape[1]), arrays[dt].dtype)
+            for dt in {v[0] for v in self.packing.values()}
+        }
         for k, (dt, start, shape) in self.packing.items():
             width = math.prod(shape)
             packed[dt][:, start : start + width] = np.asarray(results[k])[
@@ -352,8 +381,10 @@ class ZarrStore(AbstractStore):
         """The flat results in grid order, with `done`."""
         arrays = self._arrays()
         order = np.asarray(arrays["point"][:])
-        data = {dt: np.asarray(arrays[dt][:]) for dt in {v[0] for v in
-                                                           self.packing.values()}}  # fmt: skip
+        data = {
+            dt: np.asarray(arrays[dt][:])
+            for dt in {v[0] for v in self.packing.values()}
+        }
         out = {}
         for k, (dt, start, shape) in self.packing.items():
             v = data[dt][:, start : start + math.prod(shape)].reshape(-1, *shape)

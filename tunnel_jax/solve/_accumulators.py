@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float, Int
 
-from ..model._params import _as_float
+from ..model._params import as_float
 
 
 __all__ = [
@@ -78,7 +78,7 @@ class SmoothMax(AbstractAccumulator):
     """
 
     keys: tuple[str, ...] = eqx.field(static=True)
-    p: Float[Array, ""] = eqx.field(converter=_as_float)
+    p: Float[Array, ""] = eqx.field(converter=as_float)
 
     def init(self, out, t):
         def one(x):

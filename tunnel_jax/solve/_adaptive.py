@@ -15,7 +15,7 @@ from ..ground._motion import AbstractGroundMotion, Harmonic, Record
 from ..model._params import Design, ParameterError, Structure
 from ..systems._model import Model, SystemLike
 from ._history import TimeHistory, fixed_history
-from ._kernel import _finite
+from ._kernel import all_finite
 from ._peaks import SolverError, make_peaks
 from ._step import model_substeps
 
@@ -215,7 +215,7 @@ def _history(model, dyn, ground, ts, ys, result=None):
     outs = jax.vmap(one)(ys, ag)
     state = dict(zip(model.state_names, ys, strict=True))
     running = {k: jnp.max(jnp.abs(outs[k])) for k in model.system.peak_outputs}
-    ok = _finite(ys) & _finite(outs)
+    ok = all_finite(ys) & all_finite(outs)
     if result is not None:
         ok = ok & (result == diffrax.RESULTS.successful)
     pk = make_peaks(model, running, ~ok)

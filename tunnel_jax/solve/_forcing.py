@@ -16,7 +16,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float, Int
 
 from ..ground._motion import Harmonic, Record
-from ..model._params import _as_float
+from ..model._params import as_float
 
 
 __all__ = ["AbstractForcing", "HarmonicForcing", "SampledForcing"]
@@ -60,7 +60,7 @@ class SampledForcing(AbstractForcing):
     """
 
     accel: Float[Array, " n"]
-    sample_dt: Float[Array, ""] = eqx.field(converter=_as_float)
+    sample_dt: Float[Array, ""] = eqx.field(converter=as_float)
     scale: Float[ArrayLike, ""] = 1.0  # a Python float stays weakly typed
 
     @classmethod
@@ -98,8 +98,8 @@ class HarmonicForcing(AbstractForcing):
     - `periods`: the default number of periods to integrate.
     """
 
-    Omega: Float[Array, ""] = eqx.field(converter=_as_float)
-    a: Float[Array, ""] = eqx.field(converter=_as_float)
+    Omega: Float[Array, ""] = eqx.field(converter=as_float)
+    a: Float[Array, ""] = eqx.field(converter=as_float)
     steps_per_period: Int[ArrayLike, ""] = eqx.field(converter=jnp.asarray)
     periods: Int[ArrayLike, ""] = eqx.field(converter=jnp.asarray, default=1)
 

@@ -29,7 +29,7 @@ from ._forcing import AbstractForcing
 from ._solvers import FsalRK4
 
 
-__all__ = ["BLOCK", "Integration", "integrate"]
+__all__ = ["BLOCK", "Integration", "all_finite", "integrate"]
 
 #: Intervals per block of the kernel's loop (`integrate(block=...)`): a point that
 #: has finished is frozen once per block, not once per interval.
@@ -52,7 +52,8 @@ def _is_acc(x) -> bool:
     return isinstance(x, AbstractAccumulator)
 
 
-def _finite(tree) -> Bool[Array, ""]:
+def all_finite(tree) -> Bool[Array, ""]:
+    """Whether every leaf of `tree` is finite everywhere (True for no leaves)."""
     leaves = [jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(tree)]
     return jnp.all(jnp.stack(leaves)) if leaves else jnp.asarray(True)
 
@@ -177,5 +178,5 @@ def integrate(
         carry = jax.lax.fori_loop(0, n_steps, body, carry)
     y, _, state = carry
     result = jax.tree.map(lambda a, s: a.finish(s), accs, state, is_leaf=_is_acc)
-    failed = ~(_finite(result) & _finite(y))
+    failed = ~(all_finite(result) & all_finite(y))
     return Integration(None if accumulator is None else result, y, failed)

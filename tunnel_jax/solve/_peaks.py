@@ -119,8 +119,9 @@ def peaks(
     **Returns:** a `Peaks`.
     """
     if not isinstance(record, Record):
-        raise ParameterError("peaks() needs a sampled Record; for harmonic input use "
-                             "steady_state().")  # fmt: skip
+        raise ParameterError(
+            "peaks() needs a sampled Record; for harmonic input use steady_state()."
+        )
     if record.accel.ndim > 1:
         # a stack of records (`Record.stack`): one record per lane
         def one(r):

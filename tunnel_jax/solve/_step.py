@@ -193,8 +193,9 @@ def _host_bound(structure, design, system, values) -> float:
     )
     if not values:  # one configuration: one compiled program (cacheable), not
         # the ~100 small programs of op-by-op dispatch (0.8-1.0 s in a new process)
-        M, C, K = (np.asarray(x, dtype=float) for x in _matrices_one(
-            structure, design, system))  # fmt: skip
+        M, C, K = (
+            np.asarray(x, dtype=float) for x in _matrices_one(structure, design, system)
+        )
         return float(_pencil_bound_np(M, C, K))
     names = tuple(values)
     flat = [np.asarray(values[k]).ravel() for k in names]
@@ -205,8 +206,10 @@ def _host_bound(structure, design, system, values) -> float:
         size = chunk[0].size
         pad = 1 << max(4, (size - 1).bit_length())  # few shapes, few compiles
         chunk = [np.concatenate([v, np.full(pad - size, v[-1])]) for v in chunk]
-        M, C, K = (np.asarray(x)[:size] for x in _matrices_batch(
-            structure, design, system, names, *chunk))  # fmt: skip
+        M, C, K = (
+            np.asarray(x)[:size]
+            for x in _matrices_batch(structure, design, system, names, *chunk)
+        )
         best = max(best, float(np.max(_pencil_bound_np(M, C, K))))
     return best
 

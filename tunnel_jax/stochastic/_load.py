@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array
 
-from ..model._params import ParameterError, _as_float, _concrete
+from ..model._params import ParameterError, as_float, concrete
 from ._peak import AbstractPeakFactor, as_peak_factor
 from ._response import _DAVENPORT, stochastic_response
 from ._spectra import AbstractGroundSpectrum
@@ -41,7 +41,7 @@ class StationaryLoad(eqx.Module):
     """
 
     psd: AbstractGroundSpectrum
-    duration: Array | float = eqx.field(converter=_as_float, default=20.0)
+    duration: Array | float = eqx.field(converter=as_float, default=20.0)
     peak_factor: AbstractPeakFactor = _DAVENPORT
     statistic: str = eqx.field(static=True, default="rms")
     name: str = eqx.field(static=True, default="stationary")
@@ -58,7 +58,7 @@ class StationaryLoad(eqx.Module):
                 f"StationaryLoad.statistic = {self.statistic!r} is unknown: use "
                 "'rms' or 'peak'."
             )
-        c = _concrete(self.duration)
+        c = concrete(self.duration)
         if c is not None and not (np.all(np.isfinite(c)) and np.all(c > 0)):
             raise ParameterError(
                 f"StationaryLoad.duration = {float(np.ravel(c)[0])!r} s is out of "
@@ -75,9 +75,14 @@ class StationaryLoad(eqx.Module):
         constrained value, and whether the fixed point failed or the equivalent
         system is unstable.
         """
-        r = stochastic_response(structure, design, self.psd, system,
-                                duration=self.duration,
-                                peak_factor=self.peak_factor)  # fmt: skip
+        r = stochastic_response(
+            structure,
+            design,
+            self.psd,
+            system,
+            duration=self.duration,
+            peak_factor=self.peak_factor,
+        )
         a = (r.rms if self.statistic == "rms" else r.peak)["a_c"] / structure.g
         u = r.peak["u2"] / (2 * structure.l_x)
         failed = ~(r.converged & r.stable & jnp.isfinite(a) & jnp.isfinite(u))

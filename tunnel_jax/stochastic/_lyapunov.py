@@ -23,8 +23,11 @@ _NEUTRAL = 1e-11
 
 @jax.custom_batching.custom_vmap
 def _eig(A):
-    return tuple(jax.lax.linalg.eig(A, compute_left_eigenvectors=True,
-                                    compute_right_eigenvectors=True))  # fmt: skip
+    return tuple(
+        jax.lax.linalg.eig(
+            A, compute_left_eigenvectors=True, compute_right_eigenvectors=True
+        )
+    )
 
 
 @_eig.def_vmap

@@ -18,6 +18,7 @@ import numpy as np
 import xarray as xr
 
 from ..model._params import Design, ParameterError, Structure, check_parameters
+from ..model._peak_table import peak_attrs
 from ..runner._axes import parse_axis, with_fields
 from ..runner._provenance import now, scalar_fields, version
 from ..runner._runner import grid, label, run_batch, warn_failed
@@ -32,19 +33,8 @@ __all__ = ["STOCHASTIC_VARIABLES", "stochastic_map"]
 
 #: The variables of a stochastic map, with their attributes.
 VAR_ATTRS = {
-    "a_c_max_g": {"long_name": "expected peak absolute content acceleration / g",
-                  "units": "1"},
-    "u2_norm": {"long_name": "expected peak frame displacement / (2 l_x)",
-                "units": "1"},
-    "stroke_max": {"long_name": "expected peak isolator stroke |u2 - u1|",
-                   "units": "m"},
-    "u_h_max": {"long_name": "expected peak HMD displacement", "units": "m"},
-    "a_c_max": {"long_name": "expected peak absolute content acceleration",
-                "units": "m/s^2"},
-    "u2_max": {"long_name": "expected peak frame displacement relative to the "
-               "ground", "units": "m"},
-    "a_c_rms_g": {"long_name": "RMS absolute content acceleration / g",
-                  "units": "1"},
+    **peak_attrs("expected "),  # the expected peaks: the one peak table's words
+    "a_c_rms_g": {"long_name": "RMS absolute content acceleration / g", "units": "1"},
     "a_c_rms": {"long_name": "RMS absolute content acceleration", "units": "m/s^2"},
     "u2_rms": {"long_name": "RMS frame displacement", "units": "m"},
     "stroke_rms": {"long_name": "RMS isolator stroke", "units": "m"},
@@ -53,7 +43,7 @@ VAR_ATTRS = {
     "z_rms": {"long_name": "RMS Bouc-Wen variable z", "units": "1"},
     "c_eq": {"long_name": "equivalent-linear Bouc-Wen c_eq", "units": "1/m"},
     "k_eq": {"long_name": "equivalent-linear Bouc-Wen k_eq", "units": "1/s"},
-}  # fmt: skip
+}
 STOCHASTIC_VARIABLES: tuple[str, ...] = tuple(VAR_ATTRS)
 _REFERENCES: tuple[tuple[SystemName, tuple[str, ...]], ...] = (
     ("fixed", ("a_c_max_g", "a_c_rms_g")),
@@ -64,35 +54,63 @@ _REFERENCES: tuple[tuple[SystemName, tuple[str, ...]], ...] = (
 def _point_dict(structure, res, system) -> dict:
     g, two_lx = structure.g, 2 * structure.l_x
     r, p = res.rms, res.peak
-    out = {"a_c_max_g": p["a_c"] / g, "a_c_max": p["a_c"], "a_c_rms_g": r["a_c"] / g,
-           "a_c_rms": r["a_c"]}  # fmt: skip
+    out = {
+        "a_c_max_g": p["a_c"] / g,
+        "a_c_max": p["a_c"],
+        "a_c_rms_g": r["a_c"] / g,
+        "a_c_rms": r["a_c"],
+    }
     if "u2" in r:
-        out.update(u2_norm=p["u2"] / two_lx, u2_max=p["u2"], u2_rms=r["u2"],
-                   stroke_max=p["stroke"], stroke_rms=r["stroke"])  # fmt: skip
+        out.update(
+            u2_norm=p["u2"] / two_lx,
+            u2_max=p["u2"],
+            u2_rms=r["u2"],
+            stroke_max=p["stroke"],
+            stroke_rms=r["stroke"],
+        )
     if system.n_hysteretic:
-        out.update(u_h_max=p["u_h"], u_h_rms=r["u_h"], Delta_h_rms=r["Delta_h"],
-                   z_rms=r["z"], c_eq=res.c_eq, k_eq=res.k_eq)  # fmt: skip
+        out.update(
+            u_h_max=p["u_h"],
+            u_h_rms=r["u_h"],
+            Delta_h_rms=r["Delta_h"],
+            z_rms=r["z"],
+            c_eq=res.c_eq,
+            k_eq=res.k_eq,
+        )
     bad = ~(res.converged & res.stable & jnp.isfinite(r["a_c"]))
     out["failed"] = bad
     return out
 
 
-def _grid_response(structure, design, psd, axes, system, duration, method="newton",
-                   peak_factor=_DAVENPORT, **run_kw):  # fmt: skip
+def _grid_response(
+    structure,
+    design,
+    psd,
+    axes,
+    system,
+    duration,
+    method="newton",
+    peak_factor=_DAVENPORT,
+    **run_kw,
+):
     names = tuple(a.name for a in axes)
     values = grid(axes) or (np.zeros(1),)
 
     def one(*vals):
         s, d = with_fields(structure, design, dict(zip(names, vals, strict=True)))
-        res = stochastic_response(s, d, psd, system, duration=duration,
-                                  method=method, peak_factor=peak_factor)  # fmt: skip
+        res = stochastic_response(
+            s, d, psd, system, duration=duration, method=method, peak_factor=peak_factor
+        )
         return _point_dict(s, res, system)
 
     point = one if axes else (lambda _: one())
-    return run_batch(point, values, statics=(structure, design, psd),
-                     config=("stochastic", names, system, float(duration), method,
-                            peak_factor),
-                     **run_kw)  # fmt: skip
+    return run_batch(
+        point,
+        values,
+        statics=(structure, design, psd),
+        config=("stochastic", names, system, float(duration), method, peak_factor),
+        **run_kw,
+    )
 
 
 def _psd_attrs(psd) -> dict[str, str | float]:
@@ -173,9 +191,20 @@ def stochastic_map(
         )
     axes = (xa, ya)
     t0 = time.perf_counter()
-    buf = _grid_response(structure, design, psd, axes, system, duration, method,
-                         peak_factor, chunk_size=chunk_size, shard=shard, progress=progress,
-                         desc="stochastic map")  # fmt: skip
+    buf = _grid_response(
+        structure,
+        design,
+        psd,
+        axes,
+        system,
+        duration,
+        method,
+        peak_factor,
+        chunk_size=chunk_size,
+        shard=shard,
+        progress=progress,
+        desc="stochastic map",
+    )
     ds = label(buf, axes, VAR_ATTRS)
     for k in STOCHASTIC_VARIABLES:
         if "note" in ds[k].attrs:
@@ -185,16 +214,27 @@ def stochastic_map(
         ref_sys = as_system(name)
         ref_axes = [a for a in axes if a.name not in ref_sys.unread_fields]
         shape = tuple(a.values.size for a in ref_axes)
-        res = _grid_response(structure, design, psd, ref_axes, ref_sys, duration,
-                             peak_factor=peak_factor, progress=False)  # fmt: skip
+        res = _grid_response(
+            structure,
+            design,
+            psd,
+            ref_axes,
+            ref_sys,
+            duration,
+            peak_factor=peak_factor,
+            progress=False,
+        )
         dims = tuple(a.name for a in ref_axes)
         for k in keys:
             attrs = VAR_ATTRS[k]
             refs[f"ref_{name}_{k}"] = xr.DataArray(
-                res[k].reshape(shape), dims=dims,
-                attrs={"long_name": f"{attrs['long_name']}, {name} system",
-                       "units": attrs["units"]},
-            )  # fmt: skip
+                res[k].reshape(shape),
+                dims=dims,
+                attrs={
+                    "long_name": f"{attrs['long_name']}, {name} system",
+                    "units": attrs["units"],
+                },
+            )
     ds = ds.assign(refs)
     ds = ds.assign(minima(ds, xa.name, ya.name))
     v = ds["a_c_rms_g"].values
@@ -218,9 +258,17 @@ def stochastic_map(
         "created": now(),
         "wall_time_s": float(time.perf_counter() - t0),
         "n_failed": np.int32(n_failed),
-        "fingerprint": json.dumps({"x": [xa.name, xa.values.tolist()[:3]],
-                                   "y": [ya.name, ya.values.tolist()[:3]]}),
-    }  # fmt: skip
-    warn_failed(n_failed, ds["failed"].size, "stochastic map points",
-                f" (system {system.name!r})")  # fmt: skip
+        "fingerprint": json.dumps(
+            {
+                "x": [xa.name, xa.values.tolist()[:3]],
+                "y": [ya.name, ya.values.tolist()[:3]],
+            }
+        ),
+    }
+    warn_failed(
+        n_failed,
+        ds["failed"].size,
+        "stochastic map points",
+        f" (system {system.name!r})",
+    )
     return ds

@@ -59,8 +59,9 @@ def _fft_size(n: int) -> int:
     return 1 << int(np.ceil(np.log2(2 * n)))
 
 
-def stationary_record(key, psd: AbstractGroundSpectrum, n: int, dt: float,
-                      omega_max: float):  # fmt: skip
+def stationary_record(
+    key, psd: AbstractGroundSpectrum, n: int, dt: float, omega_max: float
+):
     """One stationary sample of xdd_G at t = 0, dt, ..., (n - 1) dt (m/s^2).
 
     **Arguments:**
@@ -137,8 +138,9 @@ def monte_carlo(
     model_keys = tuple(k for k in keys if k != "xdd_G")
 
     def point(i):
-        rec = stationary_record(jax.random.fold_in(jax.random.key(seed), i), psd, n,
-                                dt, omega_max)  # fmt: skip
+        rec = stationary_record(
+            jax.random.fold_in(jax.random.key(seed), i), psd, n, dt, omega_max
+        )
         model = Model(structure, design, system)
         acc = Windowed(MeanSquare(model_keys), start, n)
         res = integrate(model, SampledForcing(rec, dt), acc, substeps=substeps)
@@ -148,10 +150,15 @@ def monte_carlo(
         return out
 
     idx = np.arange(n_records)
-    buf = run_batch(point, (idx,), statics=(structure, design, psd),
-                    config=("mc", system, n, start, dt, substeps, omega_max, seed,
-                            model_keys), chunk_size=chunk_size,
-                    progress=progress, desc="Monte Carlo")  # fmt: skip
+    buf = run_batch(
+        point,
+        (idx,),
+        statics=(structure, design, psd),
+        config=("mc", system, n, start, dt, substeps, omega_max, seed, model_keys),
+        chunk_size=chunk_size,
+        progress=progress,
+        desc="Monte Carlo",
+    )
     assert buf is not None  # None only with a store, on a process other than 0
     ok = ~buf["failed"]
     out: dict[str, Any] = {"failed": int((~ok).sum())}

@@ -173,8 +173,13 @@ class Vanmarcke(AbstractPeakFactor):
         s = (0.5 * (b - a) * x + 0.5 * (a + b)).ravel()  # in (0, 1)
         ws = (0.5 * (b - a) * w).ravel()
         r = jnp.expand_dims(r_hi, -1) * s
-        F = vanmarcke_cdf(r, jnp.expand_dims(nu0, -1), jnp.expand_dims(duration, -1),
-                          jnp.expand_dims(delta, -1), self.exponent)  # fmt: skip
+        F = vanmarcke_cdf(
+            r,
+            jnp.expand_dims(nu0, -1),
+            jnp.expand_dims(duration, -1),
+            jnp.expand_dims(delta, -1),
+            self.exponent,
+        )
         return r_hi * jnp.sum((1 - F) * ws, axis=-1)
 
 

@@ -20,7 +20,7 @@ import numpy as np
 import optimistix as optx
 from jaxtyping import Array, Float
 
-from ..model._params import Design, ParameterError, Structure, _concrete
+from ..model._params import Design, ParameterError, Structure, concrete
 from ..systems._base import AbstractSystem
 from ..systems._model import Model, SystemLike, as_system
 from ._equivalent import bouc_wen_equivalent
@@ -29,8 +29,12 @@ from ._peak import AbstractPeakFactor, Davenport, Vanmarcke, as_peak_factor
 from ._spectra import AbstractGroundSpectrum
 
 
-__all__ = ["PEAK_FACTORS", "StochasticResponse", "spectral_lambda1",
-           "stochastic_response"]  # fmt: skip
+__all__ = [
+    "PEAK_FACTORS",
+    "StochasticResponse",
+    "spectral_lambda1",
+    "stochastic_response",
+]
 
 _DAVENPORT = Davenport()
 
@@ -119,8 +123,10 @@ def _blocks(model: Model, psd: AbstractGroundSpectrum, lin=None):
     def on_q(coef):
         return jnp.zeros((n,), M.dtype).at[:nd].set(jnp.asarray(coef, M.dtype))
 
-    rows = {k: on_q(v) for k, v in
-            model.system.displacement_outputs(model.structure).items()}  # fmt: skip
+    rows = {
+        k: on_q(v)
+        for k, v in model.system.displacement_outputs(model.structure).items()
+    }
     # a_c = row_c . q'' + xdd_G (the feedthrough Df (1 - row_c M^-1 r) w is zero:
     # M^-1 r is the rigid translation, which row_c reads as 1).
     row_c = model.system.displacement_outputs(model.structure)["u_c"]
@@ -187,8 +193,9 @@ def _lambda1(A, B, row, S0, serial):
     else:
         # lambda_1 does not depend on the eigenvectors' scaling, so their
         # derivative (valid for distinct eigenvalues) gives its derivative.
-        a, V = jax.lax.linalg.eig(A, compute_left_eigenvectors=False,
-                                  enable_eigvec_derivs=True)  # fmt: skip
+        a, V = jax.lax.linalg.eig(
+            A, compute_left_eigenvectors=False, enable_eigvec_derivs=True
+        )
         Vinv = jnp.linalg.inv(V)
     r = (row.astype(V.dtype) @ V) * (Vinv @ B.astype(V.dtype))
     r = jnp.where(jnp.abs(a) <= 1e-11 * jnp.max(jnp.abs(a)), 0.0, r)
@@ -223,8 +230,7 @@ def _fixed_point(model, psd, max_steps, rtol, atol, relaxation, method):
         d = model.design
         lin = (theta[0] / d.u_y, theta[1] / d.u_y)
         s_dd, s_z, e_dz = _link_statistics(model, psd, lin)
-        c_eq, k_eq = bouc_wen_equivalent(s_dd, s_z, e_dz, d.u_y, d.A, d.beta,
-                                         d.gamma)  # fmt: skip
+        c_eq, k_eq = bouc_wen_equivalent(s_dd, s_z, e_dz, d.u_y, d.A, d.beta, d.gamma)
         return jnp.stack([c_eq * d.u_y, k_eq * d.u_y])
 
     def update(theta, args):
@@ -247,8 +253,12 @@ def _fixed_point(model, psd, max_steps, rtol, atol, relaxation, method):
             sg = jax.lax.stop_gradient
             J = jax.jacfwd(lambda t: wen(t, sg(args)) - t)(sg(theta))
             det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
-            inv = jnp.stack([jnp.stack([J[1, 1], -J[0, 1]]),
-                             jnp.stack([-J[1, 0], J[0, 0]])]) / det  # fmt: skip
+            inv = (
+                jnp.stack(
+                    [jnp.stack([J[1, 1], -J[0, 1]]), jnp.stack([-J[1, 0], J[0, 0]])]
+                )
+                / det
+            )
             return theta - inv @ (wen(theta, args) - theta)
 
         sol = optx.fixed_point(
@@ -285,7 +295,7 @@ def _check(
         )
     if not isinstance(structure, Structure) or not isinstance(design, Design):
         raise ParameterError("structure and design must be a Structure and a Design.")
-    c = _concrete(duration)
+    c = concrete(duration)
     if c is not None and not (np.all(np.isfinite(c)) and np.all(c > 0)):
         raise ParameterError(
             f"duration = {float(np.ravel(c)[0])!r} s is out of range: it must be > 0 "
@@ -293,7 +303,7 @@ def _check(
         )
     system = as_system(system)
     if system.n_hysteretic:
-        n = _concrete(design.n)
+        n = concrete(design.n)
         if n is not None and not np.all(n == 1):
             raise ParameterError(
                 f"Design.n = {float(np.ravel(n)[0])!r} is out of range for the "
@@ -378,8 +388,9 @@ def stochastic_response(
         if peak_factor.needs_lambda1:
             lam1 = spectral_lambda1(A, B, row, psd.S0)
             ratio = lam1**2 / jnp.maximum(var * lam2, 1e-300)
-            delta[k] = jnp.where(jnp.isfinite(lam2),
-                                 jnp.sqrt(jnp.clip(1 - ratio, 0.0, 1.0)), 1.0)  # fmt: skip
+            delta[k] = jnp.where(
+                jnp.isfinite(lam2), jnp.sqrt(jnp.clip(1 - ratio, 0.0, 1.0)), 1.0
+            )
         pf[k] = peak_factor(var, lam1, lam2, duration)
         peak[k] = pf[k] * rms[k]
     if system.n_hysteretic:
@@ -391,8 +402,9 @@ def stochastic_response(
     lam = eig_inverse(A_sg)[0].real  # a flag: no derivative
     lam = jnp.where(finite, lam, jnp.nan)
     # stable, apart from the neutral drift mode of psi = 0
-    stable = jnp.max(jnp.where(jnp.abs(lam) <= 1e-11 * jnp.max(jnp.abs(lam)),
-                               -1.0, lam)) < 0  # fmt: skip
+    stable = (
+        jnp.max(jnp.where(jnp.abs(lam) <= 1e-11 * jnp.max(jnp.abs(lam)), -1.0, lam)) < 0
+    )
     nan = jnp.nan * jnp.ones_like(P[0, 0])
     c_eq, k_eq = (nan, nan) if lin is None else lin
     names = (
@@ -400,6 +412,18 @@ def stochastic_response(
     )
     names = names + tuple(f"xf{i}" for i in range(P.shape[0] - len(names)))
     return StochasticResponse(
-        rms, rate, nu0, pf, peak, delta, jnp.asarray(duration, dtype=P.dtype), c_eq, k_eq,
-        jnp.asarray(ok), jnp.asarray(steps), stable, P, names,
-    )  # fmt: skip
+        rms,
+        rate,
+        nu0,
+        pf,
+        peak,
+        delta,
+        jnp.asarray(duration, dtype=P.dtype),
+        c_eq,
+        k_eq,
+        jnp.asarray(ok),
+        jnp.asarray(steps),
+        stable,
+        P,
+        names,
+    )

@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ..model._params import ParameterError, _as_float, _concrete
+from ..model._params import ParameterError, as_float, concrete
 from ._peak import davenport_peak_factor
 
 
@@ -40,7 +40,7 @@ OMEGA_CUT = 2 * math.pi * 25.0
 
 def _check_positive(cls, **values) -> None:
     for name, v in values.items():
-        c = _concrete(v)
+        c = concrete(v)
         if c is None:
             continue
         ok = np.isfinite(c) & (c > 0)
@@ -117,13 +117,14 @@ class KanaiTajimi(AbstractGroundSpectrum):
     - `omega_g`: the soil frequency (rad/s); `zeta_g`: the soil damping ratio.
     """
 
-    S0: Float[Array, ""] = eqx.field(converter=_as_float)
-    omega_g: Float[Array, ""] = eqx.field(converter=_as_float)
-    zeta_g: Float[Array, ""] = eqx.field(converter=_as_float)
+    S0: Float[Array, ""] = eqx.field(converter=as_float)
+    omega_g: Float[Array, ""] = eqx.field(converter=as_float)
+    zeta_g: Float[Array, ""] = eqx.field(converter=as_float)
 
     def __check_init__(self):
-        _check_positive("KanaiTajimi", S0=self.S0, omega_g=self.omega_g,
-                        zeta_g=self.zeta_g)  # fmt: skip
+        _check_positive(
+            "KanaiTajimi", S0=self.S0, omega_g=self.omega_g, zeta_g=self.zeta_g
+        )
 
     def filter(self):
         wg, zg = self.omega_g, self.zeta_g
@@ -152,16 +153,21 @@ class CloughPenzien(AbstractGroundSpectrum):
     - `omega_f`, `zeta_f`: the high-pass filter's frequency (rad/s) and damping.
     """
 
-    S0: Float[Array, ""] = eqx.field(converter=_as_float)
-    omega_g: Float[Array, ""] = eqx.field(converter=_as_float)
-    zeta_g: Float[Array, ""] = eqx.field(converter=_as_float)
-    omega_f: Float[Array, ""] = eqx.field(converter=_as_float)
-    zeta_f: Float[Array, ""] = eqx.field(converter=_as_float)
+    S0: Float[Array, ""] = eqx.field(converter=as_float)
+    omega_g: Float[Array, ""] = eqx.field(converter=as_float)
+    zeta_g: Float[Array, ""] = eqx.field(converter=as_float)
+    omega_f: Float[Array, ""] = eqx.field(converter=as_float)
+    zeta_f: Float[Array, ""] = eqx.field(converter=as_float)
 
     def __check_init__(self):
-        _check_positive("CloughPenzien", S0=self.S0, omega_g=self.omega_g,
-                        zeta_g=self.zeta_g, omega_f=self.omega_f,
-                        zeta_f=self.zeta_f)  # fmt: skip
+        _check_positive(
+            "CloughPenzien",
+            S0=self.S0,
+            omega_g=self.omega_g,
+            zeta_g=self.zeta_g,
+            omega_f=self.omega_f,
+            zeta_f=self.zeta_f,
+        )
 
     def filter(self):
         wg, zg, wf, zf = self.omega_g, self.zeta_g, self.omega_f, self.zeta_f
@@ -190,7 +196,7 @@ class WhiteNoise(AbstractGroundSpectrum):
     - `S0`: the two-sided density (m^2/s^3).
     """
 
-    S0: Float[Array, ""] = eqx.field(converter=_as_float)
+    S0: Float[Array, ""] = eqx.field(converter=as_float)
 
     def __check_init__(self):
         _check_positive("WhiteNoise", S0=self.S0)
@@ -233,7 +239,7 @@ def pga_to_S0(
     **Returns:** S0 (m^2/s^3).
     """
     for name, v in (("pga", pga), ("duration", duration), ("omega_cut", omega_cut)):
-        c = _concrete(v)
+        c = concrete(v)
         if c is not None and not (np.all(np.isfinite(c)) and np.all(c > 0)):
             raise ParameterError(
                 f"pga_to_S0: {name} = {float(np.ravel(c)[0])!r} is out of range: it "

@@ -103,8 +103,10 @@ def stochastic_tune(
     if not vary:
         raise ParameterError("vary is empty: give at least one field.")
     vary = tuple(check_field("vary", v, system) for v in vary)
-    bounds = {**{k: DEFAULT_BOUNDS[k] for k in vary if k in DEFAULT_BOUNDS},
-              **(bounds or {})}  # fmt: skip
+    bounds = {
+        **{k: DEFAULT_BOUNDS[k] for k in vary if k in DEFAULT_BOUNDS},
+        **(bounds or {}),
+    }
     for k in vary:
         if k not in bounds:
             raise ParameterError(f"bounds: give (lo, hi) for {k!r}.")
@@ -121,8 +123,10 @@ def stochastic_tune(
         s, d = with_fields(structure, design, dict(zip(vary, theta, strict=True)))
         return load.evaluate(s, d, system)
 
-    axes = np.meshgrid(*(np.linspace(bounds[k][0], bounds[k][1], grid_points)
-                         for k in vary), indexing="ij")  # fmt: skip
+    axes = np.meshgrid(
+        *(np.linspace(bounds[k][0], bounds[k][1], grid_points) for k in vary),
+        indexing="ij",
+    )
     pts = np.stack([a.ravel() for a in axes], axis=1)
     a, u2, failed = (np.asarray(v) for v in jax.jit(jax.vmap(evaluate))(pts))
     score = np.where(failed, np.inf, a)
@@ -131,14 +135,32 @@ def stochastic_tune(
         if not np.isfinite(score).any():  # none feasible: the least violation
             score = np.where(failed, np.inf, u2)
     start = pts[int(np.argmin(score))]
-    res = tune(structure, design, load, "single", vary,
-               {k: bounds[k] for k in vary}, limit_u2, starts=start[None, :],
-               system=system, smooth=2.0, max_steps=max_steps, rtol=rtol,
-               atol=atol)  # fmt: skip
+    res = tune(
+        structure,
+        design,
+        load,
+        "single",
+        vary,
+        {k: bounds[k] for k in vary},
+        limit_u2,
+        starts=start[None, :],
+        system=system,
+        smooth=2.0,
+        max_steps=max_steps,
+        rtol=rtol,
+        atol=atol,
+    )
     return StochasticTuneResult(
-        values=res.values, design=res.design, structure=res.structure,
-        objective=objective, a_c_g=res.a_c_max_g, u2_norm=res.u2_norm,
-        limit_u2=limit_u2, feasible=res.feasible, converged=res.converged,
+        values=res.values,
+        design=res.design,
+        structure=res.structure,
+        objective=objective,
+        a_c_g=res.a_c_max_g,
+        u2_norm=res.u2_norm,
+        limit_u2=limit_u2,
+        feasible=res.feasible,
+        converged=res.converged,
         start={k: float(v) for k, v in zip(vary, start, strict=True)},
-        bounds=res.bounds, result=res,
-    )  # fmt: skip
+        bounds=res.bounds,
+        result=res,
+    )

@@ -12,10 +12,10 @@ from jaxtyping import Array, Float
 
 from ..model._params import (
     ParameterError,
-    _as_float,
-    _concrete,
+    as_float,
+    concrete,
 )
-from ..solve._kernel import _finite
+from ..solve._kernel import all_finite
 from ..systems._model import Model
 from ._linear import transfer
 from ._reduction import pnorm
@@ -40,16 +40,19 @@ class FrequencyBand(eqx.Module):
     - `name`: a label (static).
     """
 
-    Omega: Float[Array, " m"] = eqx.field(converter=_as_float)
-    a: Float[Array, ""] = eqx.field(converter=_as_float, default=0.981)
+    Omega: Float[Array, " m"] = eqx.field(converter=as_float)
+    a: Float[Array, ""] = eqx.field(converter=as_float, default=0.981)
     name: str = eqx.field(static=True, default="band")
 
     def __check_init__(self):
-        w, a = _concrete(self.Omega), _concrete(self.a)
+        w, a = concrete(self.Omega), concrete(self.a)
         if w is not None and (
-            w.ndim != 1 or w.size < 2 or not np.all(np.isfinite(w)) or np.any(w <= 0)
+            w.ndim != 1
+            or w.size < 2
+            or not np.all(np.isfinite(w))
+            or np.any(w <= 0)
             or np.any(np.diff(w) <= 0)
-        ):  # fmt: skip
+        ):
             raise ParameterError(
                 f"FrequencyBand {self.name!r}: Omega must be 1-D with at least 2 "
                 "finite, positive, strictly increasing values (rad/s)."
@@ -74,7 +77,7 @@ class FrequencyBand(eqx.Module):
             pk = {k: jnp.max(v) for k, v in amps.items()}
         else:
             pk = {k: pnorm(v, smooth) for k, v in amps.items()}
-        return pk, _finite(pk)
+        return pk, all_finite(pk)
 
     def anonymous(self) -> "FrequencyBand":
         """The band without its (static) name: equal bands share one compiled

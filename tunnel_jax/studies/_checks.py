@@ -136,8 +136,7 @@ def _check_system(system: SystemLike) -> AbstractSystem:
 
 
 # ------------------------------------------------------------- peak function
-def _check_inputs(structure, design, record, fields, system, output, smooth,
-                  substeps):  # fmt: skip
+def _check_inputs(structure, design, record, fields, system, output, smooth, substeps):
     """The checked (system, output, smooth, substeps, fields, record) of a peak
     function or its sensitivities."""
     system = _check_system(system)
@@ -150,6 +149,9 @@ def _check_inputs(structure, design, record, fields, system, output, smooth,
     _check_linear(record, structure, design, system, fields)
     if isinstance(record, Record):
         bound = spectral_bound(structure, design, system)
-        substeps = int(record_substeps(substeps, [float(record.dt)], [record.name],
-                                       bound, system)[0])  # fmt: skip
+        substeps = int(
+            record_substeps(substeps, [float(record.dt)], [record.name], bound, system)[
+                0
+            ]
+        )
     return system, output, smooth, substeps, fields, record

@@ -69,8 +69,13 @@ def _transient_point(Omega, n, p, model, a, m):
     """The maxima over a whole run of `p` periods from rest (`measure="transient"`),
     as the second window (there is no first: nothing to settle)."""
     keys = model.system.peak_outputs
-    run = integrate(model, HarmonicForcing(Omega, a, n), RunningMax(keys),
-                    y0=model.equilibrium(), n_steps=p * n)  # fmt: skip
+    run = integrate(
+        model,
+        HarmonicForcing(Omega, a, n),
+        RunningMax(keys),
+        y0=model.equilibrium(),
+        n_steps=p * n,
+    )
     return {**{f"2:{k}": v for k, v in run.result.items()}, "failed": run.failed}
 
 
@@ -109,8 +114,10 @@ def _check_measure(measure, sweep, duration, settle_time):
             f"'none', got {sweep!r}."
         )
     if settle_time is not None:
-        raise ParameterError("measure = 'transient' does not settle: leave out "
-                             "settle_time and give duration.")  # fmt: skip
+        raise ParameterError(
+            "measure = 'transient' does not settle: leave out "
+            "settle_time and give duration."
+        )
     if duration is None or not (math.isfinite(float(duration)) and duration > 0):
         raise ParameterError(
             f"duration = {duration!r} s is out of range: measure = 'transient' "
@@ -238,8 +245,9 @@ def frequency_response(
     """
     floats = {"h_max": h_max, "rtol": rtol, "max_settle_time": max_settle_time}
     ints = {"measure_periods": measure_periods, "steps_per_period": steps_per_period}
-    w, systems, a = _check(structure, design, omegas, systems, sweep, a, floats,
-                           ints, settle_time)  # fmt: skip
+    w, systems, a = _check(
+        structure, design, omegas, systems, sweep, a, floats, ints, settle_time
+    )
     _check_measure(measure, sweep, duration, settle_time)
     transient = measure == "transient"
     attrs = {**scalar_fields(design, "design"), **scalar_fields(structure, "structure")}
@@ -278,8 +286,9 @@ def frequency_response(
                 mask[i] |= moved
         failed[i] = fl
     w_res, w_n = isolated_resonance(structure, design)
-    ds = _dataset(w, systems, data, failed, unsettled, u_h_unsettled, settle, rtol,
-                  w_res)  # fmt: skip
+    ds = _dataset(
+        w, systems, data, failed, unsettled, u_h_unsettled, settle, rtol, w_res
+    )
     ds.attrs = {
         **attrs,
         "a": a,
@@ -294,8 +303,10 @@ def frequency_response(
         "tunnel_jax_version": version(),
         "created": now(),
     }
-    for mask, what, var in ((failed, "failed (non-finite)", "failed"),
-                            (unsettled, "did not settle", "unsettled")):  # fmt: skip
+    for mask, what, var in (
+        (failed, "failed (non-finite)", "failed"),
+        (unsettled, "did not settle", "unsettled"),
+    ):
         if mask.any():
             warnings.warn(
                 f"frequency_response: {int(mask.sum())} of {mask.size} points "
@@ -325,16 +336,25 @@ def _runs(model, w, n_per, periods, a, m, sweep, progress, transient=False) -> d
         # share one compiled function.
         fn = _transient_point if transient else _point
         res = run_batch(
-            fn, (w, n_per, periods), shared=(model, jnp.asarray(a),
-            jnp.asarray(m)), config=("frf", transient),
+            fn,
+            (w, n_per, periods),
+            shared=(model, jnp.asarray(a), jnp.asarray(m)),
+            config=("frf", transient),
             order=np.argsort(periods * n_per),
-            progress=progress, desc=f"frf {model.system.name}",
-        )  # fmt: skip
+            progress=progress,
+            desc=f"frf {model.system.name}",
+        )
         assert res is not None  # None only with a store, on a process other than 0
         return res
     order = np.arange(w.size)[:: -1 if sweep == "down" else 1]
-    out = _sweep(model, jnp.asarray(w[order]), a, jnp.asarray(n_per[order]),
-                 jnp.asarray(periods[order]), m)  # fmt: skip
+    out = _sweep(
+        model,
+        jnp.asarray(w[order]),
+        a,
+        jnp.asarray(n_per[order]),
+        jnp.asarray(periods[order]),
+        m,
+    )
     back = np.argsort(order)
     return {k: np.asarray(v)[back] for k, v in out.items()}
 
@@ -343,21 +363,47 @@ def _dataset(w, systems, data, failed, unsettled, u_h_unsettled, settle, rtol, w
     dims = ("system", "Omega")
     ds = xr.Dataset(
         {k: (dims, data[k], dict(VAR_ATTRS[k])) for k in _KEYS},
-        coords={"system": ("system", [s.name for s in systems]),
-                "Omega": ("Omega", w, {"long_name": "excitation circular frequency",
-                                       "units": "rad/s"})},
-    )  # fmt: skip
+        coords={
+            "system": ("system", [s.name for s in systems]),
+            "Omega": (
+                "Omega",
+                w,
+                {"long_name": "excitation circular frequency", "units": "rad/s"},
+            ),
+        },
+    )
     ds["failed"] = (dims, failed, {"long_name": "the run went non-finite (NaN)"})
-    ds["unsettled"] = (dims, unsettled, {
-        "long_name": f"a_c_max or u2_max changed by more than rtol = {rtol:g} "
-        "when the run was doubled"})  # fmt: skip
-    ds["u_h_unsettled"] = (dims, u_h_unsettled, {
-        "long_name": f"u_h_max changed by more than rtol = {rtol:g} when the run "
-        "was doubled (the HMD may drift when psi = 0)"})  # fmt: skip
-    ds["settle_time"] = (dims, settle, {
-        "long_name": "time to the end of the first measurement (the check runs "
-        "twice as long)", "units": "s"})  # fmt: skip
-    ds["isolated_resonance"] = ((), w_res, {
-        "long_name": "Omega of the peak of |a_c/a| of the isolated-only frame (linear)",
-        "units": "rad/s"})  # fmt: skip
+    ds["unsettled"] = (
+        dims,
+        unsettled,
+        {
+            "long_name": f"a_c_max or u2_max changed by more than rtol = {rtol:g} "
+            "when the run was doubled"
+        },
+    )
+    ds["u_h_unsettled"] = (
+        dims,
+        u_h_unsettled,
+        {
+            "long_name": f"u_h_max changed by more than rtol = {rtol:g} when the run "
+            "was doubled (the HMD may drift when psi = 0)"
+        },
+    )
+    ds["settle_time"] = (
+        dims,
+        settle,
+        {
+            "long_name": "time to the end of the first measurement (the check runs "
+            "twice as long)",
+            "units": "s",
+        },
+    )
+    ds["isolated_resonance"] = (
+        (),
+        w_res,
+        {
+            "long_name": "Omega of the peak of |a_c/a| of the isolated-only frame (linear)",
+            "units": "rad/s",
+        },
+    )
     return ds

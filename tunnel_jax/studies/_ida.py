@@ -64,9 +64,11 @@ def im_description(im: str, period: float | None, zeta: float) -> str:
 
 
 def intensity_measures(
-    records: Sequence[Record], im: str = "sa", period: float | None = 2.0,
+    records: Sequence[Record],
+    im: str = "sa",
+    period: float | None = 2.0,
     zeta: float = 0.05,
-) -> np.ndarray:  # fmt: skip
+) -> np.ndarray:
     """The intensity measure of each record as recorded (g).
 
     **Arguments:**
@@ -258,8 +260,21 @@ def ida(
     `substeps`, every fixed field, `tunnel_jax_version`, `created`,
     `wall_time_s`, `n_failed`, `fingerprint` (the arguments, JSON).
     """
-    plan = _IdaPlan(structure, design, records, levels, im, period, zeta, designs,
-                    system, substeps, chunk_size, shard, out)  # fmt: skip
+    plan = _IdaPlan(
+        structure,
+        design,
+        records,
+        levels,
+        im,
+        period,
+        zeta,
+        designs,
+        system,
+        substeps,
+        chunk_size,
+        shard,
+        out,
+    )
 
     def compute(store):
         im_values = intensity_measures(plan.records, plan.im, plan.period, plan.zeta)
@@ -281,10 +296,20 @@ def _execute(plan, im_values, progress, *, store=None):
     multi-process run with a store."""
     factors = plan.levels[None, :] / np.asarray(im_values, dtype=float)[:, None]
     t0 = time.perf_counter()
-    buffers = run_records(plan.structure, plan.design, plan.records, factors,
-                          plan.axes, plan.system, plan.substeps,
-                          chunk_size=plan.chunk_size, shard=plan.shard,
-                          progress=progress, desc="ida", store=store)  # fmt: skip
+    buffers = run_records(
+        plan.structure,
+        plan.design,
+        plan.records,
+        factors,
+        plan.axes,
+        plan.system,
+        plan.substeps,
+        chunk_size=plan.chunk_size,
+        shard=plan.shard,
+        progress=progress,
+        desc="ida",
+        store=store,
+    )
     if buffers is None:  # not process 0: it assembles and writes the result
         return None
     wall_s = time.perf_counter() - t0

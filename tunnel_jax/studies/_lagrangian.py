@@ -58,8 +58,17 @@ class _Problem(eqx.Module):
                 s, d = apply(self.structure, self.design, self.vary, theta)
                 v = jnp.stack(rec.evaluate(s, d, self.system)[:2])
             else:
-                v, _ = values(theta, self.structure, self.design, rec, self.vary,
-                               self.system, k, p, ("a_c_max_g", "u2_norm"))  # fmt: skip
+                v, _ = values(
+                    theta,
+                    self.structure,
+                    self.design,
+                    rec,
+                    self.vary,
+                    self.system,
+                    k,
+                    p,
+                    ("a_c_max_g", "u2_norm"),
+                )
             outs.append(v)
         v = jnp.stack(outs)
         return jnp.concatenate([v[:, 0], v[:, 1]])
@@ -74,8 +83,7 @@ class _Problem(eqx.Module):
         c = u / limit - 1.0  # limit = inf without a limit: c = -1, no penalty
         pen = jnp.sum(jnp.maximum(0.0, lam + rho * c) ** 2 - lam**2) / (2 * rho)
         L = obj + pen
-        return L, {"lagrangian": L, "objective": obj, "violation": jnp.max(c),
-                   "c": c}  # fmt: skip
+        return L, {"lagrangian": L, "objective": obj, "violation": jnp.max(c), "c": c}
 
 
 #: The per-step history `_minimise` records, in its buffer's column order.
@@ -101,8 +109,15 @@ def _minimise(
     # aborts the process (benchmarks/xla_flag_crash_repro.py).
     hist0 = jnp.full((max_steps, len(_HISTORY)), jnp.nan)
     aux0 = jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), aux_struct)
-    carry0 = (phi0, jnp.array(0), dyn_state, aux0, jnp.array(False),
-              optx.RESULTS.successful, hist0)  # fmt: skip
+    carry0 = (
+        phi0,
+        jnp.array(0),
+        dyn_state,
+        aux0,
+        jnp.array(False),
+        optx.RESULTS.successful,
+        hist0,
+    )
 
     def cond(carry):
         _, k, _, _, done, result, _ = carry
@@ -113,8 +128,9 @@ def _minimise(
         st = eqx.combine(static_state, dyn)
         phi_new, st_new, aux = solver.step(problem, phi, args, options, st, tags)
         done, result = solver.terminate(problem, phi_new, args, options, st_new, tags)
-        result = optx.RESULTS.where(jnp.all(jnp.isfinite(phi_new)), result,
-                                    optx.RESULTS.nonfinite)  # fmt: skip
+        result = optx.RESULTS.where(
+            jnp.all(jnp.isfinite(phi_new)), result, optx.RESULTS.nonfinite
+        )
         hist = hist.at[k].set(jnp.stack([aux[h] for h in _HISTORY]))
         dyn_new, _ = eqx.partition(st_new, eqx.is_array)
         return phi_new, k + 1, dyn_new, aux, done, result, hist
@@ -150,8 +166,9 @@ def _solve_starts(problem, phis, lams, rhos, limit, p, rtol, atol, max_steps):
         solver = optx.BFGS(rtol=rtol, atol=atol)
 
         def one(phi0, lam, rho, limit, p):
-            phi, k, ok, hist = _minimise(problem, phi0, (lam, rho, limit, p), solver,
-                                         max_steps)  # fmt: skip
+            phi, k, ok, hist = _minimise(
+                problem, phi0, (lam, rho, limit, p), solver, max_steps
+            )
             _, aux = problem(phi, (lam, rho, limit, p))
             return phi, k, ok, hist, aux
 
@@ -204,8 +221,19 @@ class _Schedule:
     ok: Array
     aux: dict[str, Array]
 
-    def __init__(self, problem, lo, hi, limit, constrained, max_steps, max_outer,
-                 rtol, atol, feas_tol) -> None:  # fmt: skip
+    def __init__(
+        self,
+        problem,
+        lo,
+        hi,
+        limit,
+        constrained,
+        max_steps,
+        max_outer,
+        rtol,
+        atol,
+        feas_tol,
+    ) -> None:
         self.problem, self.lo, self.hi = problem, lo, hi
         self.limit, self.constrained = limit, constrained
         self.max_steps, self.max_outer = max_steps, max_outer
@@ -275,11 +303,24 @@ class _Schedule:
         prev_viol = np.full(self.viol.shape, np.inf)
         for outer in range(self.max_outer if self.constrained else 1):
             self.phi, k, self.ok, hist, self.aux = _solve_starts(
-                self.problem, self.phi, self.lam, self.rho, jnp.asarray(limits),
-                jnp.asarray(p), self.rtol, self.atol, self.max_steps,
-            )  # fmt: skip
-            self.parts.append({**{h: np.asarray(v) for h, v in hist.items()},
-                               "k": np.asarray(k), "smooth": p, "outer": outer})  # fmt: skip
+                self.problem,
+                self.phi,
+                self.lam,
+                self.rho,
+                jnp.asarray(limits),
+                jnp.asarray(p),
+                self.rtol,
+                self.atol,
+                self.max_steps,
+            )
+            self.parts.append(
+                {
+                    **{h: np.asarray(v) for h, v in hist.items()},
+                    "k": np.asarray(k),
+                    "smooth": p,
+                    "outer": outer,
+                }
+            )
             if not self.constrained:
                 break
             c = self.aux["c"]
@@ -315,8 +356,9 @@ class _Schedule:
         return history
 
 
-def _true_objective(thetas, structure, design, records, vary, system, substeps,
-                    objective):  # fmt: skip
+def _true_objective(
+    thetas, structure, design, records, vary, system, substeps, objective
+):
     """The true peaks (`tunnel_jax.peaks`) at every start's result: a_c/g and
     u2/(2 l_x) per start and record (inf where the run failed), the objective and
     the worst u2 per start. The records run as one runner call with the record as
@@ -325,12 +367,21 @@ def _true_objective(thetas, structure, design, records, vary, system, substeps,
     n_starts, n_rec = thetas.shape[0], len(records)
     a_true = np.empty((n_starts, n_rec))
     u_true = np.empty((n_starts, n_rec))
-    sampled = [j for j, r in enumerate(records)
-               if not (isinstance(r, FrequencyBand) or _stationary(r))]  # fmt: skip
+    sampled = [
+        j
+        for j, r in enumerate(records)
+        if not (isinstance(r, FrequencyBand) or _stationary(r))
+    ]
     if sampled:  # every record at every start: one runner call (the record axis)
-        res = run_record_points(structure, design, [records[j] for j in sampled],
-                                np.asarray([substeps[j] for j in sampled]), vary,
-                                np.asarray(thetas), system)  # fmt: skip
+        res = run_record_points(
+            structure,
+            design,
+            [records[j] for j in sampled],
+            np.asarray([substeps[j] for j in sampled]),
+            vary,
+            np.asarray(thetas),
+            system,
+        )
         for i, j in enumerate(sampled):
             a, u = res["a_c_max_g"][i], res["u2_norm"][i]
             bad = res["failed"][i] | ~np.isfinite(a) | ~np.isfinite(u)
@@ -338,8 +389,9 @@ def _true_objective(thetas, structure, design, records, vary, system, substeps,
             u_true[:, j] = np.where(bad, np.inf, u)
     for j, rec in enumerate(records):
         if _stationary(rec):
-            a, u, failed = _stationary_values(jnp.asarray(thetas), structure, design,
-                                              rec, vary, system)  # fmt: skip
+            a, u, failed = _stationary_values(
+                jnp.asarray(thetas), structure, design, rec, vary, system
+            )
             a, u = np.asarray(a), np.asarray(u)
             bad = np.asarray(failed) | ~np.isfinite(a) | ~np.isfinite(u)
             a_true[:, j] = np.where(bad, np.inf, a)
@@ -347,8 +399,15 @@ def _true_objective(thetas, structure, design, records, vary, system, substeps,
             continue
         if not isinstance(rec, FrequencyBand):
             continue
-        a, u, failed = _true_peaks(jnp.asarray(thetas), structure, design,
-                                   _anonymous(rec), vary, system, substeps[j])  # fmt: skip
+        a, u, failed = _true_peaks(
+            jnp.asarray(thetas),
+            structure,
+            design,
+            _anonymous(rec),
+            vary,
+            system,
+            substeps[j],
+        )
         a, u = np.asarray(a), np.asarray(u)
         bad = np.asarray(failed) | ~np.isfinite(a) | ~np.isfinite(u)
         a_true[:, j] = np.where(bad, np.inf, a)

@@ -51,8 +51,10 @@ def transfer(
     """
     m = linear_matrices(model)
     M, C, K, r = m["M"], m["C"], m["K"], m["r"]
-    rows = {k: jnp.asarray(v, dtype=M.dtype)
-            for k, v in model.system.displacement_outputs(model.structure).items()}  # fmt: skip
+    rows = {
+        k: jnp.asarray(v, dtype=M.dtype)
+        for k, v in model.system.displacement_outputs(model.structure).items()
+    }
 
     def one(W):
         A = K - W**2 * M + 1j * W * C

@@ -79,13 +79,20 @@ def grid_peaks(structure, design, record, axes, system, substeps, **run_kw):
     names = tuple(a.name for a in axes)
     record = anonymous(record)
     # The grid in the precision of the fields it replaces (float32 stays float32).
-    values = tuple(v.astype(_field_dtype(structure, design, n))
-                   for v, n in zip(grid(axes), names, strict=True))  # fmt: skip
+    values = tuple(
+        v.astype(_field_dtype(structure, design, n))
+        for v, n in zip(grid(axes), names, strict=True)
+    )
     values = values or (np.zeros(1),)
     fn = _peaks_at(structure, design, record, names, system, substeps)
     point = fn if axes else (lambda _: fn())
-    return run_batch(point, values, statics=(structure, design, record),
-                     config=(names, system, substeps), **run_kw)  # fmt: skip
+    return run_batch(
+        point,
+        values,
+        statics=(structure, design, record),
+        config=(names, system, substeps),
+        **run_kw,
+    )
 
 
 def _check_record(record) -> Record:
@@ -159,11 +166,18 @@ class _MapPlan(StudyPlan):
     def run(self, store=None) -> dict[str, np.ndarray] | None:
         """The flat peaks of the grid, written to `store` (default in memory)."""
         return grid_peaks(
-            self.structure, self.design, self.record, self.axes, self.system,
-            self.substeps, chunk_size=self.chunk_size, shard=self.shard,
-            store=store, progress=self.progress,
+            self.structure,
+            self.design,
+            self.record,
+            self.axes,
+            self.system,
+            self.substeps,
+            chunk_size=self.chunk_size,
+            shard=self.shard,
+            store=store,
+            progress=self.progress,
             desc=f"map {self.record.name}",
-        )  # fmt: skip
+        )
 
     def references(self) -> tuple[dict[str, xr.DataArray], list[str]]:
         """The non-isolated and isolated-only reference levels (Sect. 5.3). They
@@ -177,9 +191,14 @@ class _MapPlan(StudyPlan):
             axes = [a for a in self.axes if a.name not in system.unread_fields]
             shape = tuple(a.values.size for a in axes)
             res = grid_peaks(
-                self.structure, self.design, self.record, axes, system,
-                self.ref_substeps[name], progress=False,
-            )  # fmt: skip
+                self.structure,
+                self.design,
+                self.record,
+                axes,
+                system,
+                self.ref_substeps[name],
+                progress=False,
+            )
             failed = res["failed"].reshape(shape)
             if failed.any():
                 failures.append(
@@ -208,8 +227,12 @@ class _MapPlan(StudyPlan):
             "ref_isolated_substeps": np.int32(self.ref_substeps["isolated"]),
             **record_attrs(self.record),
         }
-        warn_failed(n_failed, ds["failed"].size, "map points",
-                    f" under {self.record.name!r} (system {self.system.name!r})")  # fmt: skip
+        warn_failed(
+            n_failed,
+            ds["failed"].size,
+            "map points",
+            f" under {self.record.name!r} (system {self.system.name!r})",
+        )
         return ds
 
     @overload
@@ -248,9 +271,13 @@ def reference_levels(name, keys, res, failed, shape, dims) -> dict[str, xr.DataA
         v = np.where(failed, np.nan, res[k].reshape(shape))
         attrs = VAR_ATTRS[k]
         out[f"ref_{name}_{k}"] = xr.DataArray(
-            v, dims=dims, attrs={"long_name": f"{attrs['long_name']}, {name} system",
-                                 "units": attrs["units"]}
-        )  # fmt: skip
+            v,
+            dims=dims,
+            attrs={
+                "long_name": f"{attrs['long_name']}, {name} system",
+                "units": attrs["units"],
+            },
+        )
     return out
 
 
@@ -266,8 +293,10 @@ def minima(ds: xr.Dataset, x: str, y: str) -> dict[str, xr.DataArray]:
             m, ax, ay = float(v[i, j]), float(ds[x].values[i]), float(ds[y].values[j])
         else:
             m = ax = ay = np.nan
-        out[f"min_{k}"] = xr.DataArray(m, attrs={**ds[k].attrs, "note": "grid minimum"
-                                                 " over points that did not fail"})  # fmt: skip
+        out[f"min_{k}"] = xr.DataArray(
+            m,
+            attrs={**ds[k].attrs, "note": "grid minimum over points that did not fail"},
+        )
         out[f"argmin_{k}_{x}"] = xr.DataArray(ax, attrs=ds[x].attrs)
         out[f"argmin_{k}_{y}"] = xr.DataArray(ay, attrs=ds[y].attrs)
     return out
@@ -337,8 +366,17 @@ def performance_map(
     Warns (`RuntimeWarning`) if any point failed.
     """
     plan = _MapPlan(
-        structure, design, record, x, y, system=system, substeps=substeps,
-        chunk_size=chunk_size, out=out, progress=progress, shard=shard,
+        structure,
+        design,
+        record,
+        x,
+        y,
+        system=system,
+        substeps=substeps,
+        chunk_size=chunk_size,
+        out=out,
+        progress=progress,
+        shard=shard,
         max_points=max_points,
-    )  # fmt: skip
+    )
     return plan.execute()

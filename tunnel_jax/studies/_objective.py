@@ -87,8 +87,11 @@ def _peak_dict(s, pk, ok, d=None) -> dict[str, Array]:
     if d is not None:  # out-of-range (traced) parameters: failed, NaN
         valid = in_range(s, d)
         ok = ok & valid
-        pk = {k: v * jnp.where(valid, jnp.ones((), v.dtype), jnp.full((), jnp.nan, v.dtype))
-              for k, v in pk.items()}  # fmt: skip
+        pk = {
+            k: v
+            * jnp.where(valid, jnp.ones((), v.dtype), jnp.full((), jnp.nan, v.dtype))
+            for k, v in pk.items()
+        }
     out = peaks_from_maxima(s, pk)
     out["failed"] = ~ok
     return out
@@ -157,8 +160,17 @@ def peak_function(
         raise ParameterError(f"mode = {mode!r} is unknown: use 'fwd' or 'rev'.")
 
     def raw(theta):
-        v, _ = values(theta, structure, design, record, fields, system, substeps,
-                       smooth, (output,))  # fmt: skip
+        v, _ = values(
+            theta,
+            structure,
+            design,
+            record,
+            fields,
+            system,
+            substeps,
+            smooth,
+            (output,),
+        )
         return v[0]
 
     return forward_mode(raw) if mode == "fwd" else raw

@@ -48,8 +48,13 @@ class ParetoFront:
         and `nondominated`)."""
         rows = []
         for i, r in enumerate(self.results):
-            rows.append({"limit": float(self.limits[i]), **r.as_dict(),
-                         "nondominated": bool(self.nondominated[i])})  # fmt: skip
+            rows.append(
+                {
+                    "limit": float(self.limits[i]),
+                    **r.as_dict(),
+                    "nondominated": bool(self.nondominated[i]),
+                }
+            )
         return {"vary": list(self.vary), "front": rows}
 
 
@@ -103,8 +108,17 @@ def pareto_front(
     base = _check_starts(starts, structure, design, vary, lo, hi)
     # Every run has len(base) + 1 starts (the warm start first), so that all of
     # them share one compiled solve.
-    free = tune(structure, design, records, objective, vary, bounds, None,
-                np.vstack([base[:1], base]), **tune_kwargs)  # fmt: skip
+    free = tune(
+        structure,
+        design,
+        records,
+        objective,
+        vary,
+        bounds,
+        None,
+        np.vstack([base[:1], base]),
+        **tune_kwargs,
+    )
     if limits is None:
         limits = free.u2_norm * np.linspace(1.0, lowest, n)[1:]
     else:
@@ -119,8 +133,17 @@ def pareto_front(
     results = [free]
     prev = np.array([free.values[f] for f in vary])
     for lim in limits:
-        r = tune(structure, design, records, objective, vary, free.bounds, float(lim),
-                 np.vstack([prev, base]), **tune_kwargs)  # fmt: skip
+        r = tune(
+            structure,
+            design,
+            records,
+            objective,
+            vary,
+            free.bounds,
+            float(lim),
+            np.vstack([prev, base]),
+            **tune_kwargs,
+        )
         results.append(r)
         if r.feasible:
             prev = np.array([r.values[f] for f in vary])
@@ -178,8 +201,14 @@ def plot_pareto(front: ParetoFront, ds, path: str | None = None, *, title: str =
     lo, hi, vmax = _plot.colour_limits(ds, "a_c_max_g")
     bounds = _plot._nice_levels(lo, hi, 14)
     clipped = vmax > bounds[-1] * (1 + 1e-9)
-    cf = ax.contourf(xv, yv, np.minimum(A, bounds[-1]), levels=bounds, cmap="Greys",
-                     extend="max" if clipped else "neither")  # fmt: skip
+    cf = ax.contourf(
+        xv,
+        yv,
+        np.minimum(A, bounds[-1]),
+        levels=bounds,
+        cmap="Greys",
+        extend="max" if clipped else "neither",
+    )
     ax.contour(xv, yv, A, levels=bounds, colors="0.35", linewidths=0.3)
     label = r"$a_c/g$ (shading)"
     if clipped:
@@ -190,35 +219,62 @@ def plot_pareto(front: ParetoFront, ds, path: str | None = None, *, title: str =
     handles = []
     levels = np.unique(np.round(front.limits[1:], 6))
     if levels.size and np.nanmin(U) < levels.max() and np.nanmax(U) > levels.min():
-        cs = ax.contour(xv, yv, U, levels=levels, colors="k", linewidths=1.0,
-                        linestyles="--")  # fmt: skip
+        cs = ax.contour(
+            xv, yv, U, levels=levels, colors="k", linewidths=1.0, linestyles="--"
+        )
         ax.clabel(cs, fmt="%.3g", fontsize=6)
-        handles.append(plt.Line2D([], [], color="k", lw=1.0, ls="--",
-                                  label=r"$u_2/(2l_x)$ = limit (labelled)"))  # fmt: skip
+        handles.append(
+            plt.Line2D(
+                [],
+                [],
+                color="k",
+                lw=1.0,
+                ls="--",
+                label=r"$u_2/(2l_x)$ = limit (labelled)",
+            )
+        )
     ok = front.feasible
     px, py = front.values[xname], front.values[yname]
     ax.plot(px[ok], py[ok], "o-", color="k", mfc="w", ms=4, lw=0.8, clip_on=False)
-    handles.append(plt.Line2D([], [], color="k", mfc="w", marker="o", lw=0.8,
-                              label="tuned optima, one per limit"))  # fmt: skip
+    handles.append(
+        plt.Line2D(
+            [],
+            [],
+            color="k",
+            mfc="w",
+            marker="o",
+            lw=0.8,
+            label="tuned optima, one per limit",
+        )
+    )
     if (~ok).any():
         ax.plot(px[~ok], py[~ok], "x", color="k", ms=5, clip_on=False)
-        handles.append(plt.Line2D([], [], color="k", marker="x", ls="",
-                                  label="limit not met"))  # fmt: skip
+        handles.append(
+            plt.Line2D([], [], color="k", marker="x", ls="", label="limit not met")
+        )
     ax.set_xlim(xv[0], xv[-1])
     ax.set_ylim(yv[0], yv[-1])
     ax.set_xlabel(_plot._label(xname), fontsize=9)
     ax.set_ylabel(_plot._label(yname), fontsize=9)
     ax.tick_params(labelsize=8)
     ax.set_title("(a) designs", fontsize=9, loc="left")
-    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.2),
-              ncol=2, fontsize=7, frameon=False, handlelength=2.5)  # fmt: skip
+    ax.legend(
+        handles=handles,
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.2),
+        ncol=2,
+        fontsize=7,
+        frameon=False,
+        handlelength=2.5,
+    )
     # (right) the trade-off plane
     bx.scatter(U.ravel(), A.ravel(), s=4, color="0.75", lw=0, label="map points")
     nd = front.nondominated
     order = np.argsort(front.u2_norm[nd])
     uf, af = front.u2_norm[nd][order], front.a_c_max_g[nd][order]
-    bx.plot(uf, af, "o-", color="k", mfc="w", ms=4, lw=1.4,
-            label="Pareto front (tuned)")  # fmt: skip
+    bx.plot(
+        uf, af, "o-", color="k", mfc="w", ms=4, lw=1.4, label="Pareto front (tuned)"
+    )
     if uf.size:  # zoom on the front and the map points around it
         u0, u1 = min(uf.min(), np.nanmin(U)), max(uf.max(), np.nanquantile(U, 0.25))
         a0, a1 = min(af.min(), np.nanmin(A)), max(af.max(), np.nanquantile(A, 0.25))
@@ -231,8 +287,13 @@ def plot_pareto(front: ParetoFront, ds, path: str | None = None, *, title: str =
     from matplotlib.ticker import MaxNLocator
 
     bx.xaxis.set_major_locator(MaxNLocator(5))
-    bx.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, fontsize=7,
-              frameon=False)  # fmt: skip
+    bx.legend(
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.2),
+        ncol=2,
+        fontsize=7,
+        frameon=False,
+    )
     if title:
         fig.suptitle(title, fontsize=10)
     if path is not None:

@@ -113,8 +113,14 @@ def _point_fn(structure, design, accel, names, system, uniform_dt, uniform_sub):
         dt = dt if uniform_dt is None else uniform_dt
         sub = sub if uniform_sub is None else uniform_sub
         forcing = StackedForcing(jnp.asarray(accel), dt, factor, k)
-        run = integrate(model, forcing, RunningMax(model.system.peak_outputs),
-                        n_steps=n, substeps=sub, block=BLOCK)  # fmt: skip
+        run = integrate(
+            model,
+            forcing,
+            RunningMax(model.system.peak_outputs),
+            n_steps=n,
+            substeps=sub,
+            block=BLOCK,
+        )
         return peak_dict(make_peaks(model, run.result, run.failed))
 
     return one
@@ -125,9 +131,12 @@ def resolve_substeps(structure, design, records, axes, system, substeps) -> np.n
     values = dict(zip((a.name for a in axes), grid(axes), strict=True))
     bound = spectral_bound(structure, design, system, values)
     return record_substeps(
-        substeps, [float(r.dt) for r in records], [r.name for r in records], bound,
+        substeps,
+        [float(r.dt) for r in records],
+        [r.name for r in records],
+        bound,
         system,
-    )  # fmt: skip
+    )
 
 
 def record_points(stack: RecordStack, factors: np.ndarray, axes: Sequence[Axis]):
@@ -137,8 +146,7 @@ def record_points(stack: RecordStack, factors: np.ndarray, axes: Sequence[Axis])
     r, m = factors.shape
     flat = grid([Axis("record", np.arange(r)), Axis("level", np.arange(m)), *axes])
     k, j = flat[0].astype(np.int32), flat[1]
-    vals = (k, factors[k, j], stack.dt[k], stack.steps[k], stack.substeps[k],
-            *flat[2:])  # fmt: skip
+    vals = (k, factors[k, j], stack.dt[k], stack.steps[k], stack.substeps[k], *flat[2:])
     work = stack.steps[k].astype(np.int64) * stack.substeps[k]
     return vals, np.argsort(-work, kind="stable")
 
@@ -178,8 +186,9 @@ def run_records(
     dts, subs = np.unique(stack.dt), np.unique(stack.substeps)
     uniform_dt = float(dts[0]) if dts.size == 1 else None
     uniform_sub = int(subs[0]) if subs.size == 1 else None
-    fn = _point_fn(structure, design, stack.accel, names, system, uniform_dt,
-                   uniform_sub)  # fmt: skip
+    fn = _point_fn(
+        structure, design, stack.accel, names, system, uniform_dt, uniform_sub
+    )
     if chunk_size is None and np.unique(vals[3] * vals[4]).size > 1:
         chunk_size = VARIED_CHUNK
     return run_batch(
@@ -215,19 +224,33 @@ def run_record_points(
     r, p = len(records), pts.shape[0]
     k = np.repeat(np.arange(r, dtype=np.int32), p)
     cols = tuple(np.tile(pts[:, i], r) for i in range(len(fields)))
-    vals: tuple[np.ndarray, ...] = (k, np.ones(r * p), stack.dt[k], stack.steps[k],
-                                    stack.substeps[k], *cols)  # fmt: skip
-    order = np.argsort(-(stack.steps[k].astype(np.int64) * stack.substeps[k]),
-                       kind="stable")  # fmt: skip
+    vals: tuple[np.ndarray, ...] = (
+        k,
+        np.ones(r * p),
+        stack.dt[k],
+        stack.steps[k],
+        stack.substeps[k],
+        *cols,
+    )
+    order = np.argsort(
+        -(stack.steps[k].astype(np.int64) * stack.substeps[k]), kind="stable"
+    )
     dts, subs = np.unique(stack.dt), np.unique(stack.substeps)
     uniform_dt = float(dts[0]) if dts.size == 1 else None
     uniform_sub = int(subs[0]) if subs.size == 1 else None
     names = tuple(fields)
-    fn = _point_fn(structure, design, stack.accel, names, system, uniform_dt,
-                   uniform_sub)  # fmt: skip
+    fn = _point_fn(
+        structure, design, stack.accel, names, system, uniform_dt, uniform_sub
+    )
     chunk = VARIED_CHUNK if np.unique(vals[3] * vals[4]).size > 1 else None
-    res = run_batch(fn, vals, statics=(structure, design, stack.accel),
-                    config=("records", names, system, uniform_dt, uniform_sub),
-                    chunk_size=chunk, progress=False, order=order)  # fmt: skip
+    res = run_batch(
+        fn,
+        vals,
+        statics=(structure, design, stack.accel),
+        config=("records", names, system, uniform_dt, uniform_sub),
+        chunk_size=chunk,
+        progress=False,
+        order=order,
+    )
     assert res is not None  # None only with a store, on a process other than 0
     return {key: v.reshape(r, p) for key, v in res.items()}

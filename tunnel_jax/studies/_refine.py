@@ -137,10 +137,12 @@ def _peak_vertices(w, c, max_peaks, min_height) -> list[tuple[int, float]]:
             continue
         x, y = w[k - 1 : k + 2], v[k - 1 : k + 2]
         den = (x[0] - x[1]) * (x[0] - x[2]) * (x[1] - x[2])
-        c2 = (x[2] * (y[1] - y[0]) + x[1] * (y[0] - y[2])
-              + x[0] * (y[2] - y[1])) / den  # fmt: skip
-        c1 = (x[2] ** 2 * (y[0] - y[1]) + x[1] ** 2 * (y[2] - y[0])
-              + x[0] ** 2 * (y[1] - y[2])) / den  # fmt: skip
+        c2 = (x[2] * (y[1] - y[0]) + x[1] * (y[0] - y[2]) + x[0] * (y[2] - y[1])) / den
+        c1 = (
+            x[2] ** 2 * (y[0] - y[1])
+            + x[1] ** 2 * (y[2] - y[0])
+            + x[0] ** 2 * (y[1] - y[2])
+        ) / den
         top = -c1 / (2 * c2) if c2 < 0 else w[k]
         # inside the segment on the vertex's side of the sample, off its ends
         j = k - 1 if top < w[k] else k

@@ -49,11 +49,26 @@ def scaled_map(
     y name)`, references, minima and envelopes over the records that did not
     fail) with `factor` over `record`.
     """
-    plan = _SuitePlan(structure, design, records, x, y, system=system,
-                      substeps=substeps, chunk_size=chunk_size, out=out,
-                      progress=progress, shard=shard, max_points=max_points,
-                      factors=factors, study="scaled_map")  # fmt: skip
+    plan = _SuitePlan(
+        structure,
+        design,
+        records,
+        x,
+        y,
+        system=system,
+        substeps=substeps,
+        chunk_size=chunk_size,
+        out=out,
+        progress=progress,
+        shard=shard,
+        max_points=max_points,
+        factors=factors,
+        study="scaled_map",
+    )
     ds = plan.execute()
-    ds["factor"] = ("record", plan.factors, {"long_name": "amplitude factor",
-                                             "units": "1"})  # fmt: skip
+    ds["factor"] = (
+        "record",
+        plan.factors,
+        {"long_name": "amplitude factor", "units": "1"},
+    )
     return ds

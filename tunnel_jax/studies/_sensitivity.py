@@ -15,7 +15,7 @@ import xarray as xr
 from jaxtyping import Array, ArrayLike, Float
 
 from ..ground._motion import Record
-from ..model._params import _UNITS, Design, ParameterError, Structure
+from ..model._params import FIELD_UNITS, Design, ParameterError, Structure
 from ..model._peak_table import peak_variable
 from ..runner._axes import Axis, parse_axis
 from ..runner._provenance import field_attrs, now, scalar_fields, version
@@ -44,8 +44,12 @@ __all__ = ["sensitivities", "sensitivity_map"]
 def _record_attrs(record) -> dict[str, Any]:
     if isinstance(record, FrequencyBand):
         return record.attrs()
-    return {"record_name": record.name, "record_sha256": record.sha256(),
-            "record_dt": float(record.dt), "record_n": np.int32(record.n)}  # fmt: skip
+    return {
+        "record_name": record.name,
+        "record_sha256": record.sha256(),
+        "record_dt": float(record.dt),
+        "record_n": np.int32(record.n),
+    }
 
 
 def _axis(which, axis, structure, design, system) -> tuple[str, np.ndarray]:
@@ -55,8 +59,9 @@ def _axis(which, axis, structure, design, system) -> tuple[str, np.ndarray]:
     return name, ax.values
 
 
-def _point_fn(structure, design, record, fields, base, wrt_idx, system, substeps,
-              smooth, outputs):  # fmt: skip
+def _point_fn(
+    structure, design, record, fields, base, wrt_idx, system, substeps, smooth, outputs
+):
     base = jnp.asarray(base)
     wrt_idx = jnp.asarray(wrt_idx)
 
@@ -64,8 +69,17 @@ def _point_fn(structure, design, record, fields, base, wrt_idx, system, substeps
         p = base.at[0].set(xv).at[1].set(yv)
 
         def both(w):
-            v, failed = values(p.at[wrt_idx].set(w), structure, design, record,
-                               fields, system, substeps, smooth, outputs)  # fmt: skip
+            v, failed = values(
+                p.at[wrt_idx].set(w),
+                structure,
+                design,
+                record,
+                fields,
+                system,
+                substeps,
+                smooth,
+                outputs,
+            )
             return v, (v, failed)
 
         jac, (value, failed) = jax.jacfwd(both, has_aux=True)(p[wrt_idx])
@@ -137,41 +151,84 @@ def sensitivity_map(
     wrt_idx = tuple(fields.index(f) for f in wrt)
     anon = _anonymous(record)
     if isinstance(record, Record):
-        values = dict(zip((xname, yname), grid((Axis(xname, xv), Axis(yname, yv))),
-                          strict=True))  # fmt: skip
+        values = dict(
+            zip((xname, yname), grid((Axis(xname, xv), Axis(yname, yv))), strict=True)
+        )
         bound = spectral_bound(structure, design, system, values)
-        substeps = int(record_substeps(substeps, [float(record.dt)], [record.name],
-                                       bound, system)[0])  # fmt: skip
+        substeps = int(
+            record_substeps(substeps, [float(record.dt)], [record.name], bound, system)[
+                0
+            ]
+        )
     else:
         substeps = 1
     t0 = time.perf_counter()
-    fn = _point_fn(structure, design, anon, fields, base, wrt_idx, system, substeps,
-                   smooth, outputs)  # fmt: skip
+    fn = _point_fn(
+        structure,
+        design,
+        anon,
+        fields,
+        base,
+        wrt_idx,
+        system,
+        substeps,
+        smooth,
+        outputs,
+    )
     axes = (Axis(xname, xv), Axis(yname, yv))
-    res = run_batch(fn, grid(axes), statics=(structure, design, anon),
-                    config=("sensitivity", fields, base, wrt_idx, system, substeps,
-                            smooth, outputs), progress=progress,
-                    desc="sensitivity map")  # fmt: skip
+    res = run_batch(
+        fn,
+        grid(axes),
+        statics=(structure, design, anon),
+        config=(
+            "sensitivity",
+            fields,
+            base,
+            wrt_idx,
+            system,
+            substeps,
+            smooth,
+            outputs,
+        ),
+        progress=progress,
+        desc="sensitivity map",
+    )
     assert res is not None  # None only with a store, on a process other than 0
     wall = time.perf_counter() - t0
     shape = (xv.size, yv.size)
     failed = res["failed"]
     dims = (xname, yname)
-    coords = {xname: (xname, xv, field_attrs(xname)),
-              yname: (yname, yv, field_attrs(yname))}  # fmt: skip
+    coords = {
+        xname: (xname, xv, field_attrs(xname)),
+        yname: (yname, yv, field_attrs(yname)),
+    }
     data: dict[str, Any] = {}
     for i, o in enumerate(outputs):
         unit = _unit(o)
         v = np.where(failed, np.nan, res["value"][:, i]).reshape(shape)
-        data[o] = (dims, v, {"long_name": f"peak {o}" if smooth is None else
-                             f"smooth (p = {smooth:g}) peak {o}", "units": unit})  # fmt: skip
+        data[o] = (
+            dims,
+            v,
+            {
+                "long_name": f"peak {o}"
+                if smooth is None
+                else f"smooth (p = {smooth:g}) peak {o}",
+                "units": unit,
+            },
+        )
         for j, f in enumerate(wrt):
-            funit = _UNITS.get(f, "").strip() or "1"
+            funit = FIELD_UNITS.get(f, "").strip() or "1"
             g = np.where(failed, np.nan, res["jac"][:, i, j]).reshape(shape)
-            data[f"d_{o}_d_{f}"] = (dims, g, {"long_name": f"d {o} / d {f}",
-                                              "units": f"{unit} / {funit}"})  # fmt: skip
-    data["failed"] = (dims, failed.reshape(shape),
-                      {"long_name": "the run failed (values are NaN)"})  # fmt: skip
+            data[f"d_{o}_d_{f}"] = (
+                dims,
+                g,
+                {"long_name": f"d {o} / d {f}", "units": f"{unit} / {funit}"},
+            )
+    data["failed"] = (
+        dims,
+        failed.reshape(shape),
+        {"long_name": "the run failed (values are NaN)"},
+    )
     ds = xr.Dataset(data, coords=coords)
     ds.attrs = {
         **scalar_fields(structure, "structure"),
@@ -204,11 +261,13 @@ def _pick_mode(mode: str, k: int) -> Literal["fwd", "rev"]:
 
 
 @eqx.filter_jit
-def _value_grad_jit(theta, structure, design, record, fields, system, substeps,
-                    smooth, outputs, mode):  # fmt: skip
+def _value_grad_jit(
+    theta, structure, design, record, fields, system, substeps, smooth, outputs, mode
+):
     def fn(t):
-        return values(t, structure, design, record, fields, system, substeps,
-                       smooth, outputs)  # fmt: skip
+        return values(
+            t, structure, design, record, fields, system, substeps, smooth, outputs
+        )
 
     def both(t):
         v, failed = fn(t)
@@ -254,9 +313,17 @@ def sensitivities(
     mode = _pick_mode(mode, len(fields))
     theta = jnp.asarray(current(structure, design, fields))
     value, jac, failed = _value_grad_jit(
-        theta, structure, design, _anonymous(record), fields, system, substeps,
-        smooth, (output,), mode,
-    )  # fmt: skip
+        theta,
+        structure,
+        design,
+        _anonymous(record),
+        fields,
+        system,
+        substeps,
+        smooth,
+        (output,),
+        mode,
+    )
     if bool(failed) or not bool(jnp.all(jnp.isfinite(jac))):
         raise SolverError(
             f"sensitivities: the run under {record.name!r} went non-finite at "

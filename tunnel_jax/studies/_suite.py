@@ -79,9 +79,20 @@ def performance_map_suite(
     `failed_any_record`. Warns once (`RuntimeWarning`), naming the records, if
     any point failed.
     """
-    plan = _SuitePlan(structure, design, records, x, y, system=system,
-                      substeps=substeps, chunk_size=chunk_size, out=out,
-                      progress=progress, shard=shard, max_points=max_points)  # fmt: skip
+    plan = _SuitePlan(
+        structure,
+        design,
+        records,
+        x,
+        y,
+        system=system,
+        substeps=substeps,
+        chunk_size=chunk_size,
+        out=out,
+        progress=progress,
+        shard=shard,
+        max_points=max_points,
+    )
     return plan.execute()
 
 
@@ -144,8 +155,16 @@ class _SuitePlan(StudyPlan):
         return self.x, self.y
 
     def _run(self, axes, system, substeps, **kw):
-        return run_records(self.structure, self.design, self.records,
-                           self.factors[:, None], axes, system, substeps, **kw)  # fmt: skip
+        return run_records(
+            self.structure,
+            self.design,
+            self.records,
+            self.factors[:, None],
+            axes,
+            system,
+            substeps,
+            **kw,
+        )
 
     def references(self) -> dict[str, xr.DataArray]:
         """The non-isolated and isolated-only reference levels of every record,
@@ -154,15 +173,20 @@ class _SuitePlan(StudyPlan):
         for name, keys in _REFERENCES:
             system = as_system(name)
             axes = [a for a in self.axes if a.name not in system.unread_fields]
-            subs = resolve_substeps(self.structure, self.design, self.records, axes,
-                                    system, "auto")  # fmt: skip
+            subs = resolve_substeps(
+                self.structure, self.design, self.records, axes, system, "auto"
+            )
             subs = np.maximum(subs, self.substeps)
             res = self._run(axes, system, subs, progress=False)
             shape = (len(self.records),) + tuple(a.values.size for a in axes)
             failed = res["failed"].reshape(shape)
             if failed.any():
-                bad = [self.names[i] for i in np.flatnonzero(failed.any(axis=tuple(
-                    range(1, failed.ndim))))]  # fmt: skip
+                bad = [
+                    self.names[i]
+                    for i in np.flatnonzero(
+                        failed.any(axis=tuple(range(1, failed.ndim)))
+                    )
+                ]
                 warn_user(
                     f"{int(failed.sum())} run(s) of the {name!r} reference system "
                     f"failed under {bad}; their levels are NaN."
@@ -196,8 +220,10 @@ class _SuitePlan(StudyPlan):
             "records": json.dumps(self.names),
         }
         if n_failed.any():
-            which = ", ".join(f"{self.names[i]!r} ({int(n_failed[i])})"
-                              for i in np.flatnonzero(n_failed))  # fmt: skip
+            which = ", ".join(
+                f"{self.names[i]!r} ({int(n_failed[i])})"
+                for i in np.flatnonzero(n_failed)
+            )
             warn_user(
                 f"{int(n_failed.sum())} of {failed.size} map points failed, under "
                 f"{int(np.count_nonzero(n_failed))} of {r} records: {which}; they "
@@ -208,10 +234,16 @@ class _SuitePlan(StudyPlan):
     def execute(self) -> xr.Dataset:
         def compute(store):
             t0 = time.perf_counter()
-            buffers = self._run(self.axes, self.system, self.substeps,
-                                chunk_size=self.chunk_size, shard=self.shard,
-                                progress=self.progress, desc="map suite",
-                                store=store)  # fmt: skip
+            buffers = self._run(
+                self.axes,
+                self.system,
+                self.substeps,
+                chunk_size=self.chunk_size,
+                shard=self.shard,
+                progress=self.progress,
+                desc="map suite",
+                store=store,
+            )
             if buffers is None:  # not process 0: it writes the result
                 return None
             return self.assemble(buffers, time.perf_counter() - t0)

@@ -199,23 +199,54 @@ def tune(
     t_start = time.perf_counter()
     reduction = as_reduction(objective)
     system, records, vary, schedule, substeps, limit = _check_tune(
-        structure, design, records, reduction, vary, system, smooth, substeps,
-        limit_u2, dict(max_steps=max_steps, max_outer=max_outer, rtol=rtol,
-                       atol=atol, feas_tol=feas_tol),
-    )  # fmt: skip
+        structure,
+        design,
+        records,
+        reduction,
+        vary,
+        system,
+        smooth,
+        substeps,
+        limit_u2,
+        dict(
+            max_steps=max_steps,
+            max_outer=max_outer,
+            rtol=rtol,
+            atol=atol,
+            feas_tol=feas_tol,
+        ),
+    )
     lo, hi = _check_bounds(bounds, vary, structure, design)
-    per_record = box_substeps(substeps, structure, design, records, vary, lo, hi,
-                              system)  # fmt: skip
+    per_record = box_substeps(
+        substeps, structure, design, records, vary, lo, hi, system
+    )
     theta0 = _check_starts(starts, structure, design, vary, lo, hi)
     problem = _Problem(
-        structure, design,
-        tuple(r if _stationary(r) else _anonymous(r) for r in records), jnp.asarray(lo),
-        jnp.asarray(hi), vary, system, per_record, reduction,
-    )  # fmt: skip
-    true = lambda th: _true_objective(th, structure, design, records, vary, system,
-                                      per_record, reduction)  # fmt: skip
-    solve = _Schedule(problem, lo, hi, limit, limit_u2 is not None, max_steps,
-                      max_outer, rtol, atol, feas_tol)  # fmt: skip
+        structure,
+        design,
+        tuple(r if _stationary(r) else _anonymous(r) for r in records),
+        jnp.asarray(lo),
+        jnp.asarray(hi),
+        vary,
+        system,
+        per_record,
+        reduction,
+    )
+    true = lambda th: _true_objective(
+        th, structure, design, records, vary, system, per_record, reduction
+    )
+    solve = _Schedule(
+        problem,
+        lo,
+        hi,
+        limit,
+        limit_u2 is not None,
+        max_steps,
+        max_outer,
+        rtol,
+        atol,
+        feas_tol,
+    )
     thetas, ok, settled = solve.run(theta0, schedule, true)
     a_true, u_true, obj_true, u_worst = true(thetas)
     feasible = np.isfinite(obj_true) & (
@@ -224,9 +255,15 @@ def tune(
     converged = ok & settled & feasible
     best = _pick(feasible, obj_true, u_worst)
     theta_b, a_b, u_b, obj_b = _polish(
-        thetas[best], a_true[best], u_true[best], obj_true[best], lo, hi, true,
+        thetas[best],
+        a_true[best],
+        u_true[best],
+        obj_true[best],
+        lo,
+        hi,
+        true,
         limit if limit_u2 is not None else math.inf,  # the strict limit
-    )  # fmt: skip
+    )
     a_true[best], u_true[best], obj_true[best], u_worst[best] = (
         a_b,
         u_b,
@@ -267,18 +304,31 @@ def tune(
             "u2_norm": u_worst,
             "feasible": np.asarray(feasible),
             "converged": np.asarray(converged),
-        },  # fmt: skip
+        },
         best=best,
         wall_time_s=time.perf_counter() - t_start,
     )
 
 
-def _check_tune(structure, design, records, objective, vary, system: SystemLike,
-                smooth, substeps, limit_u2, numbers,
-                ) -> tuple[AbstractSystem,
-                           tuple[Record | FrequencyBand | StationaryLoad, ...],
-                           tuple[str, ...], tuple[float, ...], int | str,
-                           float]:  # fmt: skip
+def _check_tune(
+    structure,
+    design,
+    records,
+    objective,
+    vary,
+    system: SystemLike,
+    smooth,
+    substeps,
+    limit_u2,
+    numbers,
+) -> tuple[
+    AbstractSystem,
+    tuple[Record | FrequencyBand | StationaryLoad, ...],
+    tuple[str, ...],
+    tuple[float, ...],
+    int | str,
+    float,
+]:
     """The checked (system, records, vary, p schedule, substeps, limit)."""
     system = _check_system(system)
     if set(Design.field_names()) <= system.unread_fields:
@@ -325,9 +375,10 @@ def _check_tune(structure, design, records, objective, vary, system: SystemLike,
     for name, ok in (
         ("max_steps", isinstance(n["max_steps"], int) and n["max_steps"] >= 1),
         ("max_outer", isinstance(n["max_outer"], int) and n["max_outer"] >= 1),
-        ("rtol", n["rtol"] > 0), ("atol", n["atol"] > 0),
+        ("rtol", n["rtol"] > 0),
+        ("atol", n["atol"] > 0),
         ("feas_tol", n["feas_tol"] >= 0),
-    ):  # fmt: skip
+    ):
         if not ok:
             raise ParameterError(f"{name} = {n[name]!r} is out of range.")
     return system, records, vary, schedule, substeps, limit
@@ -360,8 +411,11 @@ def box_substeps(
         if not isinstance(r, Record):  # a FrequencyBand or a StationaryLoad
             out.append(1)
         else:
-            out.append(int(record_substeps(substeps, [float(r.dt)], [r.name], bound,
-                                           system)[0]))  # fmt: skip
+            out.append(
+                int(
+                    record_substeps(substeps, [float(r.dt)], [r.name], bound, system)[0]
+                )
+            )
     return tuple(out)
 
 

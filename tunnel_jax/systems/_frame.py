@@ -21,6 +21,7 @@ __all__ = ["HMDIFrame", "IsolatedFrame"]
 
 
 # ------------------------------------------------ shared by both frame systems
+# The matrices below keep `# fmt: skip`: laid out row by row as Eq. 16 writes them.
 def _frame_matrices(s, c):
     mc, xc, yc = s.m_c, s.x_c, s.y_c
     z0 = jnp.zeros_like(s.m1)

@@ -14,8 +14,11 @@ def inv3(B):
     A23 = b * c - a * e
     A33 = a * d - b * b
     det = a * A11 + b * A12 + c * A13
-    return ((A11 / det, A12 / det, A13 / det), (A12 / det, A22 / det, A23 / det),
-            (A13 / det, A23 / det, A33 / det))  # fmt: skip
+    return (
+        (A11 / det, A12 / det, A13 / det),
+        (A12 / det, A22 / det, A23 / det),
+        (A13 / det, A23 / det, A33 / det),
+    )
 
 
 def mv3(Minv, f):

@@ -96,17 +96,29 @@ class HMDIRates(eqx.Module):
         mc = s.m_c
         m_h = c.M_h + c.M_I
         return cls(
-            k_u=-w["u1"] * c.k_s, c_u=-w["u1"] * c.c_s,
-            k_v=-w["v1"] * c.k_s, c_v=-w["v1"] * c.c_s,
-            k_p=-w["phi1"] * c.k_s, c_p=-w["phi1"] * c.c_s,
-            k_4=4 * c.k_is, c_4=4 * c.c_is,
-            g_v=-(s.m1 + s.m2 + mc) * s.g, g_p=-mc * s.x_c * s.g,
-            l=s.l_y_star, k_psi=None if known_zero(d.psi) else d.psi * c.k_h,
+            k_u=-w["u1"] * c.k_s,
+            c_u=-w["u1"] * c.c_s,
+            k_v=-w["v1"] * c.k_s,
+            c_v=-w["v1"] * c.c_s,
+            k_p=-w["phi1"] * c.k_s,
+            c_p=-w["phi1"] * c.c_s,
+            k_4=4 * c.k_is,
+            c_4=4 * c.c_is,
+            g_v=-(s.m1 + s.m2 + mc) * s.g,
+            g_p=-mc * s.x_c * s.g,
+            l=s.l_y_star,
+            k_psi=None if known_zero(d.psi) else d.psi * c.k_h,
             k_z=c.k_h * d.u_y * (1 - d.psi),
-            c_h=None if known_zero(d.zeta_h) else c.c_h, m1_inv=1.0 / s.m1, B_inv=B_inv, mh_inv=1.0 / m_h,
-            rho=c.M_h / m_h, A_u=d.A / d.u_y, beta_u=d.beta / d.u_y,
-            gamma_u=d.gamma / d.u_y, n=d.n,
-        )  # fmt: skip
+            c_h=None if known_zero(d.zeta_h) else c.c_h,
+            m1_inv=1.0 / s.m1,
+            B_inv=B_inv,
+            mh_inv=1.0 / m_h,
+            rho=c.M_h / m_h,
+            A_u=d.A / d.u_y,
+            beta_u=d.beta / d.u_y,
+            gamma_u=d.gamma / d.u_y,
+            n=d.n,
+        )
 
     def __call__(self, y, ag) -> tuple[tuple[Array, ...], tuple[Array, ...]]:
         """State derivative and generalised accelerations at state `y` (the tuple
@@ -136,8 +148,9 @@ class HMDIRates(eqx.Module):
             F_h * self.mh_inv - self.rho * ag,  # the inerter is grounded
         )
         azn = abs_power(z, self.n)
-        dz = ddelta * (self.A_u - azn * (self.beta_u + self.gamma_u
-                                         * jnp.sign(ddelta * z)))  # fmt: skip
+        dz = ddelta * (
+            self.A_u - azn * (self.beta_u + self.gamma_u * jnp.sign(ddelta * z))
+        )
         return (du1, dv1, dp, du2, duh) + qdd + (dz,), qdd
 
 

@@ -14,8 +14,10 @@ def soil_weights(s) -> dict[str, object]:
 def soil_forces(s, c, q, qd):
     """The soil's restoring forces on (u1, v1, phi1)."""
     w = soil_weights(s)
-    return tuple(-w[k] * kelvin_voigt(c.k_s, c.c_s, q[i], qd[i])
-                 for i, k in enumerate(("u1", "v1", "phi1")))  # fmt: skip
+    return tuple(
+        -w[k] * kelvin_voigt(c.k_s, c.c_s, q[i], qd[i])
+        for i, k in enumerate(("u1", "v1", "phi1"))
+    )
 
 
 def soil_matrices(s, c):

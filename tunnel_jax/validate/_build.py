@@ -215,9 +215,17 @@ def _add_soil(ops, v: Mapping[str, float]) -> None:
     ):
         ops.uniaxialMaterial("Elastic", tag, factor * v["k_s"], factor * v["c_s"])
     ops.element(
-        "zeroLength", _ELE_SOIL, _N["ground"], _N["tunnel"],
-        "-mat", *_MAT_SOIL, "-dir", 1, 2, 3,
-    )  # fmt: skip
+        "zeroLength",
+        _ELE_SOIL,
+        _N["ground"],
+        _N["tunnel"],
+        "-mat",
+        *_MAT_SOIL,
+        "-dir",
+        1,
+        2,
+        3,
+    )
 
 
 def _add_isolators(ops, v: Mapping[str, float], master: int) -> None:
@@ -264,9 +272,15 @@ def _add_hmdi(
             _bouc_wen_material(ops, _MAT_LINK, bw, bw_tol, bw_max_iter)
     # i = hmdi, j = corner: deformation u_corner - u_h = Delta_h.
     ops.element(
-        "zeroLength", _ELE_LINK, N["hmdi"], N["corner"], "-mat", _MAT_LINK,
-        "-dir", 1,
-    )  # fmt: skip
+        "zeroLength",
+        _ELE_LINK,
+        N["hmdi"],
+        N["corner"],
+        "-mat",
+        _MAT_LINK,
+        "-dir",
+        1,
+    )
     return bw
 
 
@@ -311,8 +325,11 @@ def assembled_matrices(
     ops = _ops()
     info = build_model(structure, design, system, gravity=False)
     out: dict[str, np.ndarray | tuple[str, ...]] = {}
-    for key, coef in (("M", (1.0, 0.0, 0.0)), ("C", (0.0, 1.0, 0.0)),
-                      ("K", (0.0, 0.0, 1.0))):  # fmt: skip
+    for key, coef in (
+        ("M", (1.0, 0.0, 0.0)),
+        ("C", (0.0, 1.0, 0.0)),
+        ("K", (0.0, 0.0, 1.0)),
+    ):
         _static_setup(ops)
         ops.algorithm("Linear")
         ops.integrator("GimmeMCK", *coef)

@@ -70,14 +70,28 @@ def _rows_for(case, a: Mapping, b: Mapping, names=("tunnel_jax", "opensees")):
         pb = b.get(f"{q}_peak", float(np.max(np.abs(b[q]))))
         rel = abs(pb - pa) / abs(pa)
         rows.append(
-            {"case": case, "quantity": f"{q}_peak", ka: pa, kb: pb, "rel_diff": rel,
-             "limit": PEAK_TOL}
-        )  # fmt: skip
+            {
+                "case": case,
+                "quantity": f"{q}_peak",
+                ka: pa,
+                kb: pb,
+                "rel_diff": rel,
+                "limit": PEAK_TOL,
+            }
+        )
     for q in keys:
         ra, rb = _rms(a[q]), _rms(b[q])
         diff = _rms(np.asarray(b[q]) - np.asarray(a[q]))
-        rows.append({"case": case, "quantity": f"{q}_rms_diff", ka: ra, kb: rb,
-                     "rel_diff": diff / ra, "limit": RMS_TOL})  # fmt: skip
+        rows.append(
+            {
+                "case": case,
+                "quantity": f"{q}_rms_diff",
+                ka: ra,
+                kb: rb,
+                "rel_diff": diff / ra,
+                "limit": RMS_TOL,
+            }
+        )
     for row in rows:
         row["ok"] = bool(row["rel_diff"] <= row["limit"])
     return rows
@@ -220,8 +234,14 @@ def validation_table(
             continue
         if progress is not None:
             progress(case.name)
-        rows += compare(case.structure, case.design, records[case.record],
-                        case.system, case.name, substeps=substeps)  # fmt: skip
+        rows += compare(
+            case.structure,
+            case.design,
+            records[case.record],
+            case.system,
+            case.name,
+            substeps=substeps,
+        )
     return rows
 
 
@@ -238,7 +258,10 @@ def format_table(rows: Iterable[Mapping[str, Any]]) -> str:
     for r in rows:
         cells = [str(r["case"]), str(r["quantity"])]
         cells += [f"{r[c]:.5g}" for c in cols]
-        cells += [f"{100 * r['rel_diff']:.3f} %", f"{100 * r['limit']:g} %",
-                  "yes" if r["ok"] else "NO"]  # fmt: skip
+        cells += [
+            f"{100 * r['rel_diff']:.3f} %",
+            f"{100 * r['limit']:g} %",
+            "yes" if r["ok"] else "NO",
+        ]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)

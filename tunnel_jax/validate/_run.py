@@ -202,8 +202,10 @@ def transfer_function_check(
     if _scalar("design.psi", design.psi) != 1.0:
         raise ParameterError("transfer_function_check needs a linear link: psi = 1.")
     ops = _ops()
-    mats = {k: np.asarray(v, dtype=float) for k, v in
-            Model(structure, design, "hmdi").matrices().items()}  # fmt: skip
+    mats = {
+        k: np.asarray(v, dtype=float)
+        for k, v in Model(structure, design, "hmdi").matrices().items()
+    }
     M, C, K, r = mats["M"], mats["C"], mats["K"], mats["r"]
     nd = M.shape[0]
     Minv = np.linalg.inv(M)
@@ -229,13 +231,25 @@ def transfer_function_check(
 
         first = n_out - measure_periods * steps_per_period
         out = _run(info, make_series, ag, dt, 1, record_from=first)
-        basis = np.stack([np.ones_like(out["t"]), np.sin(omega * out["t"]),
-                          np.cos(omega * out["t"])], axis=1)  # fmt: skip
+        basis = np.stack(
+            [
+                np.ones_like(out["t"]),
+                np.sin(omega * out["t"]),
+                np.cos(omega * out["t"]),
+            ],
+            axis=1,
+        )
         for q in ("u1", "u2", "u_h"):
             coef, *_ = np.linalg.lstsq(basis, out[q], rcond=None)
             x_os = coef[1] + 1j * coef[2]
             x = X[names.index(q)]
-            rows.append({"Omega": omega, "quantity": q, "exact": complex(x),
-                         "opensees": complex(x_os),
-                         "rel_diff": float(abs(x_os - x) / abs(x))})  # fmt: skip
+            rows.append(
+                {
+                    "Omega": omega,
+                    "quantity": q,
+                    "exact": complex(x),
+                    "opensees": complex(x_os),
+                    "rel_diff": float(abs(x_os - x) / abs(x)),
+                }
+            )
     return rows

@@ -156,14 +156,20 @@ def overlay_plot(
     g = _scalar("structure.g", structure.g) or 9.81
     fig = Figure(figsize=(3.6 * len(systems), 5.6), layout="constrained")
     FigureCanvasAgg(fig)
-    axes = fig.subplots(4, len(systems), squeeze=False, sharex=True,
-                        gridspec_kw=dict(height_ratios=[3, 1.3, 3, 1.3]))  # fmt: skip
+    axes = fig.subplots(
+        4,
+        len(systems),
+        squeeze=False,
+        sharex=True,
+        gridspec_kw=dict(height_ratios=[3, 1.3, 3, 1.3]),
+    )
     labels = {"fixed": "non-isolated", "isolated": "uncontrolled", "hmdi": "controlled"}
     quantities = ((r"a_c", "a_c", g, "g"), (r"u_c", "u_c", 1.0, "m"))
     for j, system in enumerate(systems):
         if system not in histories:
-            histories[system] = run_both(structure, design, record, system,
-                                         substeps=substeps)  # fmt: skip
+            histories[system] = run_both(
+                structure, design, record, system, substeps=substeps
+            )
         a, b = histories[system]
         for i, (sym, q, scale, unit) in enumerate(quantities):
             ax, dx = axes[2 * i][j], axes[2 * i + 1][j]
@@ -181,9 +187,16 @@ def overlay_plot(
             dx.set_ylim(-1.15 * m, 2.0 * m)  # headroom for the note, off the trace
             peak = float(np.max(np.abs(ya))) or 1.0
             dx.set_ylabel(rf"$\Delta {sym}$ ($10^{{{e}}}$ {unit})", fontsize=7)
-            dx.text(0.01, 0.93, f"OpenSees − tunnel-jax; max {big / peak:.1e} of the "
-                    "peak", transform=dx.transAxes, ha="left", va="top", fontsize=6,
-                    bbox=dict(fc="w", ec="none", alpha=0.8, pad=1))  # fmt: skip
+            dx.text(
+                0.01,
+                0.93,
+                f"OpenSees − tunnel-jax; max {big / peak:.1e} of the peak",
+                transform=dx.transAxes,
+                ha="left",
+                va="top",
+                fontsize=6,
+                bbox=dict(fc="w", ec="none", alpha=0.8, pad=1),
+            )
             for x in (ax, dx):
                 x.tick_params(labelsize=7)
                 x.grid(alpha=0.3)
@@ -199,8 +212,11 @@ def overlay_plot(
 def _main() -> None:  # pragma: no cover - manual run
     import sys
 
-    folder = sys.argv[1] if len(sys.argv) > 1 else (
-        Path(__file__).resolve().parents[3] / "shared" / "records")  # fmt: skip
+    folder = (
+        sys.argv[1]
+        if len(sys.argv) > 1
+        else (Path(__file__).resolve().parents[3] / "shared" / "records")
+    )
     rows = validation_table(folder, progress=lambda s: print("...", s, flush=True))
     print(format_table(rows))
     print("all within limits:", all(r["ok"] for r in rows))

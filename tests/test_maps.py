@@ -15,6 +15,7 @@ from conftest import count_chunk_calls, is_hmdi_map
 
 import tunnel_jax as tj
 from tunnel_jax import frequency_response, performance_map, performance_map_suite
+from tunnel_jax.model._peak_table import PEAK_VARIABLES
 from tunnel_jax.runner import read_netcdf
 
 
@@ -25,7 +26,7 @@ X = ("T_h", np.array([0.8, 1.6, 2.4]))
 Y = ("eta_I", np.array([0.0, 0.1, 0.25, 0.4]))
 KOBE_FILE = "kobe_takarazuka_000.slammer_full_cmps2.txt"
 PEAKS = jax.jit(tj.peaks, static_argnames=("system", "substeps"))
-PEAK_VARS = ("a_c_max_g", "u2_norm", "stroke_max", "u_h_max", "a_c_max", "u2_max")
+PEAK_VARS = PEAK_VARIABLES  # the one peak table
 
 
 @pytest.fixture(scope="module")

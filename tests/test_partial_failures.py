@@ -12,13 +12,14 @@ import pytest
 
 import tunnel_jax as tj
 from tunnel_jax import performance_map, performance_map_suite
+from tunnel_jax.model._peak_table import PEAK_VARIABLES
 
 
 S2 = tj.Structure.content("c2")
 D = tj.Design(u_y=0.01, eta_h=0.1)
 X = ("beta", np.array([-200.0, -20.0, -5.0, -0.5]))
 Y = ("eta_I", np.array([0.1, 0.2]))
-PEAK_VARS = ("a_c_max_g", "u2_norm", "stroke_max", "u_h_max", "a_c_max", "u2_max")
+PEAK_VARS = PEAK_VARIABLES  # the one peak table
 PEAKS = jax.jit(tj.peaks, static_argnames=("system", "substeps"))
 
 

@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 import tunnel_jax as tj
+from tunnel_jax.model._peak_table import PEAK_VARIABLES
 
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
@@ -64,7 +65,7 @@ def test_peaks_float32(system, record):
 
 
 AXES = (("T_h", np.array([1.0, 1.5, 2.0])), ("eta_I", np.array([0.0, 0.2, 0.4])))
-MAP_KEYS = ("a_c_max_g", "u2_norm", "stroke_max", "u_h_max", "a_c_max", "u2_max")
+MAP_KEYS = PEAK_VARIABLES  # the one peak table
 REF_KEYS = ("ref_fixed_a_c_max_g", "ref_isolated_a_c_max_g", "ref_isolated_u2_norm")
 
 

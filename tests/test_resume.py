@@ -17,6 +17,7 @@ import pytest
 
 import tunnel_jax as tj
 from tunnel_jax import performance_map, performance_map_suite
+from tunnel_jax.model._peak_table import PEAK_VARIABLES
 from tunnel_jax.runner import read_netcdf
 
 
@@ -24,7 +25,7 @@ S2 = tj.Structure.content("c2")
 D = tj.Design(u_y=0.05)
 X = ("T_h", np.array([1.0, 1.6, 2.2]))
 Y = ("eta_I", np.array([0.0, 0.2, 0.4]))
-PEAK_VARS = ("a_c_max_g", "u2_norm", "stroke_max", "u_h_max", "a_c_max", "u2_max")
+PEAK_VARS = PEAK_VARIABLES  # the one peak table
 ROOT = Path(__file__).resolve().parents[1]
 
 

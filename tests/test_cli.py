@@ -417,14 +417,14 @@ def test_frf_progress_only_on_a_terminal(capsys, monkeypatch):
     assert capsys.readouterr().err == ""
 
 
-def _stub_figure(out, n, records):
+def _stub_figure(out, n, records, stage=None):
     out.write_bytes(b"png")
 
 
 def test_figure_fig8_prints_both_files(tmp_path, capsys, monkeypatch):
     from tunnel_jax import figures
 
-    def fig8(out, n, records):
+    def fig8(out, n, records, stage=None):
         (out.parent / "fig8a.png").write_bytes(b"a")
         out.write_bytes(b"b")
 
@@ -616,7 +616,10 @@ def test_map_suite_labels_every_record(tmp_path, capsys, fema_p695):
         ("eta_I", [0.1, 0.2]),
         progress=False,
     )
-    assert rows[20]["min_a_c_max_g"] == float(ds["min_a_c_max_g"][0])  # full precision
+    # full precision: the suite's run (traced dt) and the map's agree to rounding
+    assert rows[20]["min_a_c_max_g"] == pytest.approx(
+        float(ds["min_a_c_max_g"][0]), rel=1e-13
+    )
     assert main(argv[:-1]) == 0
     text = capsys.readouterr().out
     line = next(ln for ln in text.splitlines() if " YER270 " in ln)
